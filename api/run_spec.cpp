@@ -1,0 +1,437 @@
+#include "api/run_spec.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace colony::api {
+
+using nlohmann::json;
+
+namespace {
+
+const std::vector<std::string> kScenes = {"strip2d", "radial2d"};
+const std::vector<std::string> kSections = {"params", "numerics", "stop", "output"};
+constexpr double kRho0 = 1.0;  // close-packed biomass per unit area (2D)
+
+double num(const json& r, const char* section, const char* name) {
+  return r.at(section).at(name).get<double>();
+}
+
+// Front speed estimate from the paper's scaling argument (Eq. 9) with mu rho0 = zeta / d:
+// v ~ sqrt(E phi f(c0) d / zeta) (1 - beta)^(3/4), floored for beta >= 1. Used only to size
+// the nutrient window and the frozen region; the resolved spec records it.
+double speed_estimate(const json& r) {
+  const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");
+  const double phi = num(r, "params", "phi"), c0 = num(r, "params", "c0");
+  const double ch = num(r, "params", "c_half"), beta = num(r, "params", "beta");
+  const double f0 = c0 / (ch + c0);
+  return std::sqrt(E * phi * f0 / zeta) * std::pow(std::max(1.0 - beta, 0.05), 0.75);
+}
+
+FieldDef number(std::string section, std::string name, std::string unit, std::string desc,
+                std::optional<double> lo, bool lo_excl, std::optional<double> hi, json def) {
+  FieldDef f;
+  f.section = std::move(section); f.name = std::move(name); f.unit = std::move(unit);
+  f.description = std::move(desc); f.minimum = lo; f.exclusive_minimum = lo_excl; f.maximum = hi;
+  f.fixed_default = std::move(def);
+  return f;
+}
+
+FieldDef derived(FieldDef f, std::string rule, std::function<json(const json&)> fn) {
+  f.default_rule = std::move(rule);
+  f.derived_default = std::move(fn);
+  return f;
+}
+
+std::vector<FieldDef> make_fields() {
+  std::vector<FieldDef> v;
+  {
+    FieldDef f;
+    f.name = "scene"; f.type = FieldType::String; f.choices = kScenes;
+    f.description = "Which model to run: strip2d (a periodic strip grown from a line of cells, "
+                    "co-moving window) or radial2d (a colony grown from one cell).";
+    f.fixed_default = "strip2d";
+    v.push_back(f);
+  }
+  {
+    FieldDef f = number("", "seed", "", "Seed of the counter-based random numbers (division "
+                        "lengths and angles, initial state). Same spec and seed, same result.",
+                        0.0, false, 9007199254740991.0, 1);
+    f.type = FieldType::Integer;
+    v.push_back(f);
+  }
+  // params: the physics (MODEL.md sections 2, 3, 6).
+  v.push_back(number("params", "E", "Pa", "Hertz modulus: contact force E d^(1/2) h^(3/2).", 0.0, true, 1e10, 4e6));
+  v.push_back(number("params", "zeta", "Pa h", "Friction with the surface per unit cell length.", 0.0, true, 1e8, 200));
+  v.push_back(number("params", "phi", "1/h", "Maximal growth rate: dm/dt = phi f(c) m.", 0.0, true, 1e4, 10));
+  {
+    FieldDef k = number("params", "k", "c/h", "Nutrient uptake per unit biomass density: dc/dt = -k f(c) rho. "
+                        "Give k or beta, not both; the resolved spec has both.", 0.0, true, 1e6, json());
+    k.optional_pair = true;
+    v.push_back(k);
+    FieldDef b = number("params", "beta", "", "Branching parameter beta = k rho0 / (phi c0), rho0 = 1. "
+                        "Give k or beta, not both (default beta = 0.5).", 0.0, true, 100.0, json());
+    b.optional_pair = true;
+    v.push_back(b);
+  }
+  v.push_back(number("params", "D", "um^2/h", "Nutrient diffusion constant.", 0.0, true, 1e9, 100));
+  v.push_back(number("params", "c0", "c", "Nutrient concentration far ahead of the front.", 0.0, true, 1e6, 1));
+  v.push_back(derived(number("params", "c_half", "c", "Monod half-saturation: f(c) = c / (c_half + c).", 0.0, true, 1e6, json()),
+                      "0.1 c0", [](const json& r) { return 0.1 * num(r, "params", "c0"); }));
+  v.push_back(number("params", "aspect_ratio", "", "Division length over diameter, l_max / d (4: E. coli-like, 2: yeast-like).", 1.2, false, 20.0, 4));
+  v.push_back(number("params", "division_noise", "", "sigma_div: each cell divides at l_max (1 + sigma xi), xi ~ U[-1, 1].", 0.0, false, 0.5, 0.1));
+  v.push_back(number("params", "division_angle_noise", "rad", "eps: each daughter's axis is turned by U[-eps, eps].", 0.0, false, 1.5707963, 0.001 * std::numbers::pi));
+  {
+    FieldDef w = number("params", "width", "um", "Width of the periodic strip.", 20.0, false, 1e5, 100);
+    w.scenes = {"strip2d"};
+    v.push_back(w);
+  }
+  // numerics
+  {
+    FieldDef f;
+    f.section = "numerics"; f.name = "integrator"; f.type = FieldType::String;
+    f.choices = {"explicit_euler", "adaptive_euler"};
+    f.description = "explicit_euler: fixed dt (the reference method of the field). adaptive_euler: "
+                    "explicit Euler with dt bounded by max_displacement and by stability_safety x 2 / lambda_max.";
+    f.fixed_default = "adaptive_euler";
+    v.push_back(f);
+  }
+  v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler (first step of adaptive_euler).", 0.0, true, 1.0, json()),
+                      "0.01 zeta / E (BiofilmDES's step)", [](const json& r) { return 0.01 * num(r, "params", "zeta") / num(r, "params", "E"); }));
+  v.push_back(derived(number("numerics", "dt_max", "h", "adaptive_euler: largest step.", 0.0, true, 1.0, json()),
+                      "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }));
+  v.push_back(number("numerics", "max_displacement", "um", "adaptive_euler: largest distance any cell tip moves in one step.", 0.0, true, 1.0, 0.05));
+  v.push_back(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_max, lambda_max a Gershgorin bound of the contact stiffness rate.", 0.0, true, 4.0, 0.8));
+  v.push_back(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2.", 0.0, true, 5.0, 0.3));
+  v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
+  v.push_back(derived(number("numerics", "nutrient_dt", "h", "Interval between implicit nutrient diffusion solves (uptake is taken every step).", 0.0, true, 1.0, json()),
+                      "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }));
+  v.push_back(derived(number("numerics", "nutrient_ahead", "um", "Distance from the front's leading point to the c = c0 boundary.", 1.0, false, 1e5, json()),
+                      "max(10 d, 5 sqrt(D / (k rho0)), min(5 D / v_est, 200 um)), v_est the speed estimate in derived",
+                      [](const json& r) {
+                        const double D = num(r, "params", "D"), k = num(r, "params", "k");
+                        const double v = speed_estimate(r);
+                        return std::max({10.0, 5 * std::sqrt(D / (k * kRho0)), std::min(5 * D / v, 200.0)});
+                      }));
+  {
+    FieldDef f = derived(number("numerics", "freeze_depth", "um", "strip2d: cells whose top is this far behind the mean front are frozen (immobile obstacles, no growth).", 10.0, false, 1e6, json()),
+                         "clamp(4 v_est / (phi f(c0)), 40 um, 400 um)",
+                         [](const json& r) {
+                           const double phi = num(r, "params", "phi"), c0 = num(r, "params", "c0");
+                           const double f0 = c0 / (num(r, "params", "c_half") + c0);
+                           return std::clamp(4 * speed_estimate(r) / (phi * f0), 40.0, 400.0);
+                         });
+    f.scenes = {"strip2d"};
+    v.push_back(f);
+  }
+  v.push_back(number("numerics", "max_overlap", "", "Overlap h/d above which the run stops as unstable.", 0.0, true, 2.0, 0.9));
+  // stop
+  v.push_back(number("stop", "time", "h", "Simulated time to run.", 0.0, true, 1e6, 1.0));
+  {
+    FieldDef f = number("stop", "cells", "", "Stop when the colony has this many cells.", 1.0, false, 1e9, 100000);
+    f.type = FieldType::Integer;
+    v.push_back(f);
+  }
+  {
+    FieldDef f = number("stop", "front_distance", "um", "Stop when the mean front has moved this far (null: no limit).", 0.0, true, 1e9, json());
+    f.nullable = true;
+    v.push_back(f);
+    FieldDef w = number("stop", "wall_seconds", "s", "Wall-clock budget (null: no limit).", 0.0, true, 1e9, json());
+    w.nullable = true;
+    v.push_back(w);
+  }
+  // output
+  v.push_back(number("output", "metrics_interval", "h", "Simulated time between metrics samples (observables, progress events).", 0.0, true, 1e6, 0.01));
+  v.push_back(number("output", "snapshot_interval", "h", "Simulated time between snapshots of the cells and the nutrient field.", 0.0, true, 1e6, 0.1));
+  {
+    FieldDef f;
+    f.section = "output"; f.name = "nutrient_snapshots"; f.type = FieldType::Boolean;
+    f.description = "Write the nutrient field with each snapshot.";
+    f.fixed_default = true;
+    v.push_back(f);
+  }
+  return v;
+}
+
+const char* type_name(const json& j) {
+  switch (j.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "boolean";
+    case json::value_t::string: return "string";
+    case json::value_t::array: return "array";
+    case json::value_t::object: return "object";
+    case json::value_t::number_integer:
+    case json::value_t::number_unsigned: return "integer";
+    case json::value_t::number_float: return "number";
+    default: return "value";
+  }
+}
+
+std::string fmt_num(double x) {
+  std::ostringstream s;
+  s << x;
+  return s.str();
+}
+
+bool applies(const FieldDef& f, const std::string& scene) {
+  return f.scenes.empty() || std::find(f.scenes.begin(), f.scenes.end(), scene) != f.scenes.end();
+}
+
+void check_value(const FieldDef& f, const json& v) {
+  const std::string p = f.path();
+  if (v.is_null()) {
+    if (f.nullable) return;
+    throw SpecError(p, "must not be null");
+  }
+  switch (f.type) {
+    case FieldType::String: {
+      if (!v.is_string()) throw SpecError(p, std::string("must be a string (got ") + type_name(v) + ")");
+      const auto s = v.get<std::string>();
+      if (std::find(f.choices.begin(), f.choices.end(), s) == f.choices.end()) {
+        std::string all;
+        for (const auto& c : f.choices) all += (all.empty() ? "" : ", ") + c;
+        throw SpecError(p, "must be one of " + all + " (got \"" + s + "\")");
+      }
+      return;
+    }
+    case FieldType::Boolean:
+      if (!v.is_boolean()) throw SpecError(p, std::string("must be true or false (got ") + type_name(v) + ")");
+      return;
+    case FieldType::Integer:
+      if (!v.is_number_integer()) throw SpecError(p, std::string("must be an integer (got ") + type_name(v) + ")");
+      break;
+    case FieldType::Number:
+      if (!v.is_number()) throw SpecError(p, std::string("must be a number (got ") + type_name(v) + ")");
+      break;
+  }
+  const double x = v.get<double>();
+  if (!std::isfinite(x)) throw SpecError(p, "must be finite");
+  if (f.minimum) {
+    if (f.exclusive_minimum ? !(x > *f.minimum) : !(x >= *f.minimum))
+      throw SpecError(p, "must be " + std::string(f.exclusive_minimum ? "> " : ">= ") + fmt_num(*f.minimum) +
+                             (f.unit.empty() ? "" : " " + f.unit) + " (got " + fmt_num(x) + ")");
+  }
+  if (f.maximum && x > *f.maximum)
+    throw SpecError(p, "must be <= " + fmt_num(*f.maximum) + (f.unit.empty() ? "" : " " + f.unit) + " (got " + fmt_num(x) + ")");
+}
+
+IntegratorKind integrator_kind(const std::string& s) {
+  return s == "explicit_euler" ? IntegratorKind::ExplicitEuler : IntegratorKind::AdaptiveEuler;
+}
+
+RunConfig to_config(const json& r) {
+  RunConfig c;
+  c.scene = r.at("scene") == "radial2d" ? SceneKind::Radial2D : SceneKind::Strip2D;
+  c.seed = r.at("seed").get<std::uint64_t>();
+  const json& p = r.at("params");
+  PhysicsParams& ph = c.physics;
+  ph.E = p.at("E"); ph.zeta = p.at("zeta"); ph.phi = p.at("phi"); ph.k = p.at("k"); ph.D = p.at("D");
+  ph.c0 = p.at("c0"); ph.c_half = p.at("c_half"); ph.aspect_ratio = p.at("aspect_ratio");
+  ph.division_noise = p.at("division_noise"); ph.division_angle_noise = p.at("division_angle_noise");
+  if (p.contains("width")) ph.width = p.at("width");
+  ph.rho0 = kRho0;
+  const json& n = r.at("numerics");
+  Numerics& nu = c.numerics;
+  nu.integrator = integrator_kind(n.at("integrator"));
+  nu.dt = n.at("dt"); nu.dt_max = n.at("dt_max"); nu.max_displacement = n.at("max_displacement");
+  nu.stability_safety = n.at("stability_safety"); nu.skin = n.at("skin");
+  nu.grid_spacing = n.at("grid_spacing"); nu.nutrient_dt = n.at("nutrient_dt");
+  nu.nutrient_ahead = n.at("nutrient_ahead");
+  if (n.contains("freeze_depth")) nu.freeze_depth = n.at("freeze_depth");
+  nu.max_overlap = n.at("max_overlap");
+  const json& s = r.at("stop");
+  c.stop.time = s.at("time"); c.stop.cells = s.at("cells");
+  if (!s.at("front_distance").is_null()) c.stop.front_distance = s.at("front_distance").get<double>();
+  if (!s.at("wall_seconds").is_null()) c.stop.wall_seconds = s.at("wall_seconds").get<double>();
+  const json& o = r.at("output");
+  c.output.metrics_interval = o.at("metrics_interval");
+  c.output.snapshot_interval = o.at("snapshot_interval");
+  c.output.nutrient_snapshots = o.at("nutrient_snapshots");
+  return c;
+}
+
+// Checks that need several fields at once.
+void check_cross_fields(const json& r) {
+  const std::string scene = r.at("scene");
+  const double lmax = num(r, "params", "aspect_ratio") * (1 + num(r, "params", "division_noise"));
+  if (scene == "strip2d") {
+    const double W = num(r, "params", "width");
+    const double need = 2 * (lmax + num(r, "numerics", "skin"));
+    if (W < need)
+      throw SpecError("params.width", "must be at least 2 x (longest cell + skin) = " + fmt_num(need) + " um (got " + fmt_num(W) + ")");
+    if (W / num(r, "numerics", "grid_spacing") < 3)
+      throw SpecError("numerics.grid_spacing", "must give at least 3 grid cells across the strip (width / grid_spacing = " +
+                                                    fmt_num(W / num(r, "numerics", "grid_spacing")) + ")");
+  }
+}
+
+}  // namespace
+
+const std::vector<FieldDef>& field_definitions() {
+  static const std::vector<FieldDef> fields = make_fields();
+  return fields;
+}
+
+const std::vector<std::string>& scene_names() { return kScenes; }
+
+bool scene_runnable(const std::string& scene) {
+  return std::find(kScenes.begin(), kScenes.end(), scene) != kScenes.end();
+}
+
+ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& scene_override) {
+  if (!given.is_object()) throw SpecError("", std::string("the run spec must be a JSON object (got ") + type_name(given) + ")");
+  const auto& fields = field_definitions();
+
+  // Unknown keys first, so a typo is reported as such rather than as a missing default.
+  for (const auto& [key, val] : given.items()) {
+    if (key == "derived") continue;  // output-only block of a resolved spec: recomputed
+    const bool is_section = std::find(kSections.begin(), kSections.end(), key) != kSections.end();
+    const bool is_top = std::any_of(fields.begin(), fields.end(), [&](const FieldDef& f) { return f.section.empty() && f.name == key; });
+    if (!is_section && !is_top) throw SpecError(key, "unknown field");
+    if (is_section) {
+      if (!val.is_object()) throw SpecError(key, std::string("must be an object (got ") + type_name(val) + ")");
+      for (const auto& [sub, sv] : val.items()) {
+        const bool known = std::any_of(fields.begin(), fields.end(), [&](const FieldDef& f) { return f.section == key && f.name == sub; });
+        if (!known) {
+          std::string names;
+          for (const auto& f : fields)
+            if (f.section == key) names += (names.empty() ? "" : ", ") + f.name;
+          throw SpecError(key + "." + sub, "unknown field (known: " + names + ")");
+        }
+      }
+    }
+  }
+
+  json r = json::object();
+  for (const auto& s : kSections) r[s] = json::object();
+  auto given_value = [&](const FieldDef& f) -> const json* {
+    if (f.section.empty()) return given.contains(f.name) ? &given.at(f.name) : nullptr;
+    if (!given.contains(f.section)) return nullptr;
+    const json& sec = given.at(f.section);
+    return sec.contains(f.name) ? &sec.at(f.name) : nullptr;
+  };
+  auto slot = [&](const FieldDef& f) -> json& { return f.section.empty() ? r[f.name] : r[f.section][f.name]; };
+
+  // The scene decides which fields apply.
+  std::string scene = "strip2d";
+  if (const json* s = given_value(fields[0])) {
+    check_value(fields[0], *s);
+    scene = s->get<std::string>();
+  }
+  if (scene_override) {
+    if (given_value(fields[0]) && scene != *scene_override)
+      throw SpecError("scene", "names \"" + scene + "\" but the request is for \"" + *scene_override + "\"");
+    scene = *scene_override;
+  }
+  if (!scene_runnable(scene)) throw SpecError("scene", "\"" + scene + "\" is not available in this build");
+
+  std::string section;
+  auto finish_params = [&]() {
+    // k and beta: exactly one given (or both, consistent, as in a resolved spec).
+    const json* k = given.contains("params") && given["params"].contains("k") ? &given["params"]["k"] : nullptr;
+    const json* b = given.contains("params") && given["params"].contains("beta") ? &given["params"]["beta"] : nullptr;
+    const double phi = num(r, "params", "phi"), c0 = num(r, "params", "c0");
+    if (k && b) {
+      const double kb = b->get<double>() * phi * c0 / kRho0;
+      if (std::fabs(kb - k->get<double>()) > 1e-9 * std::fabs(kb))
+        throw SpecError("params", "give exactly one of k and beta (k = " + fmt_num(k->get<double>()) +
+                                      " and beta = " + fmt_num(b->get<double>()) + " disagree)");
+      r["params"]["k"] = *k;
+      r["params"]["beta"] = *b;
+    } else if (k) {
+      r["params"]["k"] = *k;
+      r["params"]["beta"] = k->get<double>() * kRho0 / (phi * c0);
+    } else {
+      const double beta = b ? b->get<double>() : 0.5;
+      r["params"]["beta"] = beta;
+      r["params"]["k"] = beta * phi * c0 / kRho0;
+    }
+  };
+  for (const FieldDef& f : fields) {
+    if (f.section != section) {
+      if (section == "params") finish_params();
+      section = f.section;
+    }
+    const json* v = given_value(f);
+    if (!applies(f, scene)) {
+      if (v) throw SpecError(f.path(), "only for scene " + f.scenes.front() + " (this spec is " + scene + ")");
+      continue;
+    }
+    if (f.name == "scene") { r["scene"] = scene; continue; }
+    if (v) {
+      check_value(f, *v);
+      if (!f.optional_pair) slot(f) = *v;
+    } else if (!f.optional_pair) {
+      slot(f) = f.derived_default ? f.derived_default(r) : f.fixed_default;
+    }
+  }
+  check_cross_fields(r);
+
+  const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta"), D = num(r, "params", "D");
+  r["derived"] = {
+      {"rho0", kRho0},
+      {"front_speed_estimate", speed_estimate(r)},
+      {"front_speed_estimate_unit", "um/h"},
+      {"G", E / (zeta * D)},  // E / (mu D rho0) with mu rho0 = zeta / d, d = 1 um
+      {"penetration_depth", std::sqrt(D / (num(r, "params", "k") * kRho0))},
+  };
+
+  ResolvedSpec out;
+  out.given = given;
+  out.resolved = r;
+  out.config = to_config(r);
+  out.config.spec_json = given.dump();
+  out.config.resolved_spec_json = r.dump();
+  return out;
+}
+
+ResolvedSpec resolve_spec_text(const std::string& text, const std::optional<std::string>& scene_override) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw SpecError("", std::string("malformed JSON: ") + e.what());
+  }
+  return resolve_spec(j, scene_override);
+}
+
+json json_schema(const std::optional<std::string>& scene) {
+  json props = json::object();
+  for (const auto& s : kSections)
+    props[s] = {{"type", "object"}, {"additionalProperties", false}, {"properties", json::object()}};
+  for (const FieldDef& f : field_definitions()) {
+    if (scene && !applies(f, *scene)) continue;
+    json p;
+    switch (f.type) {
+      case FieldType::Number: p["type"] = f.nullable ? json::array({"number", "null"}) : json("number"); break;
+      case FieldType::Integer: p["type"] = "integer"; break;
+      case FieldType::String: p["type"] = "string"; p["enum"] = f.choices; break;
+      case FieldType::Boolean: p["type"] = "boolean"; break;
+    }
+    if (f.name == "scene" && scene) p["enum"] = json::array({*scene});
+    if (f.minimum) p[f.exclusive_minimum ? "exclusiveMinimum" : "minimum"] = *f.minimum;
+    if (f.maximum) p["maximum"] = *f.maximum;
+    std::string desc = f.description;
+    if (!f.unit.empty()) { p["x-unit"] = f.unit; desc += " [" + f.unit + "]"; }
+    if (!f.default_rule.empty()) { p["x-default-rule"] = f.default_rule; desc += " Default: " + f.default_rule + "."; }
+    else if (!f.fixed_default.is_null()) p["default"] = f.fixed_default;
+    if (!f.scenes.empty()) p["x-scenes"] = f.scenes;
+    p["description"] = desc;
+    if (f.section.empty()) props[f.name] = p;
+    else props[f.section]["properties"][f.name] = p;
+  }
+  props["derived"] = {{"type", "object"},
+                      {"description", "Output only: quantities computed from the parameters (ignored on input)."}};
+  return {
+      {"$schema", "https://json-schema.org/draft/2020-12/schema"},
+      {"$id", "urn:colony:run-spec"},
+      {"title", scene ? "colony run spec (" + *scene + ")" : std::string("colony run spec")},
+      {"type", "object"},
+      {"additionalProperties", false},
+      {"properties", props},
+  };
+}
+
+}  // namespace colony::api

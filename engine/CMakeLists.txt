@@ -1,0 +1,16 @@
+# The physics: no JSON, no HTTP.
+add_library(colony_engine
+  cells.cpp
+  contact_forces.cpp
+  growth.cpp
+  h5_writer.cpp
+  measurements.cpp
+  neighbour_list.cpp
+  nutrient_field.cpp
+  radial_scene.cpp
+  run.cpp
+  scene.cpp
+  simulation.cpp
+  strip_scene.cpp)
+target_include_directories(colony_engine PUBLIC ${PROJECT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
+target_link_libraries(colony_engine PUBLIC OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES} Eigen3::Eigen)

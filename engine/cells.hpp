@@ -1,0 +1,45 @@
+// Cell state in structure-of-arrays form: the few fields the step touches every time live in
+// compact arrays; a cell's identity is its id, stable across division, freezing and reordering.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+#include <vector>
+
+namespace colony {
+
+// Biomass of a 2D spherocylinder of tip-to-tip length l and diameter d: its area (um^2).
+inline double rod_area(double l, double d) {
+  return d * (l - d) + 0.25 * std::numbers::pi * d * d;
+}
+// Inverse of rod_area: the length of a rod with biomass m.
+inline double rod_length_from_area(double m, double d) {
+  return d + (m - 0.25 * std::numbers::pi * d * d) / d;
+}
+
+struct Cells {
+  // Hot: read or written every step.
+  std::vector<double> x, y;        // centre, um
+  std::vector<double> ux, uy;      // unit axis
+  std::vector<double> length;      // tip to tip, um (>= d)
+  std::vector<double> mass;        // biomass (area), um^2
+  std::vector<double> div_length;  // length at which this cell divides, um
+  std::vector<std::uint8_t> frozen;  // 1: an immobile obstacle, not integrated, not growing
+  // Cold.
+  std::vector<std::int64_t> id;
+
+  std::size_t size() const { return x.size(); }
+
+  void add(double x_, double y_, double ux_, double uy_, double length_, double mass_,
+           double div_length_, std::int64_t id_) {
+    x.push_back(x_); y.push_back(y_); ux.push_back(ux_); uy.push_back(uy_);
+    length.push_back(length_); mass.push_back(mass_); div_length.push_back(div_length_);
+    frozen.push_back(0); id.push_back(id_);
+  }
+
+  // New cell k is old cell perm[k]; old cells not listed are dropped.
+  void reorder(const std::vector<std::uint32_t>& perm);
+};
+
+}  // namespace colony

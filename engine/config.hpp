@@ -1,0 +1,79 @@
+// The engine's run configuration: plain typed values, already validated by api/run_spec.
+// Units: length um, time h, stress Pa, nutrient in units of its own (c0 is typically 1).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace colony {
+
+enum class SceneKind { Strip2D, Radial2D };
+enum class IntegratorKind {
+  ExplicitEuler,  // fixed dt: the field's reference method
+  AdaptiveEuler,  // explicit Euler, dt bounded by displacement and a stability estimate
+};
+
+struct PhysicsParams {
+  double E = 4e6;            // Hertz modulus, Pa
+  double zeta = 200;         // friction per unit length, Pa h
+  double phi = 10;           // maximal growth rate, 1/h
+  double k = 5;              // nutrient uptake per unit biomass density, c/h
+  double D = 100;            // nutrient diffusivity, um^2/h
+  double c0 = 1;             // nutrient far ahead of the front
+  double c_half = 0.1;       // Monod half-saturation concentration
+  double aspect_ratio = 4;   // l_max / d
+  double division_noise = 0.1;          // sigma_div: l_div = l_max (1 + sigma xi), xi in [-1,1]
+  double division_angle_noise = 0.00314159;  // eps: daughters turned by U[-eps, eps], rad
+  double width = 100;        // strip width, um (strip2d)
+  double diameter = 1;       // d, um (fixed by the model)
+  double rho0 = 1;           // close-packed biomass per unit area (2D), dimensionless
+
+  double monod(double c) const { return c / (c_half + c); }
+  double l_max() const { return aspect_ratio * diameter; }
+  double beta() const { return k * rho0 / (phi * c0); }
+};
+
+struct Numerics {
+  IntegratorKind integrator = IntegratorKind::AdaptiveEuler;
+  double dt = 1e-5;               // h, fixed step (explicit_euler); initial step (adaptive)
+  double dt_max = 1e-3;           // h, adaptive upper bound
+  double max_displacement = 0.05; // um, adaptive: largest tip displacement per step
+  double stability_safety = 0.8;  // adaptive: dt <= safety * 2 / lambda_max (Gershgorin bound)
+  double skin = 0.3;              // um, neighbour-list skin
+  double grid_spacing = 1;        // um, nutrient grid
+  double nutrient_dt = 2e-4;      // h, interval between implicit diffusion solves
+  double nutrient_ahead = 25;     // um, Dirichlet c = c0 boundary kept this far ahead of the front
+  double freeze_depth = 80;       // um, strip2d: cells this far behind the front are frozen
+  double max_overlap = 0.9;       // h/d above which the run is declared unstable
+};
+
+struct StopCondition {
+  double time = 1;                       // h
+  std::int64_t cells = 100000;           // stop when the colony reaches this many cells
+  std::optional<double> front_distance;  // um moved by the mean front
+  std::optional<double> wall_seconds;    // wall-clock budget
+};
+
+struct OutputSchedule {
+  double metrics_interval = 0.01;   // h
+  double snapshot_interval = 0.1;   // h
+  bool nutrient_snapshots = true;
+};
+
+struct RunConfig {
+  SceneKind scene = SceneKind::Strip2D;
+  std::uint64_t seed = 1;
+  PhysicsParams physics;
+  Numerics numerics;
+  StopCondition stop;
+  OutputSchedule output;
+  // Opaque to the engine: copied into /parameters of the result file.
+  std::string spec_json;
+  std::string resolved_spec_json;
+};
+
+const char* scene_name(SceneKind s);
+const char* integrator_name(IntegratorKind k);
+
+}  // namespace colony

@@ -1,0 +1,127 @@
+#include "engine/contact_forces.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <omp.h>
+
+#include "engine/geometry.hpp"
+
+namespace colony {
+
+namespace {
+constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of thread count
+}
+
+ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
+                                    double E, double diameter, const Wall& wall) {
+  const std::size_t n = c.size();
+  const std::size_t np = list.pairs();
+  pfx_.resize(np); pfy_.resize(np); pti_.resize(np); ptj_.resize(np); pk_.resize(np);
+  ph_.resize(np);
+  fx.assign(n, 0.0); fy.assign(n, 0.0); torque.assign(n, 0.0); stiffness.assign(n, 0.0);
+
+  const std::uint32_t* __restrict pi = list.first().data();
+  const std::uint32_t* __restrict pj = list.second().data();
+  const double* __restrict x = c.x.data();
+  const double* __restrict y = c.y.data();
+  const double* __restrict ux = c.ux.data();
+  const double* __restrict uy = c.uy.data();
+  const double* __restrict len = c.length.data();
+  double* __restrict ofx = pfx_.data();
+  double* __restrict ofy = pfy_.data();
+  double* __restrict oti = pti_.data();
+  double* __restrict otj = ptj_.data();
+  double* __restrict ok = pk_.data();
+  double* __restrict oh = ph_.data();
+  const double esd = E * std::sqrt(diameter);
+  const double inv_period = period_x > 0 ? 1.0 / period_x : 0.0;
+  const double half_d = 0.5 * diameter;
+  const double inv_d = 1.0 / diameter;
+
+#pragma omp parallel for simd schedule(static)
+  for (std::size_t p = 0; p < np; ++p) {
+    const std::uint32_t i = pi[p], j = pj[p];
+    double dx = x[i] - x[j];
+    dx -= period_x * std::nearbyint(dx * inv_period);
+    const double dy = y[i] - y[j];
+    const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
+    const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj);
+    const double dist2 = sp.dx * sp.dx + sp.dy * sp.dy;
+    const double dist = std::sqrt(dist2);
+    // Crossed axes (dist = 0) have no defined normal: push along j's perpendicular instead.
+    const bool degenerate = dist < 1e-12;
+    const double nx = degenerate ? -uy[j] : sp.dx / (degenerate ? 1.0 : dist);
+    const double ny = degenerate ? ux[j] : sp.dy / (degenerate ? 1.0 : dist);
+    const double h = std::max(diameter - dist, 0.0);
+    const double sh = std::sqrt(h);
+    const double mag = esd * h * sh;
+    const double fxp = mag * nx, fyp = mag * ny;
+    ofx[p] = fxp;
+    ofy[p] = fyp;
+    // The contact point is the midpoint of p_i and p_j; (p_j - p_i) is parallel to F, so the
+    // lever arm reduces to s u_i for i and t u_j for j.
+    oti[p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
+    otj[p] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
+    ok[p] = 1.5 * esd * sh;
+    oh[p] = h * inv_d;
+  }
+
+  // Gather: thread t owns cells [n t / T, n (t+1) / T) and adds their terms in pair order.
+#pragma omp parallel
+  {
+    const std::size_t nt = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+    const std::uint32_t lo = static_cast<std::uint32_t>(n * t / nt);
+    const std::uint32_t hi = static_cast<std::uint32_t>(n * (t + 1) / nt);
+    double* __restrict gfx = fx.data();
+    double* __restrict gfy = fy.data();
+    double* __restrict gt = torque.data();
+    double* __restrict gk = stiffness.data();
+    for (std::size_t p = 0; p < np; ++p) {
+      const std::uint32_t i = pi[p], j = pj[p];
+      if (i >= lo && i < hi) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; }
+      if (j >= lo && j < hi) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += otj[p]; gk[j] += ok[p]; }
+    }
+  }
+
+  if (wall.enabled) {
+    for (std::size_t k = 0; k < n; ++k) {
+      const double a = 0.5 * len[k] - half_d;
+      // Parameter of the lowest axis point, blended to the centre for a near-horizontal rod.
+      const double s = -a * std::clamp(uy[k] * 100.0, -1.0, 1.0);
+      const double low = y[k] + s * uy[k];
+      const double h = std::max(half_d - (low - wall.y), 0.0);
+      if (h <= 0) continue;
+      const double sh = std::sqrt(h);
+      const double f = esd * h * sh;
+      fy[k] += f;
+      torque[k] += s * ux[k] * f;
+      stiffness[k] += 1.5 * esd * sh;
+    }
+  }
+
+  // Overlap statistics over touching pairs, in fixed blocks.
+  const std::size_t nblocks = (np + kStatBlock - 1) / kStatBlock;
+  std::vector<double> bsum(nblocks, 0.0), bmax(nblocks, 0.0);
+  std::vector<std::int64_t> bcount(nblocks, 0);
+#pragma omp parallel for schedule(static)
+  for (std::size_t b = 0; b < nblocks; ++b) {
+    double s = 0, m = 0;
+    std::int64_t k = 0;
+    const std::size_t end = std::min(np, (b + 1) * kStatBlock);
+    for (std::size_t p = b * kStatBlock; p < end; ++p) {
+      if (oh[p] > 0) { s += oh[p]; m = std::max(m, oh[p]); ++k; }
+    }
+    bsum[b] = s; bmax[b] = m; bcount[b] = k;
+  }
+  ContactStats st;
+  for (std::size_t b = 0; b < nblocks; ++b) {
+    st.sum_overlap += bsum[b];
+    st.max_overlap = std::max(st.max_overlap, bmax[b]);
+    st.contacts += bcount[b];
+  }
+  return st;
+}
+
+}  // namespace colony

@@ -1,0 +1,48 @@
+// Hertzian rod-rod contacts: F = E d^(1/2) h^(3/2) along the line of closest approach.
+//
+// Each pair in the neighbour list is evaluated once into per-pair buffers (a loop with no
+// scatter, so it vectorises and splits across threads freely), then gathered per cell. The
+// gather gives each thread a fixed range of cells and adds a cell's pair terms in pair order,
+// so the sums are bit-identical for any thread count, without atomics.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "engine/cells.hpp"
+#include "engine/neighbour_list.hpp"
+
+namespace colony {
+
+struct ContactStats {
+  double max_overlap = 0;     // largest h/d over touching pairs
+  double sum_overlap = 0;     // sum of h/d over touching pairs
+  std::int64_t contacts = 0;  // touching pairs
+  double mean_overlap() const { return contacts > 0 ? sum_overlap / contacts : 0.0; }
+};
+
+// Force on cell i from a flat wall y = y_wall below it (strip2d's backing), Hertz law, acting
+// at the lowest point of the axis (blended to the centre as the rod turns horizontal).
+struct Wall {
+  bool enabled = false;
+  double y = 0;  // um
+};
+
+class HertzContacts {
+ public:
+  // Fills fx, fy (force, Pa um^2), torque (Pa um^3) and stiffness (sum over contacts of
+  // dF/dh, Pa um) for every cell. period_x > 0 for a periodic x direction.
+  ContactStats compute(const Cells& cells, const NeighbourList& list, double period_x,
+                       double E, double diameter, const Wall& wall);
+
+  std::vector<double> fx, fy, torque, stiffness;
+
+  // Per-pair terms of the last compute (for tests of Newton's third law and torque balance).
+  const std::vector<double>& pair_fx() const { return pfx_; }
+  const std::vector<double>& pair_fy() const { return pfy_; }
+
+ private:
+  std::vector<double> pfx_, pfy_, pti_, ptj_, pk_, ph_;
+};
+
+}  // namespace colony

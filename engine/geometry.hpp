@@ -1,0 +1,51 @@
+// Closest points of two segments in 2D: the geometric core of the rod contact model.
+//
+// A rod (spherocylinder) of diameter d has an axis segment r +- a u, a = (l - d)/2. Two rods
+// touch when the distance between their axis segments is below d. The routine below is the
+// clamped two-pass solution (Ericson, Real-Time Collision Detection, 5.1.9) with one change:
+// for nearly parallel axes, whose closest pair is not unique, it blends continuously towards
+// the midpoint of the overlapping interval, so that the contact point (and the torque) does
+// not jump between end points as two rods pass through parallel (docs/MODEL_NOTES.md).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+namespace colony {
+
+struct SegmentPair {
+  double s;   // parameter on segment i, in [-a_i, a_i] (um)
+  double t;   // parameter on segment j, in [-a_j, a_j] (um)
+  double dx;  // p_i - p_j, x (um)
+  double dy;  // p_i - p_j, y (um)
+};
+
+// Below this value of sin^2(angle) the parallel-midpoint blend starts (angle ~ 1e-2 rad).
+inline constexpr double kParallelBlendSin2 = 1e-4;
+
+inline double clamp_sym(double v, double a) { return std::min(std::max(v, -a), a); }
+
+// Segment i: centre (0,0) + offset (dx, dy) = r_i - r_j; axis (uix, uiy), half-length ai.
+// Segment j: centre at the origin, axis (ujx, ujy), half-length aj. Axes are unit vectors.
+// Inline and branch-free so that the pair loop vectorises.
+inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, double uiy,
+                                              double ai, double ujx, double ujy, double aj) {
+  const double b = uix * ujx + uiy * ujy;   // cos(angle)
+  const double e = uix * dx + uiy * dy;     // u_i . (r_i - r_j)
+  const double f = ujx * dx + ujy * dy;     // u_j . (r_i - r_j)
+  const double denom = 1.0 - b * b;         // sin^2(angle) >= 0
+  // General (non-parallel) stationary point of |r_i + s u_i - r_j - t u_j|^2 along s.
+  const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
+  // Parallel limit: midpoint of the part of i's axis that j's axis projects onto.
+  const double reach = std::fabs(b) * aj;
+  const double lo = std::max(-ai, -e - reach);
+  const double hi = std::min(ai, -e + reach);
+  const double s_par = 0.5 * (lo + hi);
+  const double w = std::min(denom * (1.0 / kParallelBlendSin2), 1.0);
+  double s = clamp_sym(w * s_gen + (1.0 - w) * s_par, ai);
+  const double t = clamp_sym(f + b * s, aj);
+  s = clamp_sym(b * t - e, ai);
+  return {s, t, dx + s * uix - t * ujx, dy + s * uiy - t * ujy};
+}
+
+}  // namespace colony

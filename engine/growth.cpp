@@ -1,0 +1,78 @@
+#include "engine/growth.hpp"
+
+#include <cmath>
+
+#include "engine/rng.hpp"
+
+namespace colony {
+
+double division_length(const PhysicsParams& p, std::uint64_t seed, std::int64_t id) {
+  const double xi = random_symmetric(seed, RngStream::DivisionLength, static_cast<std::uint64_t>(id));
+  return p.l_max() * (1.0 + p.division_noise * xi);
+}
+
+GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt) {
+  const std::size_t n = c.size();
+  stencils_.resize(n);
+  c_.resize(n);
+  demand_.resize(n);
+  GrowthStep out;
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c.frozen[i]) { c_[i] = 0; demand_[i] = 0; continue; }
+    stencils_[i] = field.stencil(c.x[i], c.y[i]);
+    c_[i] = field.sample(stencils_[i]);
+    demand_[i] = p.k * p.monod(c_[i]) * c.mass[i] * dt;
+  }
+  field.take_uptake(stencils_, demand_, granted_);
+  const double yield = p.phi / p.k;  // biomass per unit nutrient
+  const double d = p.diameter;
+  double made = 0, taken = 0, rate = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c.frozen[i]) continue;
+    const double dm = yield * granted_[i];
+    c.mass[i] += dm;
+    c.length[i] = rod_length_from_area(c.mass[i], d);
+    made += dm;
+    taken += granted_[i];
+    rate += p.monod(c_[i]) * c.mass[i];
+  }
+  out.biomass_made = made;
+  out.nutrient_taken = taken;
+  out.growth_rate_sum = rate;
+  return out;
+}
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> Growth::divide(Cells& c, const PhysicsParams& p,
+                                                                   std::uint64_t seed,
+                                                                   std::int64_t& next_id) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> out;
+  const std::size_t n = c.size();
+  const double d = p.diameter;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c.frozen[i] || c.length[i] < c.div_length[i]) continue;
+    const double m = 0.5 * c.mass[i];
+    const double ld = rod_length_from_area(m, d);
+    // Tips where the mother's tips were: centres at -+ (l - l_d)/2 along the axis.
+    const double off = 0.5 * (c.length[i] - ld);
+    const double x = c.x[i], y = c.y[i], ux = c.ux[i], uy = c.uy[i];
+    const std::int64_t id_a = next_id++, id_b = next_id++;
+    auto turned = [&](std::int64_t id, double& vx, double& vy) {
+      const double eps = p.division_angle_noise *
+                         random_symmetric(seed, RngStream::DivisionAngle, static_cast<std::uint64_t>(id));
+      const double cs = std::cos(eps), sn = std::sin(eps);
+      vx = cs * ux - sn * uy;
+      vy = sn * ux + cs * uy;
+    };
+    double ax, ay, bx, by;
+    turned(id_a, ax, ay);
+    turned(id_b, bx, by);
+    c.x[i] = x - off * ux; c.y[i] = y - off * uy; c.ux[i] = ax; c.uy[i] = ay;
+    c.length[i] = ld; c.mass[i] = m; c.id[i] = id_a; c.div_length[i] = division_length(p, seed, id_a);
+    c.add(x + off * ux, y + off * uy, bx, by, ld, m, division_length(p, seed, id_b), id_b);
+    out.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(c.size() - 1));
+  }
+  return out;
+}
+
+}  // namespace colony

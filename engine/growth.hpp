@@ -1,0 +1,46 @@
+// Growth, nutrient uptake and division of cells.
+//
+// Growth is dm/dt = phi f(c) m and uptake k f(c) m (Monod f). Per step each mobile cell asks the
+// nutrient grid for k f(c_i) m_i dt and grows by (phi / k) times what it was granted, so the
+// biomass made equals (phi / k) x nutrient used to rounding, even when a grid cell runs dry.
+#pragma once
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "engine/cells.hpp"
+#include "engine/config.hpp"
+#include "engine/nutrient_field.hpp"
+
+namespace colony {
+
+struct GrowthStep {
+  double biomass_made = 0;    // um^2
+  double nutrient_taken = 0;  // c um^2
+  double growth_rate_sum = 0; // sum of f(c_i) m_i over mobile cells, um^2 (active-layer measure)
+};
+
+class Growth {
+ public:
+  // Samples c at every cell (into `c_at_cell`, 0 for frozen cells), takes the uptake from the
+  // field and grows the mobile cells over dt (h).
+  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt);
+
+  // Divides every cell whose length reached its division length. Daughter A keeps the index,
+  // daughter B is appended; both get fresh ids. Returns (index A, index B) per division.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> divide(Cells& cells, const PhysicsParams& p,
+                                                             std::uint64_t seed,
+                                                             std::int64_t& next_id);
+
+  const std::vector<double>& c_at_cell() const { return c_; }
+
+ private:
+  std::vector<NutrientField::Stencil> stencils_;
+  std::vector<double> c_, demand_, granted_;
+};
+
+// Division length of a newborn cell with this id: l_max (1 + sigma xi), xi ~ U[-1, 1].
+double division_length(const PhysicsParams& p, std::uint64_t seed, std::int64_t id);
+
+}  // namespace colony

@@ -1,0 +1,323 @@
+#include "engine/h5_writer.hpp"
+
+#include <hdf5.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace colony {
+
+namespace {
+
+void check(herr_t r, const char* what) {
+  if (r < 0) throw std::runtime_error(std::string("HDF5: ") + what + " failed");
+}
+hid_t checked(hid_t id, const char* what) {
+  if (id < 0) throw std::runtime_error(std::string("HDF5: ") + what + " failed");
+  return id;
+}
+
+hid_t untimed(hid_t cls) {
+  hid_t p = checked(H5Pcreate(cls), "H5Pcreate");
+  check(H5Pset_obj_track_times(p, false), "H5Pset_obj_track_times");
+  return p;
+}
+
+hid_t make_group(hid_t loc, const std::string& name) {
+  if (H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0)
+    return checked(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), "H5Gopen2");
+  hid_t lcpl = checked(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate");
+  H5Pset_create_intermediate_group(lcpl, 1);
+  hid_t gcpl = untimed(H5P_GROUP_CREATE);
+  hid_t g = checked(H5Gcreate2(loc, name.c_str(), lcpl, gcpl, H5P_DEFAULT), "H5Gcreate2");
+  H5Pclose(gcpl);
+  H5Pclose(lcpl);
+  return g;
+}
+
+void write_string_attr(hid_t loc, const char* name, const std::string& v) {
+  if (H5Aexists(loc, name) > 0) H5Adelete(loc, name);
+  hid_t t = H5Tcopy(H5T_C_S1);
+  H5Tset_size(t, std::max<std::size_t>(v.size(), 1));
+  H5Tset_strpad(t, H5T_STR_NULLPAD);
+  hid_t s = H5Screate(H5S_SCALAR);
+  hid_t a = checked(H5Acreate2(loc, name, t, s, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2");
+  check(H5Awrite(a, t, v.empty() ? "" : v.data()), "H5Awrite");
+  H5Aclose(a); H5Sclose(s); H5Tclose(t);
+}
+
+template <class T>
+void write_array_attr(hid_t loc, const char* name, hid_t type, const std::vector<T>& v) {
+  hsize_t n = v.size();
+  hid_t s = H5Screate_simple(1, &n, nullptr);
+  hid_t a = checked(H5Acreate2(loc, name, type, s, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2");
+  check(H5Awrite(a, type, v.data()), "H5Awrite");
+  H5Aclose(a); H5Sclose(s);
+}
+
+void write_string_dataset(hid_t loc, const char* name, const std::string& v) {
+  hid_t t = H5Tcopy(H5T_C_S1);
+  H5Tset_size(t, std::max<std::size_t>(v.size(), 1));
+  hid_t s = H5Screate(H5S_SCALAR);
+  hid_t dcpl = untimed(H5P_DATASET_CREATE);
+  hid_t d = checked(H5Dcreate2(loc, name, t, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+  check(H5Dwrite(d, t, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.empty() ? "" : v.data()), "H5Dwrite");
+  H5Dclose(d); H5Pclose(dcpl); H5Sclose(s); H5Tclose(t);
+}
+
+template <class T>
+void write_1d(hid_t loc, const char* name, hid_t type, const std::vector<T>& v) {
+  hsize_t n = v.size();
+  hid_t s = H5Screate_simple(1, &n, nullptr);
+  hid_t dcpl = untimed(H5P_DATASET_CREATE);
+  hid_t d = checked(H5Dcreate2(loc, name, type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+  if (n > 0) check(H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), "H5Dwrite");
+  H5Dclose(d); H5Pclose(dcpl); H5Sclose(s);
+}
+
+// An extendible dataset of `rank` dimensions (first: frames) with chunking and a fill value.
+hid_t make_extendible(hid_t loc, const char* name, hid_t type, int rank, const hsize_t* chunk,
+                      const void* fill) {
+  hsize_t zero[3] = {0, 0, 0};
+  hsize_t maxd[3] = {H5S_UNLIMITED, H5S_UNLIMITED, H5S_UNLIMITED};
+  if (rank == 3) maxd[2] = 2;
+  hsize_t cur[3] = {0, 0, rank == 3 ? 2u : 0u};
+  hid_t s = H5Screate_simple(rank, rank == 3 ? cur : zero, maxd);
+  hid_t dcpl = untimed(H5P_DATASET_CREATE);
+  check(H5Pset_chunk(dcpl, rank, chunk), "H5Pset_chunk");
+  if (fill) check(H5Pset_fill_value(dcpl, type, fill), "H5Pset_fill_value");
+  hid_t d = checked(H5Dcreate2(loc, name, type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+  H5Pclose(dcpl);
+  H5Sclose(s);
+  return d;
+}
+
+void append_scalar(hid_t d, hid_t type, hsize_t at, const void* v) {
+  hsize_t n = at + 1;
+  check(H5Dset_extent(d, &n), "H5Dset_extent");
+  hid_t fs = H5Dget_space(d);
+  hsize_t one = 1;
+  H5Sselect_hyperslab(fs, H5S_SELECT_SET, &at, nullptr, &one, nullptr);
+  hid_t ms = H5Screate_simple(1, &one, nullptr);
+  check(H5Dwrite(d, type, ms, fs, H5P_DEFAULT, v), "H5Dwrite");
+  H5Sclose(ms);
+  H5Sclose(fs);
+}
+
+std::atomic<unsigned> tmp_counter{0};
+
+}  // namespace
+
+struct ResultWriter::Series {
+  hid_t group = -1, step = -1, time = -1, value = -1;
+  hid_t type = -1;
+  int rank = 1;      // of value: 1 (frame), 2 (frame, cell), 3 (frame, cell, 2)
+  hsize_t frames = 0;
+  hsize_t width = 0;  // current extent along the cell dimension
+};
+
+ResultWriter::ResultWriter(std::string final_path) : final_path_(std::move(final_path)) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  tmp_path_ = final_path_ + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(tmp_counter++);
+  hid_t fcpl = H5Pcreate(H5P_FILE_CREATE);
+  file_ = H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT);
+  H5Pclose(fcpl);
+  if (file_ < 0) throw std::runtime_error("cannot create result file " + tmp_path_);
+}
+
+ResultWriter::~ResultWriter() {
+  for (auto& [name, s] : series_) {
+    H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
+    delete s;
+  }
+  if (file_ >= 0) H5Fclose(static_cast<hid_t>(file_));
+  if (!committed_) std::remove(tmp_path_.c_str());
+}
+
+void ResultWriter::write_metadata(const RunConfig& config, double period_x) {
+  const hid_t f = static_cast<hid_t>(file_);
+  hid_t h5md = make_group(f, "h5md");
+  write_array_attr(h5md, "version", H5T_NATIVE_INT, std::vector<int>{1, 1});
+  hid_t author = make_group(h5md, "author");
+  write_string_attr(author, "name", "colony");
+  hid_t creator = make_group(h5md, "creator");
+  write_string_attr(creator, "name", "colony");
+  write_string_attr(creator, "version", "0.1.0");
+  H5Gclose(creator); H5Gclose(author); H5Gclose(h5md);
+
+  hid_t box = make_group(f, "particles/cells/box");
+  write_array_attr(box, "dimension", H5T_NATIVE_INT, std::vector<int>{2});
+  {
+    // H5MD stores the boundary as a string array.
+    const char* b0 = period_x > 0 ? "periodic" : "none";
+    const char* vals[2] = {b0, "none"};
+    hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, 9);
+    char buf[2][9] = {};
+    for (int k = 0; k < 2; ++k) std::snprintf(buf[k], 9, "%s", vals[k]);
+    hsize_t n = 2;
+    hid_t s = H5Screate_simple(1, &n, nullptr);
+    hid_t a = H5Acreate2(box, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, t, buf);
+    H5Aclose(a); H5Sclose(s); H5Tclose(t);
+  }
+  write_1d(box, "edges", H5T_NATIVE_DOUBLE, std::vector<double>{period_x, 0.0});
+  H5Gclose(box);
+
+  hid_t par = make_group(f, "parameters");
+  write_string_dataset(par, "spec", config.spec_json);
+  write_string_dataset(par, "resolved_spec", config.resolved_spec_json);
+  write_string_attr(par, "scene", scene_name(config.scene));
+  H5Gclose(par);
+  write_string_attr(f, "status", "running");
+}
+
+ResultWriter::Series& ResultWriter::series(const std::string& group, int rank, std::int64_t type,
+                                           double fill) {
+  auto it = series_.find(group);
+  if (it != series_.end()) return *it->second;
+  auto* s = new Series;
+  s->rank = rank;
+  s->type = static_cast<hid_t>(type);
+  s->group = make_group(static_cast<hid_t>(file_), group);
+  const hsize_t chunk1 = 256;
+  s->step = make_extendible(s->group, "step", H5T_NATIVE_INT64, 1, &chunk1, nullptr);
+  s->time = make_extendible(s->group, "time", H5T_NATIVE_DOUBLE, 1, &chunk1, nullptr);
+  const hsize_t chunk[3] = {rank == 1 ? 256u : 1u, 4096, 2};
+  if (s->type == H5T_NATIVE_INT64) {
+    const std::int64_t f = static_cast<std::int64_t>(fill);
+    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &f);
+  } else if (s->type == H5T_NATIVE_UINT8) {
+    const std::uint8_t f = static_cast<std::uint8_t>(fill);
+    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &f);
+  } else {
+    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &fill);
+  }
+  series_[group] = s;
+  return *s;
+}
+
+void ResultWriter::append_frame(Series& s, std::int64_t step, double time, const void* data,
+                                std::size_t n, std::size_t components) {
+  append_scalar(s.step, H5T_NATIVE_INT64, s.frames, &step);
+  append_scalar(s.time, H5T_NATIVE_DOUBLE, s.frames, &time);
+  if (s.rank == 1) {
+    append_scalar(s.value, s.type, s.frames, data);
+  } else {
+    s.width = std::max<hsize_t>(s.width, n);
+    hsize_t ext[3] = {s.frames + 1, s.width, components};
+    check(H5Dset_extent(s.value, ext), "H5Dset_extent");
+    if (n > 0) {
+      hid_t fs = H5Dget_space(s.value);
+      hsize_t start[3] = {s.frames, 0, 0}, count[3] = {1, n, components};
+      H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, nullptr, count, nullptr);
+      hid_t ms = H5Screate_simple(s.rank, count, nullptr);
+      check(H5Dwrite(s.value, s.type, ms, fs, H5P_DEFAULT, data), "H5Dwrite");
+      H5Sclose(ms);
+      H5Sclose(fs);
+    }
+  }
+  ++s.frames;
+}
+
+void ResultWriter::append_observables(const Metrics& m) {
+  auto put = [&](const char* name, double v) {
+    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_DOUBLE, 0.0);
+    append_frame(s, m.step, m.time, &v, 1, 1);
+  };
+  auto put_int = [&](const char* name, std::int64_t v) {
+    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_INT64, 0.0);
+    append_frame(s, m.step, m.time, &v, 1, 1);
+  };
+  put_int("cells", m.cells);
+  put_int("frozen_cells", m.frozen_cells);
+  put("biomass", m.biomass);
+  put("nutrient_consumed", m.nutrient_consumed);
+  put("front_position", m.front_position);
+  put("roughness", m.roughness);
+  put("width", m.width);
+  put("speed", m.speed);
+  put("max_overlap", m.max_overlap);
+  put("mean_overlap", m.mean_overlap);
+  put("packing_fraction", m.packing_fraction);
+  put("active_layer_width", m.active_layer_width);
+  put("dt", m.dt);
+}
+
+void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, double period_x) {
+  const std::size_t n = c.size();
+  std::vector<double> pos(2 * n), ori(2 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double x = c.x[i];
+    if (period_x > 0) x -= period_x * std::floor(x / period_x);
+    pos[2 * i] = x; pos[2 * i + 1] = c.y[i];
+    ori[2 * i] = c.ux[i]; ori[2 * i + 1] = c.uy[i];
+  }
+  append_frame(series("particles/cells/position", 3, H5T_NATIVE_DOUBLE, 0.0), step, time, pos.data(), n, 2);
+  append_frame(series("particles/cells/orientation", 3, H5T_NATIVE_DOUBLE, 0.0), step, time, ori.data(), n, 2);
+  append_frame(series("particles/cells/length", 2, H5T_NATIVE_DOUBLE, 0.0), step, time, c.length.data(), n, 1);
+  append_frame(series("particles/cells/id", 2, H5T_NATIVE_INT64, -1.0), step, time, c.id.data(), n, 1);
+  append_frame(series("particles/cells/frozen", 2, H5T_NATIVE_UINT8, 0.0), step, time, c.frozen.data(), n, 1);
+}
+
+void ResultWriter::append_nutrient(std::int64_t step, double time, const NutrientField& field) {
+  const hid_t f = static_cast<hid_t>(file_);
+  hid_t g = make_group(f, "fields/nutrient/frames");
+  char name[32];
+  std::snprintf(name, sizeof name, "%06lld", static_cast<long long>(nutrient_frames_));
+  hsize_t dims[2] = {static_cast<hsize_t>(field.ny()), static_cast<hsize_t>(field.nx())};
+  hid_t s = H5Screate_simple(2, dims, nullptr);
+  hid_t dcpl = untimed(H5P_DATASET_CREATE);
+  hid_t d = checked(H5Dcreate2(g, name, H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+  check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, field.values().data()), "H5Dwrite");
+  write_array_attr(d, "origin", H5T_NATIVE_DOUBLE, std::vector<double>{field.x_lo(), field.y_lo()});
+  write_array_attr(d, "spacing", H5T_NATIVE_DOUBLE, std::vector<double>{field.spacing()});
+  write_array_attr(d, "step", H5T_NATIVE_INT64, std::vector<std::int64_t>{step});
+  write_array_attr(d, "time", H5T_NATIVE_DOUBLE, std::vector<double>{time});
+  H5Dclose(d); H5Pclose(dcpl); H5Sclose(s); H5Gclose(g);
+  Series& ser = series("fields/nutrient/index", 1, H5T_NATIVE_INT64, 0.0);
+  append_frame(ser, step, time, &nutrient_frames_, 1, 1);
+  ++nutrient_frames_;
+}
+
+void ResultWriter::write_timing(const std::vector<std::pair<std::string, double>>& figures) {
+  hid_t g = make_group(static_cast<hid_t>(file_), "timing");
+  for (const auto& [name, v] : figures) {
+    if (H5Lexists(g, name.c_str(), H5P_DEFAULT) > 0) H5Ldelete(g, name.c_str(), H5P_DEFAULT);
+    hid_t s = H5Screate(H5S_SCALAR);
+    hid_t d = checked(H5Dcreate2(g, name.c_str(), H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), "H5Dcreate2");
+    H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &v);
+    H5Dclose(d);
+    H5Sclose(s);
+  }
+  H5Gclose(g);
+}
+
+void ResultWriter::set_status(const std::string& status, const std::string& message) {
+  write_string_attr(static_cast<hid_t>(file_), "status", status);
+  write_string_attr(static_cast<hid_t>(file_), "message", message);
+}
+
+void ResultWriter::commit() {
+  for (auto& [name, s] : series_) {
+    H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
+    delete s;
+  }
+  series_.clear();
+  check(H5Fclose(static_cast<hid_t>(file_)), "H5Fclose");
+  file_ = -1;
+  // Durable before it becomes visible under the final name.
+  if (int fd = ::open(tmp_path_.c_str(), O_RDONLY); fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  if (std::rename(tmp_path_.c_str(), final_path_.c_str()) != 0)
+    throw std::runtime_error("cannot rename " + tmp_path_ + " to " + final_path_);
+  committed_ = true;
+}
+
+}  // namespace colony

@@ -1,0 +1,64 @@
+// The result file: HDF5 laid out after H5MD 1.1.
+//
+//   /h5md                       version, author, creator
+//   /particles/cells/box        dimension, boundary (periodic strip or open plane), edges
+//   /particles/cells/{position,orientation,length,id,frozen}/{step,time,value}
+//                               value is (frame, cell, [2]); the cell count grows, so later
+//                               columns of early frames hold the fill value (id = -1)
+//   /observables/NAME/{step,time,value}
+//   /fields/nutrient/{step,time}, /fields/nutrient/frames/NNNNNN (ny, nx) with attributes
+//                               origin (um), spacing (um), step, time
+//   /parameters/spec, /parameters/resolved_spec   JSON text
+//   /timing                     wall-clock figures only (never in /observables or /particles)
+//   root attributes status (successful, unstable, cancelled), message
+//
+// Objects are created without modification times, so two runs of one spec give equal datasets
+// outside /timing. The file is written under a temporary name and renamed by commit(); a writer
+// destroyed without commit removes its temporary, so no half file ever has the final name.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "engine/cells.hpp"
+#include "engine/config.hpp"
+#include "engine/measurements.hpp"
+#include "engine/nutrient_field.hpp"
+
+namespace colony {
+
+class ResultWriter {
+ public:
+  explicit ResultWriter(std::string final_path);
+  ~ResultWriter();
+  ResultWriter(const ResultWriter&) = delete;
+  ResultWriter& operator=(const ResultWriter&) = delete;
+
+  void write_metadata(const RunConfig& config, double period_x);
+  void append_observables(const Metrics& m);
+  void append_cells(std::int64_t step, double time, const Cells& cells, double period_x);
+  void append_nutrient(std::int64_t step, double time, const NutrientField& field);
+  void write_timing(const std::vector<std::pair<std::string, double>>& figures);
+  void set_status(const std::string& status, const std::string& message);
+  void commit();
+
+  const std::string& final_path() const { return final_path_; }
+  const std::string& temporary_path() const { return tmp_path_; }
+
+ private:
+  struct Series;  // one H5MD time-dependent element: step, time, value
+  Series& series(const std::string& group, int rank, std::int64_t type, double fill);
+  void append_frame(Series& s, std::int64_t step, double time, const void* data, std::size_t n,
+                    std::size_t components);
+
+  std::string final_path_, tmp_path_;
+  std::int64_t file_ = -1;
+  std::map<std::string, Series*> series_;
+  std::int64_t nutrient_frames_ = 0;
+  bool committed_ = false;
+};
+
+}  // namespace colony

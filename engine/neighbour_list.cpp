@@ -1,0 +1,213 @@
+#include "engine/neighbour_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "engine/geometry.hpp"
+
+namespace colony {
+
+namespace {
+
+struct Grid {
+  double x0 = 0, y0 = 0, bin_x = 1, bin_y = 1;
+  int nx = 1, ny = 1;
+  bool periodic = false;
+
+  int bx(double x) const {
+    int b = static_cast<int>(std::floor((x - x0) / bin_x));
+    if (periodic) { b %= nx; if (b < 0) b += nx; }
+    return std::clamp(b, 0, nx - 1);
+  }
+  int by(double y) const {
+    return std::clamp(static_cast<int>(std::floor((y - y0) / bin_y)), 0, ny - 1);
+  }
+};
+
+Grid make_grid(const Cells& c, double period_x, double bin) {
+  Grid g;
+  double xmin = 0, xmax = 0, ymin = 0, ymax = 0;
+  if (c.size() > 0) {
+    xmin = xmax = c.x[0];
+    ymin = ymax = c.y[0];
+  }
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    xmin = std::min(xmin, c.x[k]); xmax = std::max(xmax, c.x[k]);
+    ymin = std::min(ymin, c.y[k]); ymax = std::max(ymax, c.y[k]);
+  }
+  g.y0 = ymin;
+  g.bin_y = bin;
+  g.ny = static_cast<int>((ymax - ymin) / bin) + 1;
+  if (period_x > 0) {
+    g.periodic = true;
+    g.x0 = 0;
+    g.nx = static_cast<int>(period_x / bin);
+    // With fewer than 3 columns a wrapped stencil would visit a column twice: use one column
+    // (the minimum image in the distance test then finds the right partner).
+    if (g.nx < 3) g.nx = 1;
+    g.bin_x = period_x / g.nx;
+  } else {
+    g.x0 = xmin;
+    g.bin_x = bin;
+    g.nx = static_cast<int>((xmax - xmin) / bin) + 1;
+  }
+  return g;
+}
+
+inline double wrap(double dx, double period_x) {
+  return period_x > 0 ? dx - period_x * std::nearbyint(dx / period_x) : dx;
+}
+
+double max_cell_length(const Cells& c) {
+  double l = 0;
+  for (double v : c.length) l = std::max(l, v);
+  return l;
+}
+
+inline double point_segment_distance(double px, double py, double ax, double ay, double bx,
+                                     double by) {
+  const double ex = bx - ax, ey = by - ay;
+  const double len2 = ex * ex + ey * ey;
+  double t = len2 > 0 ? ((px - ax) * ex + (py - ay) * ey) / len2 : 0.0;
+  t = std::min(std::max(t, 0.0), 1.0);
+  const double qx = ax + t * ex - px, qy = ay + t * ey - py;
+  return std::sqrt(qx * qx + qy * qy);
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double bin,
+                                         const std::vector<std::uint8_t>& keep) {
+  const Grid g = make_grid(c, period_x, bin);
+  const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
+  std::vector<std::uint32_t> count(nbins + 1, 0), key(c.size());
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
+    if (keep[k]) ++count[key[k] + 1];
+  }
+  for (std::size_t b = 0; b < nbins; ++b) count[b + 1] += count[b];
+  std::vector<std::uint32_t> perm(count[nbins]);
+  for (std::size_t k = 0; k < c.size(); ++k)
+    if (keep[k]) perm[count[key[k]]++] = static_cast<std::uint32_t>(k);
+  return perm;
+}
+
+void NeighbourList::build(const Cells& c, double period_x, double diameter, double skin) {
+  skin_ = skin;
+  diameter_ = diameter;
+  ++builds_;
+  const std::size_t n = c.size();
+  ref_x0_.resize(n); ref_y0_.resize(n); ref_x1_.resize(n); ref_y1_.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const double a = 0.5 * (c.length[k] - diameter);
+    ref_x0_[k] = c.x[k] - a * c.ux[k]; ref_y0_[k] = c.y[k] - a * c.uy[k];
+    ref_x1_[k] = c.x[k] + a * c.ux[k]; ref_y1_[k] = c.y[k] + a * c.uy[k];
+  }
+  i_.clear(); j_.clear();
+  if (n < 2) return;
+
+  // Two cells can touch only if their centres are closer than (l_i + l_j)/2 (+ skin).
+  const double bin = max_cell_length(c) + skin;
+  const Grid g = make_grid(c, period_x, bin);
+  const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
+  std::vector<std::uint32_t> start(nbins + 1, 0), members(n), key(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
+    ++start[key[k] + 1];
+  }
+  for (std::size_t b = 0; b < nbins; ++b) start[b + 1] += start[b];
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t k = 0; k < n; ++k) members[fill[key[k]]++] = static_cast<std::uint32_t>(k);
+  }
+
+  const double reach = diameter + skin;
+  auto consider = [&](std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& oi,
+                      std::vector<std::uint32_t>& oj) {
+    if (c.frozen[a] && c.frozen[b]) return;
+    const double dx = wrap(c.x[a] - c.x[b], period_x), dy = c.y[a] - c.y[b];
+    const double rc = 0.5 * (c.length[a] + c.length[b]) + skin;
+    if (dx * dx + dy * dy >= rc * rc) return;
+    const double aa = 0.5 * (c.length[a] - diameter), ab = 0.5 * (c.length[b] - diameter);
+    const SegmentPair sp =
+        closest_points_on_segments(dx, dy, c.ux[a], c.uy[a], aa, c.ux[b], c.uy[b], ab);
+    if (sp.dx * sp.dx + sp.dy * sp.dy >= reach * reach) return;
+    oi.push_back(a);
+    oj.push_back(b);
+  };
+
+  // Half stencil: own bin (later members), east, and the three bins of the next row.
+  static constexpr int kStencil[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
+  row_i_.resize(g.ny); row_j_.resize(g.ny);
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int ry = 0; ry < g.ny; ++ry) {
+    auto& oi = row_i_[ry];
+    auto& oj = row_j_[ry];
+    oi.clear(); oj.clear();
+    for (int rx = 0; rx < g.nx; ++rx) {
+      const std::size_t b0 = static_cast<std::size_t>(ry) * g.nx + rx;
+      for (std::uint32_t p = start[b0]; p < start[b0 + 1]; ++p) {
+        const std::uint32_t a = members[p];
+        for (std::uint32_t q = p + 1; q < start[b0 + 1]; ++q) consider(a, members[q], oi, oj);
+        for (const auto& s : kStencil) {
+          int nx = rx + s[0];
+          const int ny = ry + s[1];
+          if (g.nx == 1 && s[0] != 0) continue;  // one wrapped column: only the row above
+          if (g.periodic) nx = (nx + g.nx) % g.nx;
+          if (nx < 0 || nx >= g.nx || ny >= g.ny) continue;
+          const std::size_t b1 = static_cast<std::size_t>(ny) * g.nx + nx;
+          for (std::uint32_t q = start[b1]; q < start[b1 + 1]; ++q) consider(a, members[q], oi, oj);
+        }
+      }
+    }
+  }
+  // Concatenate in row order: the list (and so every force sum) is the same for any thread count.
+  for (int ry = 0; ry < g.ny; ++ry) {
+    i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
+    j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());
+  }
+}
+
+double NeighbourList::max_drift(const Cells& c) const {
+  const std::size_t n = c.size();
+  double worst = 0;
+#pragma omp parallel for reduction(max : worst) schedule(static)
+  for (std::size_t k = 0; k < n; ++k) {
+    if (c.frozen[k]) continue;
+    const double a = 0.5 * (c.length[k] - diameter_);
+    const double px0 = c.x[k] - a * c.ux[k], py0 = c.y[k] - a * c.uy[k];
+    const double px1 = c.x[k] + a * c.ux[k], py1 = c.y[k] + a * c.uy[k];
+    const double d0 = point_segment_distance(px0, py0, ref_x0_[k], ref_y0_[k], ref_x1_[k], ref_y1_[k]);
+    const double d1 = point_segment_distance(px1, py1, ref_x0_[k], ref_y0_[k], ref_x1_[k], ref_y1_[k]);
+    worst = std::max(worst, std::max(d0, d1));
+  }
+  return worst;
+}
+
+void NeighbourList::add_daughters(
+    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions) {
+  if (divisions.empty()) return;
+  std::uint32_t n_new = 0;
+  for (const auto& [m, d] : divisions) n_new = std::max(n_new, d + 1);
+  daughter_of_.assign(n_new, -1);
+  ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
+  for (const auto& [m, d] : divisions) {
+    daughter_of_[m] = static_cast<std::int32_t>(d);
+    ref_x0_[d] = ref_x0_[m]; ref_y0_[d] = ref_y0_[m];
+    ref_x1_[d] = ref_x1_[m]; ref_y1_[d] = ref_y1_[m];
+  }
+  const std::size_t p0 = i_.size();
+  for (std::size_t p = 0; p < p0; ++p) {
+    const std::int32_t di = daughter_of_[i_[p]], dj = daughter_of_[j_[p]];
+    if (di < 0 && dj < 0) continue;
+    if (di >= 0) { i_.push_back(static_cast<std::uint32_t>(di)); j_.push_back(j_[p]); }
+    if (dj >= 0) { i_.push_back(i_[p]); j_.push_back(static_cast<std::uint32_t>(dj)); }
+    if (di >= 0 && dj >= 0) {
+      i_.push_back(static_cast<std::uint32_t>(di)); j_.push_back(static_cast<std::uint32_t>(dj));
+    }
+  }
+  for (const auto& [m, d] : divisions) { i_.push_back(m); j_.push_back(d); }
+}
+
+}  // namespace colony

@@ -1,0 +1,55 @@
+// Verlet neighbour list with a skin, built from a cell grid in O(N).
+//
+// The list holds every pair whose axis segments were closer than d + skin when it was built
+// (pairs of two frozen cells excepted: they exert no force that moves anything). It stays valid
+// while every cell's current axis lies within skin/2 of the axis it had at the build (its
+// "reference segment"): the capsule of radius skin/2 around a segment is convex, so checking the
+// two end points bounds every point of the axis. Growth (tips extend) counts as drift, and so
+// does division: a daughter lies inside its mother's axis and inherits the mother's reference
+// segment and pairs, so divisions do not force a rebuild (add_daughters).
+#pragma once
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "engine/cells.hpp"
+
+namespace colony {
+
+class NeighbourList {
+ public:
+  // period_x > 0: the x direction is periodic with that period (um).
+  void build(const Cells& cells, double period_x, double diameter, double skin);
+
+  // Largest distance of a mobile cell's end points from its reference segment (um).
+  double max_drift(const Cells& cells) const;
+  bool needs_rebuild(const Cells& cells) const { return max_drift(cells) > 0.5 * skin_; }
+
+  // Each (mother, daughter): the daughter (a new index) was split off the mother, which keeps
+  // its index. Copies the mother's pairs to the daughter and pairs the two.
+  void add_daughters(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions);
+
+  std::size_t pairs() const { return i_.size(); }
+  const std::vector<std::uint32_t>& first() const { return i_; }
+  const std::vector<std::uint32_t>& second() const { return j_; }
+  std::int64_t builds() const { return builds_; }
+  double skin() const { return skin_; }
+
+ private:
+  std::vector<std::uint32_t> i_, j_;
+  // Reference end points per cell (r -+ a u at the build), um.
+  std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
+  double skin_ = 0;
+  double diameter_ = 1;
+  std::int64_t builds_ = 0;
+  std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
+  std::vector<std::int32_t> daughter_of_;                  // scratch for add_daughters
+};
+
+// A permutation that orders cells by grid bin (row-major, bin size `bin` um), keeping only
+// cells with keep[i] != 0. Applied before a build, it keeps neighbours close in memory.
+std::vector<std::uint32_t> spatial_order(const Cells& cells, double period_x, double bin,
+                                         const std::vector<std::uint8_t>& keep);
+
+}  // namespace colony

@@ -1,0 +1,278 @@
+#include "engine/nutrient_field.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace colony {
+
+void NutrientField::init_strip(double width, double spacing, double y_lo, int ny, double c0,
+                               double D) {
+  geometry_ = Geometry::Strip;
+  nx_ = std::max(3, static_cast<int>(std::lround(width / spacing)));
+  h_ = width / nx_;
+  x_lo_ = 0;
+  y_lo_ = y_lo;
+  ny_ = std::max(1, ny);
+  c0_ = c0;
+  D_ = D;
+  c_.assign(static_cast<std::size_t>(nx_) * ny_, c0);
+  initial_ = total();
+  supplied_ = removed_ = 0;
+}
+
+void NutrientField::init_box(double x_lo, double y_lo, int nx, int ny, double spacing, double c0,
+                             double D) {
+  geometry_ = Geometry::Box;
+  nx_ = std::max(1, nx);
+  ny_ = std::max(1, ny);
+  h_ = spacing;
+  x_lo_ = x_lo;
+  y_lo_ = y_lo;
+  c0_ = c0;
+  D_ = D;
+  c_.assign(static_cast<std::size_t>(nx_) * ny_, c0);
+  initial_ = total();
+  supplied_ = removed_ = 0;
+}
+
+NutrientField::Stencil NutrientField::stencil(double x, double y) const {
+  Stencil s;
+  const bool strip = geometry_ == Geometry::Strip;
+  if (y < y_lo_ && strip) {  // behind the window: nutrient long gone
+    for (int k = 0; k < 4; ++k) { s.node[k] = kDepleted; s.w[k] = 0.25; }
+    return s;
+  }
+  const double gx = (x - x_lo_) / h_ - 0.5, gy = (y - y_lo_) / h_ - 0.5;
+  const double fx0 = std::floor(gx), fy0 = std::floor(gy);
+  const double tx = gx - fx0, ty = gy - fy0;
+  const long ix0 = static_cast<long>(fx0), iy0 = static_cast<long>(fy0);
+  const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty};
+  for (int b = 0; b < 2; ++b) {
+    long iy = iy0 + b;
+    for (int a = 0; a < 2; ++a) {
+      long ix = ix0 + a;
+      const int k = 2 * b + a;
+      s.w[k] = wx[a] * wy[b];
+      bool reservoir = false;
+      if (strip) {
+        ix %= nx_;
+        if (ix < 0) ix += nx_;
+        if (iy < 0) iy = 0;  // no-flux face: mirror
+        if (iy >= ny_) reservoir = true;
+      } else {
+        reservoir = ix < 0 || ix >= nx_ || iy < 0 || iy >= ny_;
+      }
+      s.node[k] = reservoir ? kReservoir : static_cast<std::int32_t>(iy * nx_ + ix);
+    }
+  }
+  return s;
+}
+
+double NutrientField::sample(const Stencil& s) const {
+  double c = 0;
+  for (int k = 0; k < 4; ++k) {
+    const std::int32_t n = s.node[k];
+    c += s.w[k] * (n >= 0 ? c_[n] : (n == kReservoir ? c0_ : 0.0));
+  }
+  return c;
+}
+
+void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vector<double>& demand,
+                                std::vector<double>& granted) {
+  const std::size_t n = st.size();
+  const double area = h_ * h_;
+  demand_.assign(c_.size(), 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (demand[i] <= 0) continue;
+    for (int k = 0; k < 4; ++k)
+      if (st[i].node[k] >= 0) demand_[st[i].node[k]] += st[i].w[k] * demand[i];
+  }
+  scale_.resize(c_.size());
+  for (std::size_t a = 0; a < c_.size(); ++a) {
+    const double have = c_[a] * area;
+    scale_[a] = demand_[a] > have ? have / demand_[a] : 1.0;
+  }
+  granted.assign(n, 0.0);
+  double from_reservoir = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (demand[i] <= 0) continue;
+    double g = 0;
+    for (int k = 0; k < 4; ++k) {
+      const std::int32_t a = st[i].node[k];
+      const double part = st[i].w[k] * demand[i];
+      if (a >= 0) {
+        const double take = part * scale_[a];
+        c_[a] -= take / area;
+        g += take;
+      } else if (a == kReservoir) {
+        from_reservoir += part;
+        g += part;
+      }
+    }
+    granted[i] = g;
+  }
+  supplied_ += from_reservoir;
+  for (double& v : c_) v = std::max(v, 0.0);  // rounding only: take <= have by construction
+}
+
+void NutrientField::diffuse(double dt) {
+  const double r = D_ * dt / (h_ * h_);
+  sweep_x(r);
+  sweep_y(r);
+}
+
+// Solves (1 + 2r) c_i - r c_{i-1} - r c_{i+1} = c_i^old along each row. Strip rows are
+// periodic (Sherman-Morrison on the Thomas solve); box rows end on Dirichlet faces at h/2.
+void NutrientField::sweep_x(double r) {
+  const int n = nx_;
+  const double area = h_ * h_;
+  std::vector<double>& cp = work_a_;
+  std::vector<double>& z = work_b_;
+  std::vector<double>& rhs = work_c_;
+  cp.assign(n, 0.0); z.assign(n, 0.0); rhs.assign(n, 0.0);
+  std::vector<double> diag(n, 1 + 2 * r), inv(n);
+  double gamma = 0, vz = 0;
+  const bool periodic = geometry_ == Geometry::Strip;
+  if (periodic) {
+    gamma = -diag[0];
+    diag[0] -= gamma;
+    diag[n - 1] -= r * r / gamma;
+  } else {
+    diag[0] += r;       // 1 + 3r: face at h/2 with coefficient 2r
+    diag[n - 1] += r;
+    if (n == 1) diag[0] = 1 + 4 * r;
+  }
+  // Thomas factorisation (constant over rows).
+  inv[0] = 1 / diag[0];
+  cp[0] = -r * inv[0];
+  for (int i = 1; i < n; ++i) {
+    inv[i] = 1 / (diag[i] + r * cp[i - 1]);
+    cp[i] = -r * inv[i];
+  }
+  auto solve = [&](double* d) {
+    d[0] *= inv[0];
+    for (int i = 1; i < n; ++i) d[i] = (d[i] + r * d[i - 1]) * inv[i];
+    for (int i = n - 2; i >= 0; --i) d[i] -= cp[i] * d[i + 1];
+  };
+  if (periodic) {
+    // z solves B z = u, u = (gamma, 0, ..., 0, -r); v = (1, 0, ..., 0, -r / gamma).
+    z[0] = gamma; z[n - 1] = -r;
+    solve(z.data());
+    vz = z[0] - r / gamma * z[n - 1];
+  }
+  double inflow = 0;
+  for (int iy = 0; iy < ny_; ++iy) {
+    double* row = &c_[static_cast<std::size_t>(iy) * n];
+    if (periodic) {
+      solve(row);
+      const double vy = row[0] - r / gamma * row[n - 1];
+      const double fac = vy / (1 + vz);
+      for (int i = 0; i < n; ++i) row[i] -= fac * z[i];
+    } else {
+      row[0] += 2 * r * c0_;
+      if (n > 1) row[n - 1] += 2 * r * c0_; else row[0] += 2 * r * c0_;
+      solve(row);
+      inflow += 2 * r * (c0_ - row[0]) + 2 * r * (c0_ - row[n - 1]);
+    }
+  }
+  supplied_ += inflow * area;
+}
+
+// Columns, all at once row by row (the inner loop runs along x and vectorises).
+void NutrientField::sweep_y(double r) {
+  const int n = ny_, m = nx_;
+  const double area = h_ * h_;
+  std::vector<double> diag(n, 1 + 2 * r), inv(n), cp(n);
+  if (geometry_ == Geometry::Strip) {
+    diag[0] = 1 + r;  // no-flux face below
+    diag[n - 1] += r; // Dirichlet face above
+    if (n == 1) diag[0] = 1 + 2 * r;
+  } else {
+    diag[0] += r;
+    diag[n - 1] += r;
+    if (n == 1) diag[0] = 1 + 4 * r;
+  }
+  inv[0] = 1 / diag[0];
+  cp[0] = -r * inv[0];
+  for (int i = 1; i < n; ++i) {
+    inv[i] = 1 / (diag[i] + r * cp[i - 1]);
+    cp[i] = -r * inv[i];
+  }
+  const bool bottom_dirichlet = geometry_ == Geometry::Box;
+  double* c = c_.data();
+  auto rowp = [&](int iy) { return c + static_cast<std::size_t>(iy) * m; };
+  for (int ix = 0; ix < m; ++ix) {
+    rowp(n - 1)[ix] += 2 * r * c0_;
+    if (bottom_dirichlet) rowp(0)[ix] += 2 * r * c0_;
+  }
+  {
+    double* d0 = rowp(0);
+    for (int ix = 0; ix < m; ++ix) d0[ix] *= inv[0];
+  }
+  for (int iy = 1; iy < n; ++iy) {
+    double* d = rowp(iy);
+    const double* dp = rowp(iy - 1);
+    const double iv = inv[iy];
+    for (int ix = 0; ix < m; ++ix) d[ix] = (d[ix] + r * dp[ix]) * iv;
+  }
+  for (int iy = n - 2; iy >= 0; --iy) {
+    double* d = rowp(iy);
+    const double* dn = rowp(iy + 1);
+    const double cc = cp[iy];
+    for (int ix = 0; ix < m; ++ix) d[ix] -= cc * dn[ix];
+  }
+  double inflow = 0;
+  const double* top = rowp(n - 1);
+  for (int ix = 0; ix < m; ++ix) inflow += 2 * r * (c0_ - top[ix]);
+  if (bottom_dirichlet) {
+    const double* bot = rowp(0);
+    for (int ix = 0; ix < m; ++ix) inflow += 2 * r * (c0_ - bot[ix]);
+  }
+  supplied_ += inflow * area;
+}
+
+void NutrientField::move_strip(int add, int drop) {
+  if (geometry_ != Geometry::Strip) throw std::logic_error("move_strip on a box field");
+  const double area = h_ * h_;
+  const std::size_t m = static_cast<std::size_t>(nx_);
+  drop = std::clamp(drop, 0, ny_ + std::max(add, 0) - 1);
+  if (add > 0) {
+    c_.resize(c_.size() + m * add, c0_);
+    supplied_ += c0_ * area * static_cast<double>(m * add);
+    ny_ += add;
+  }
+  if (drop > 0) {
+    double gone = 0;
+    for (std::size_t a = 0; a < m * drop; ++a) gone += c_[a];
+    removed_ += gone * area;
+    c_.erase(c_.begin(), c_.begin() + static_cast<std::ptrdiff_t>(m * drop));
+    ny_ -= drop;
+    y_lo_ += drop * h_;
+  }
+}
+
+void NutrientField::extend_box(int margin) {
+  if (geometry_ != Geometry::Box) throw std::logic_error("extend_box on a strip field");
+  if (margin <= 0) return;
+  const int nx = nx_ + 2 * margin, ny = ny_ + 2 * margin;
+  std::vector<double> c(static_cast<std::size_t>(nx) * ny, c0_);
+  for (int iy = 0; iy < ny_; ++iy)
+    for (int ix = 0; ix < nx_; ++ix)
+      c[static_cast<std::size_t>(iy + margin) * nx + ix + margin] =
+          c_[static_cast<std::size_t>(iy) * nx_ + ix];
+  supplied_ += c0_ * h_ * h_ * (static_cast<double>(nx) * ny - static_cast<double>(nx_) * ny_);
+  c_.swap(c);
+  nx_ = nx;
+  ny_ = ny;
+  x_lo_ -= margin * h_;
+  y_lo_ -= margin * h_;
+}
+
+double NutrientField::total() const {
+  double s = 0;
+  for (double v : c_) s += v;
+  return s * h_ * h_;
+}
+
+}  // namespace colony

@@ -1,0 +1,83 @@
+// The nutrient c(x, y) on a uniform cell-centred finite-volume grid.
+//
+//   dc/dt = D lap c - k f(c) rho
+//
+// Uptake is not a field term here: each cell draws k f(c_i) m_i dt from the grid with the same
+// bilinear weights that interpolate c_i (take_uptake), so that what cells eat is exactly what
+// the grid loses. Diffusion is backward Euler split by direction (locally one-dimensional):
+// unconditionally stable and positivity-preserving, so it never limits the mechanics step, and
+// each sweep is a direct tridiagonal solve, so it conserves mass to rounding. Everything that
+// enters or leaves the grid is tallied (boundary flux from the c = c0 reservoir, rows added or
+// dropped as the window moves), which is what makes the P10 conservation check exact:
+//   nutrient consumed = initial + supplied - removed - total().
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace colony {
+
+class NutrientField {
+ public:
+  enum class Geometry {
+    Strip,  // x periodic over [0, width); Neumann (no flux) below, Dirichlet c0 above
+    Box,    // Dirichlet c0 on all four faces
+  };
+
+  // Node index -1: the c0 reservoir beyond a Dirichlet face; -2: outside, depleted (c = 0).
+  static constexpr std::int32_t kReservoir = -1;
+  static constexpr std::int32_t kDepleted = -2;
+  struct Stencil {
+    std::int32_t node[4];
+    double w[4];
+  };
+
+  void init_strip(double width, double spacing, double y_lo, int ny, double c0, double D);
+  void init_box(double x_lo, double y_lo, int nx, int ny, double spacing, double c0, double D);
+
+  Stencil stencil(double x, double y) const;
+  double sample(const Stencil& s) const;
+
+  // demand[i]: nutrient that cell i asks for this step (c um^2). granted[i]: what it gets. Where
+  // the demand on a grid cell would exceed its content, every request on it is scaled down
+  // (so c >= 0 always); the reservoir grants everything.
+  void take_uptake(const std::vector<Stencil>& stencils, const std::vector<double>& demand,
+                   std::vector<double>& granted);
+
+  void diffuse(double dt);
+
+  // Strip: adds `add` rows of c0 at the top and drops `drop` rows at the bottom.
+  void move_strip(int add, int drop);
+  // Box: adds `margin` grid cells of c0 on every side.
+  void extend_box(int margin);
+
+  double total() const;      // sum of c h^2 over the grid
+  double initial() const { return initial_; }
+  double supplied() const { return supplied_; }  // from the reservoir, cumulative
+  double removed() const { return removed_; }    // left behind with dropped rows, cumulative
+  double consumed() const { return initial_ + supplied_ - removed_ - total(); }
+
+  Geometry geometry() const { return geometry_; }
+  int nx() const { return nx_; }
+  int ny() const { return ny_; }
+  double spacing() const { return h_; }
+  double x_lo() const { return x_lo_; }
+  double y_lo() const { return y_lo_; }
+  double y_hi() const { return y_lo_ + ny_ * h_; }
+  double x_hi() const { return x_lo_ + nx_ * h_; }
+  double c0() const { return c0_; }
+  const std::vector<double>& values() const { return c_; }  // row-major, c[iy * nx + ix]
+
+ private:
+  void sweep_x(double r);
+  void sweep_y(double r);
+
+  Geometry geometry_ = Geometry::Strip;
+  int nx_ = 0, ny_ = 0;
+  double h_ = 1, x_lo_ = 0, y_lo_ = 0, c0_ = 1, D_ = 1;
+  std::vector<double> c_, demand_, scale_;
+  double initial_ = 0, supplied_ = 0, removed_ = 0;
+  std::vector<double> work_a_, work_b_, work_c_;
+};
+
+}  // namespace colony

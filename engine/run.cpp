@@ -1,0 +1,122 @@
+#include "engine/run.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace colony {
+
+namespace {
+double wall_now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+RunOutcome run_simulation(Simulation& sim, ResultWriter* writer, RunObserver* observer,
+                          double progress_seconds) {
+  RunObserver none;
+  RunObserver& obs = observer ? *observer : none;
+  const RunConfig& cfg = sim.config();
+  const StopCondition& stop = cfg.stop;
+  const OutputSchedule& out = cfg.output;
+  const double period = sim.scene().period_x();
+  const double t_start = wall_now();
+
+  auto snapshot = [&]() {
+    if (!writer) return;
+    writer->append_cells(sim.steps(), sim.time(), sim.cells(), period);
+    if (out.nutrient_snapshots) writer->append_nutrient(sim.steps(), sim.time(), sim.nutrient());
+  };
+  auto sample = [&]() {
+    const Metrics m = sim.measure();
+    if (writer) writer->append_observables(m);
+    obs.on_metrics(m);
+    return m;
+  };
+  auto progress = [&](double front_moved) {
+    Progress p;
+    p.step = sim.steps();
+    p.cells = static_cast<std::int64_t>(sim.cells().size());
+    p.time = sim.time();
+    p.wall_seconds = wall_now() - t_start;
+    double f = sim.time() / stop.time;
+    // Cell counts grow exponentially at first: report their share on a log scale.
+    if (stop.cells > 1) f = std::max(f, std::log(std::max<double>(p.cells, 1)) / std::log(static_cast<double>(stop.cells)));
+    if (stop.front_distance) f = std::max(f, front_moved / *stop.front_distance);
+    if (stop.wall_seconds) f = std::max(f, p.wall_seconds / *stop.wall_seconds);
+    p.fraction = std::clamp(f, 0.0, 1.0);
+    p.eta_seconds = p.fraction > 1e-6 ? p.wall_seconds * (1 - p.fraction) / p.fraction : -1;
+    obs.on_progress(p);
+  };
+
+  if (writer) writer->write_metadata(cfg, period);
+  const Metrics first = sample();
+  const double front0 = first.front_position;
+  double front_moved = 0;
+  snapshot();
+  double next_metrics = out.metrics_interval, next_snapshot = out.snapshot_interval;
+  double next_progress = t_start + progress_seconds;
+  bool sampled_now = true, snapped_now = true;
+  std::string reason;
+
+  while (true) {
+    if (!sim.step()) break;
+    sampled_now = snapped_now = false;
+    const double t = sim.time();
+    if (t >= next_metrics * (1 - 1e-12)) {
+      const Metrics m = sample();
+      front_moved = m.front_position - front0;
+      sampled_now = true;
+      while (next_metrics <= t * (1 + 1e-12)) next_metrics += out.metrics_interval;
+    }
+    if (t >= next_snapshot * (1 - 1e-12)) {
+      snapshot();
+      snapped_now = true;
+      while (next_snapshot <= t * (1 + 1e-12)) next_snapshot += out.snapshot_interval;
+    }
+    const double w = wall_now();
+    if (w >= next_progress) { progress(front_moved); next_progress = w + progress_seconds; }
+    if (t >= stop.time * (1 - 1e-12)) { reason = "reached stop.time"; break; }
+    if (static_cast<std::int64_t>(sim.cells().size()) >= stop.cells) { reason = "reached stop.cells"; break; }
+    if (stop.front_distance && front_moved >= *stop.front_distance) { reason = "reached stop.front_distance"; break; }
+    if (stop.wall_seconds && w - t_start >= *stop.wall_seconds) { reason = "reached stop.wall_seconds"; break; }
+    if (obs.cancel_requested()) {
+      sim.set_status(RunStatus::Cancelled, "cancelled at t = " + std::to_string(t) + " h");
+      break;
+    }
+  }
+
+  if (sim.status() == RunStatus::Running) sim.set_status(RunStatus::Successful, reason);
+  // An unstable state is not written: the file keeps the last finite frame.
+  if (sim.status() != RunStatus::Unstable) {
+    if (!sampled_now) sample();
+    if (!snapped_now) snapshot();
+  }
+  progress(front_moved);
+
+  RunOutcome o;
+  o.status = sim.status();
+  o.message = sim.message();
+  o.steps = sim.steps();
+  o.cells = static_cast<std::int64_t>(sim.cells().size());
+  o.time = sim.time();
+  o.wall_seconds = wall_now() - t_start;
+  if (writer) {
+    const StepProfile& pr = sim.profile();
+    writer->write_timing({{"wall_seconds", o.wall_seconds},
+                          {"steps", static_cast<double>(o.steps)},
+                          {"neighbour_seconds", pr.neighbours},
+                          {"contact_seconds", pr.contacts},
+                          {"integrate_seconds", pr.integrate},
+                          {"growth_seconds", pr.growth},
+                          {"nutrient_seconds", pr.nutrient},
+                          {"list_builds", static_cast<double>(pr.list_builds)},
+                          {"cell_steps", pr.cell_steps},
+                          {"cell_steps_per_second", o.wall_seconds > 0 ? pr.cell_steps / o.wall_seconds : 0}});
+    writer->set_status(status_name(o.status), o.message);
+    writer->commit();
+  }
+  return o;
+}
+
+}  // namespace colony

@@ -1,0 +1,223 @@
+#include "engine/simulation.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace colony {
+
+namespace {
+double now_seconds() {
+  using clock = std::chrono::steady_clock;
+  return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
+}
+struct StageTimer {
+  double& acc;
+  double t0 = now_seconds();
+  ~StageTimer() { acc += now_seconds() - t0; }
+};
+template <class... A>
+std::string fmt(const char* f, A... a) {
+  char buf[320];
+  std::snprintf(buf, sizeof buf, f, a...);
+  return buf;
+}
+}  // namespace
+
+const char* status_name(RunStatus s) {
+  switch (s) {
+    case RunStatus::Running: return "running";
+    case RunStatus::Successful: return "successful";
+    case RunStatus::Unstable: return "unstable";
+    case RunStatus::Cancelled: return "cancelled";
+  }
+  return "?";
+}
+
+Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_scene(config)) {
+  scene_->initial_cells(cells_, next_id_);
+  scene_->initial_field(field_, cells_);
+  for (double m : cells_.mass) biomass_initial_ += m;
+  front_ = scene_->measure_front(cells_);
+  last_dt_ = config_.numerics.dt;
+}
+
+double Simulation::biomass_total() const {
+  double m = dropped_biomass_;
+  for (double v : cells_.mass) m += v;
+  return m;
+}
+
+bool Simulation::fail(const std::string& what) {
+  status_ = RunStatus::Unstable;
+  message_ = what;
+  return false;
+}
+
+void Simulation::rebuild_neighbours() {
+  StageTimer timer{profile_.neighbours};
+  const PhysicsParams& p = config_.physics;
+  const double period = scene_->period_x();
+  std::vector<std::uint8_t> keep(cells_.size(), 1);
+  if (pending_drops_ > 0) {
+    drop_.resize(cells_.size(), 0);  // cells born since the marking are kept
+    for (std::size_t i = 0; i < cells_.size(); ++i)
+      if (drop_[i]) { keep[i] = 0; dropped_biomass_ += cells_.mass[i]; }
+  }
+  pending_drops_ = 0;
+  drop_.clear();
+  // Reorder by grid bin (memory locality), dropping what is marked.
+  const double bin = p.l_max() * (1 + p.division_noise) + config_.numerics.skin;
+  cells_.reorder(spatial_order(cells_, period, bin, keep));
+  if (period > 0) {
+    for (double& x : cells_.x) x -= period * std::floor(x / period);
+  }
+  list_.build(cells_, period, p.diameter, config_.numerics.skin);
+  ++profile_.list_builds;
+  force_rebuild_ = false;
+}
+
+double Simulation::choose_dt() {
+  const Numerics& n = config_.numerics;
+  if (n.integrator == IntegratorKind::ExplicitEuler) return n.dt;
+  const PhysicsParams& p = config_.physics;
+  const std::size_t N = cells_.size();
+  double vmax = 0, lmax = 0;
+  const double d = p.diameter;
+#pragma omp parallel for reduction(max : vmax, lmax) schedule(static)
+  for (std::size_t i = 0; i < N; ++i) {
+    if (cells_.frozen[i]) continue;
+    const double l = cells_.length[i];
+    const double mob = 1.0 / (p.zeta * l);
+    const double v = std::hypot(contacts_.fx[i], contacts_.fy[i]) * mob;
+    const double w = 12.0 * std::fabs(contacts_.torque[i]) * mob / (l * l);
+    vmax = std::max(vmax, v + w * 0.5 * (l - d));
+    // Gershgorin-type bound on the largest rate of the linearised contact dynamics: each
+    // contact's stiffness, times the mobility at the contact point (translation plus rotation,
+    // at most 4 / (zeta l)), times 2 for the coupling to the partner.
+    lmax = std::max(lmax, 8.0 * contacts_.stiffness[i] * mob);
+  }
+  double dt = n.dt_max;
+  if (vmax > 0) dt = std::min(dt, n.max_displacement / vmax);
+  if (lmax > 0) dt = std::min(dt, n.stability_safety * 2.0 / lmax);
+  return dt;
+}
+
+bool Simulation::step() {
+  if (status_ != RunStatus::Running) return false;
+  const PhysicsParams& p = config_.physics;
+  const double period = scene_->period_x();
+
+  if (force_rebuild_ || list_.needs_rebuild(cells_)) rebuild_neighbours();
+
+  {
+    StageTimer timer{profile_.contacts};
+    stats_ = contacts_.compute(cells_, list_, period, p.E, p.diameter, scene_->wall());
+  }
+  if (!(stats_.max_overlap <= config_.numerics.max_overlap))
+    return fail(fmt("unstable: max overlap h/d = %.4g exceeds numerics.max_overlap = %.4g at t = %.6g h (step %lld)",
+                    stats_.max_overlap, config_.numerics.max_overlap, time_,
+                    static_cast<long long>(steps_)));
+
+  double dt;
+  {
+    StageTimer timer{profile_.integrate};
+    dt = choose_dt();
+    const double stop = config_.stop.time;
+    if (time_ < stop && time_ + dt > stop) dt = stop - time_;
+    const std::size_t N = cells_.size();
+    const double zeta = p.zeta;
+    bool finite = true;
+#pragma omp parallel for reduction(&& : finite) schedule(static)
+    for (std::size_t i = 0; i < N; ++i) {
+      if (cells_.frozen[i]) continue;
+      const double l = cells_.length[i];
+      const double mob = dt / (zeta * l);
+      cells_.x[i] += contacts_.fx[i] * mob;
+      cells_.y[i] += contacts_.fy[i] * mob;
+      const double dth = 12.0 * contacts_.torque[i] * mob / (l * l);
+      // Rotate the axis by dth (first order) and renormalise.
+      const double ux = cells_.ux[i] - dth * cells_.uy[i];
+      const double uy = cells_.uy[i] + dth * cells_.ux[i];
+      const double inv = 1.0 / std::sqrt(ux * ux + uy * uy);
+      cells_.ux[i] = ux * inv;
+      cells_.uy[i] = uy * inv;
+      finite = finite && std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv);
+    }
+    if (!finite)
+      return fail(fmt("unstable: non-finite cell state after a step of dt = %.4g h at t = %.6g h (step %lld)",
+                      dt, time_, static_cast<long long>(steps_)));
+  }
+
+  {
+    StageTimer timer{profile_.growth};
+    const GrowthStep g = growth_.grow(cells_, field_, p, dt);
+    nutrient_taken_ += g.nutrient_taken;
+    growth_rate_sum_ = g.growth_rate_sum;
+    const auto divisions = growth_.divide(cells_, p, config_.seed, next_id_);
+    list_.add_daughters(divisions);
+  }
+
+  time_ += dt;
+  last_dt_ = dt;
+  ++steps_;
+  profile_.cell_steps += static_cast<double>(cells_.size());
+
+  if (time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) ||
+      time_ >= config_.stop.time) {
+    nutrient_update();
+  }
+  return true;
+}
+
+void Simulation::nutrient_update() {
+  StageTimer timer{profile_.nutrient};
+  field_.diffuse(time_ - last_nutrient_time_);
+  last_nutrient_time_ = time_;
+  front_ = scene_->measure_front(cells_);
+  scene_->follow_front(field_, front_);
+  pending_drops_ = scene_->freeze_behind(cells_, front_, drop_);
+  // Dropping renumbers cells: do it with the next list build, or force one once it pays.
+  if (pending_drops_ > std::max<std::size_t>(64, cells_.size() / 20)) force_rebuild_ = true;
+}
+
+bool Simulation::advance_to(double t_end) {
+  while (time_ < t_end * (1 - 1e-14)) {
+    if (!step()) return false;
+  }
+  return true;
+}
+
+Metrics Simulation::measure() {
+  const PhysicsParams& p = config_.physics;
+  Metrics m;
+  m.step = steps_;
+  m.time = time_;
+  m.cells = static_cast<std::int64_t>(cells_.size());
+  for (auto f : cells_.frozen) m.frozen_cells += f;
+  m.biomass = biomass_total();
+  m.nutrient_consumed = field_.consumed();
+  front_ = scene_->measure_front(cells_);
+  m.front_position = front_.mean;
+  m.roughness = front_.roughness;
+  m.width = front_.width();
+  // Speed: slope over the trailing window of samples (the last 10 metrics intervals).
+  speed_t_.push_back(time_);
+  speed_front_.push_back(front_.mean);
+  const double window = 10 * config_.output.metrics_interval;
+  while (speed_t_.size() > 2 && speed_t_.front() < time_ - window * (1 + 1e-9)) {
+    speed_t_.erase(speed_t_.begin());
+    speed_front_.erase(speed_front_.begin());
+  }
+  m.speed = fit_line(speed_t_, speed_front_).slope;
+  m.max_overlap = stats_.max_overlap;
+  m.mean_overlap = stats_.mean_overlap();
+  m.packing_fraction = scene_->packing_fraction(cells_, front_);
+  m.active_layer_width = growth_rate_sum_ / (p.monod(p.c0) * scene_->front_length(front_));
+  m.dt = last_dt_;
+  m.beta = p.beta();
+  return m;
+}
+
+}  // namespace colony

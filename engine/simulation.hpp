@@ -1,0 +1,99 @@
+// One simulated colony: the state, and the step that advances it.
+//
+// A step is a short list of named stages, each timed into `profile()`:
+//   neighbours  rebuild the Verlet list when cells drifted past skin/2 (or were dropped)
+//   contacts    Hertz forces and torques, overlap statistics
+//   integrate   choose dt (fixed, or adaptive), move and turn the mobile cells
+//   growth      sample c, take the uptake, grow; divide
+//   nutrient    every nutrient_dt: implicit diffusion, move the window, freeze behind the front
+// A state that becomes non-finite, or whose overlap passes numerics.max_overlap, ends the run
+// with status Unstable and a message naming the bound and the time; nothing is integrated past it.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/cells.hpp"
+#include "engine/config.hpp"
+#include "engine/contact_forces.hpp"
+#include "engine/growth.hpp"
+#include "engine/measurements.hpp"
+#include "engine/neighbour_list.hpp"
+#include "engine/nutrient_field.hpp"
+#include "engine/scene.hpp"
+
+namespace colony {
+
+enum class RunStatus { Running, Successful, Unstable, Cancelled };
+const char* status_name(RunStatus s);
+
+struct StepProfile {
+  double neighbours = 0, contacts = 0, integrate = 0, growth = 0, nutrient = 0;  // seconds
+  std::int64_t list_builds = 0;
+  double cell_steps = 0;  // sum over steps of the number of mobile cells integrated
+};
+
+class Simulation {
+ public:
+  explicit Simulation(const RunConfig& config);
+
+  // Advances one step; false when the run became unstable (see status(), message()).
+  bool step();
+  // Advances until time >= t_end (h) or instability; the last step lands on t_end exactly.
+  bool advance_to(double t_end);
+
+  Metrics measure();  // front, speed, overlaps, ... now
+
+  const RunConfig& config() const { return config_; }
+  const Cells& cells() const { return cells_; }
+  Cells& mutable_cells() { return cells_; }  // tests
+  const NutrientField& nutrient() const { return field_; }
+  const HertzContacts& contacts() const { return contacts_; }
+  const Scene& scene() const { return *scene_; }
+  double time() const { return time_; }
+  std::int64_t steps() const { return steps_; }
+  double last_dt() const { return last_dt_; }
+  // Every cell ever made: alive plus dropped behind a moving front (um^2).
+  double biomass_total() const;
+  double biomass_initial() const { return biomass_initial_; }
+  double dropped_biomass() const { return dropped_biomass_; }
+  // Nutrient the cells were granted, summed step by step (c um^2).
+  double nutrient_taken() const { return nutrient_taken_; }
+  const ContactStats& contact_stats() const { return stats_; }
+  const StepProfile& profile() const { return profile_; }
+  RunStatus status() const { return status_; }
+  const std::string& message() const { return message_; }
+  void set_status(RunStatus s, std::string message) { status_ = s; message_ = std::move(message); }
+
+ private:
+  void rebuild_neighbours();
+  void nutrient_update();
+  double choose_dt();
+  bool fail(const std::string& what);
+
+  RunConfig config_;
+  std::unique_ptr<Scene> scene_;
+  Cells cells_;
+  NutrientField field_;
+  NeighbourList list_;
+  HertzContacts contacts_;
+  Growth growth_;
+  ContactStats stats_;
+  StepProfile profile_;
+  std::vector<std::uint8_t> drop_;
+  std::size_t pending_drops_ = 0;
+  FrontProfile front_;
+  std::int64_t next_id_ = 0;
+  std::int64_t steps_ = 0;
+  double time_ = 0, last_dt_ = 0, last_nutrient_time_ = 0;
+  double biomass_initial_ = 0, dropped_biomass_ = 0, nutrient_taken_ = 0;
+  double growth_rate_sum_ = 0;
+  bool force_rebuild_ = true;
+  RunStatus status_ = RunStatus::Running;
+  std::string message_;
+  std::vector<double> speed_t_, speed_front_;  // trailing history for the speed fit
+};
+
+}  // namespace colony

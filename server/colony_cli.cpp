@@ -1,0 +1,123 @@
+// colony: the command-line runner.
+//   colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]
+//   colony validate SPEC.json       prints the resolved spec
+//   colony schema [--scene NAME]    prints the JSON Schema of the run spec
+// Exit codes: 0 success, 2 bad input (message on stderr, no output file), 3 unstable run (file
+// written, status recorded in it), 4 cancelled, 1 any other failure.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+#include "api/run_spec.hpp"
+#include "api/runner.hpp"
+
+namespace {
+
+int usage(const char* msg = nullptr) {
+  if (msg) std::cerr << "colony: " << msg << "\n";
+  std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]\n"
+               "       colony validate SPEC.json\n"
+               "       colony schema [--scene NAME]\n";
+  return 2;
+}
+
+bool read_file(const std::string& path, std::string& out) {
+  if (path == "-") {
+    std::stringstream s;
+    s << std::cin.rdbuf();
+    out = s.str();
+    return true;
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::stringstream s;
+  s << in.rdbuf();
+  out = s.str();
+  return true;
+}
+
+std::string hms(double s) {
+  if (s < 0) return "?";
+  char buf[32];
+  const long t = std::lround(s);
+  std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", t / 3600, (t / 60) % 60, t % 60);
+  return buf;
+}
+
+class StderrProgress : public colony::RunObserver {
+ public:
+  void on_progress(const colony::Progress& p) override {
+    std::fprintf(stderr, "[%5.1f%%] t = %.4g h  cells = %lld  steps = %lld  wall = %s  eta = %s\n",
+                 100 * p.fraction, p.time, static_cast<long long>(p.cells),
+                 static_cast<long long>(p.step), hms(p.wall_seconds).c_str(), hms(p.eta_seconds).c_str());
+  }
+};
+
+colony::api::ResolvedSpec load(const std::string& path) {
+  std::string text;
+  if (!read_file(path, text)) throw colony::api::SpecError("", "cannot read " + path);
+  return colony::api::resolve_spec_text(text);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) return usage();
+  const std::string cmd = argv[1];
+  try {
+    if (cmd == "schema") {
+      std::optional<std::string> scene;
+      for (int i = 2; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--scene") && i + 1 < argc) scene = argv[++i];
+        else return usage("unknown argument to schema");
+      }
+      std::cout << colony::api::json_schema(scene).dump(2) << "\n";
+      return 0;
+    }
+    if (cmd == "validate") {
+      if (argc != 3) return usage();
+      std::cout << load(argv[2]).resolved.dump(2) << "\n";
+      return 0;
+    }
+    if (cmd == "run") {
+      std::string spec_path, out_path;
+      int threads = 0;
+      bool quiet = false;
+      for (int i = 2; i < argc; ++i) {
+        const std::string a = argv[i];
+        if ((a == "-o" || a == "--output") && i + 1 < argc) out_path = argv[++i];
+        else if (a == "--threads" && i + 1 < argc) {
+          char* end = nullptr;
+          const long t = std::strtol(argv[++i], &end, 10);
+          if (!end || *end || t < 1 || t > 1024) return usage("--threads must be an integer from 1 to 1024");
+          threads = static_cast<int>(t);
+        } else if (a == "--quiet") quiet = true;
+        else if (spec_path.empty() && (a.empty() || a[0] != '-' || a == "-")) spec_path = a;
+        else return usage(("unknown argument " + a).c_str());
+      }
+      if (spec_path.empty()) return usage("run needs a spec file");
+      if (out_path.empty()) return usage("run needs -o OUT.h5");
+      const auto spec = load(spec_path);
+      StderrProgress progress;
+      const auto o = colony::api::run_to_file(spec, out_path, quiet ? nullptr : &progress, threads);
+      std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s) -> %s\n",
+                   colony::status_name(o.status), o.message.c_str(), o.time,
+                   static_cast<long long>(o.cells), static_cast<long long>(o.steps),
+                   o.wall_seconds, out_path.c_str());
+      if (o.status == colony::RunStatus::Unstable) return 3;
+      if (o.status == colony::RunStatus::Cancelled) return 4;
+      return 0;
+    }
+    return usage(("unknown command " + cmd).c_str());
+  } catch (const colony::api::SpecError& e) {
+    std::cerr << "colony: bad spec: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "colony: error: " << e.what() << "\n";
+    return 1;
+  }
+}
