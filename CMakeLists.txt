@@ -19,7 +19,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_compile_options(-Wall -Wextra)
 # -fno-math-errno lets GCC vectorise loops that call sqrt (docs/BENCHMARKS.md). No -ffast-math:
 # we keep IEEE semantics so that NaN checks and bit-for-bit determinism hold.
-add_compile_options(-fno-math-errno)
+add_compile_options(-fno-math-errno -ffp-contract=off)
 if(COLONY_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -109,11 +109,10 @@ std::vector<FieldDef> make_fields() {
   v.push_back(derived(number("numerics", "nutrient_dt", "h", "Interval between implicit nutrient diffusion solves (uptake is taken every step).", 0.0, true, 1.0, json()),
                       "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }));
   v.push_back(derived(number("numerics", "nutrient_ahead", "um", "Distance from the front's leading point to the c = c0 boundary.", 1.0, false, 1e5, json()),
-                      "max(10 d, 5 sqrt(D / (k rho0)), min(5 D / v_est, 200 um)), v_est the speed estimate in derived",
+                      "clamp(5 D / v_est, 10 um, 200 um), v_est the speed estimate in derived: ahead of the front c "
+                      "relaxes to c0 over D / v",
                       [](const json& r) {
-                        const double D = num(r, "params", "D"), k = num(r, "params", "k");
-                        const double v = speed_estimate(r);
-                        return std::max({10.0, 5 * std::sqrt(D / (k * kRho0)), std::min(5 * D / v, 200.0)});
+                        return std::clamp(5 * num(r, "params", "D") / speed_estimate(r), 10.0, 200.0);
                       }));
   {
     FieldDef f = derived(number("numerics", "freeze_depth", "um", "strip2d: cells whose top is this far behind the mean front are frozen (immobile obstacles, no growth).", 10.0, false, 1e6, json()),

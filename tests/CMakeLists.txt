@@ -1,1 +1,27 @@
+include(GoogleTest)
 
+add_library(colony_test_support STATIC support/h5_compare.cpp support/specs.cpp)
+target_include_directories(colony_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(colony_test_support PUBLIC colony_api GTest::gtest)
+
+add_executable(colony_engine_tests
+  engine/test_geometry.cpp
+  engine/test_contacts.cpp
+  engine/test_neighbour_list.cpp
+  engine/test_growth.cpp
+  engine/test_nutrient.cpp
+  engine/test_scenes.cpp
+  engine/test_h5_writer.cpp)
+target_link_libraries(colony_engine_tests PRIVATE colony_test_support GTest::gtest_main)
+# Tests run two at a time, each with two OpenMP threads: passive waiting keeps the
+# oversubscribed threads from spinning against each other.
+set(COLONY_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
+gtest_discover_tests(colony_engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine ENVIRONMENT "${COLONY_TEST_ENV}")
+
+add_executable(colony_api_tests api/test_run_spec.cpp)
+target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_main)
+gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")
+
+add_test(NAME cli.exit_codes
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)
+set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")

@@ -1,0 +1,137 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "api/run_spec.hpp"
+
+namespace colony::api {
+namespace {
+
+using nlohmann::json;
+
+// Expects a SpecError whose path is `path` and whose reason contains `words`.
+void expect_error(const json& spec, const std::string& path, const std::string& words) {
+  try {
+    resolve_spec(spec);
+    ADD_FAILURE() << "accepted: " << spec.dump();
+  } catch (const SpecError& e) {
+    EXPECT_EQ(e.path(), path) << e.what();
+    EXPECT_NE(e.reason().find(words), std::string::npos) << e.what();
+  }
+}
+
+TEST(RunSpec, EmptySpecResolvesToDefaults) {
+  const auto r = resolve_spec(json::object());
+  EXPECT_EQ(r.resolved["scene"], "strip2d");
+  EXPECT_DOUBLE_EQ(r.resolved["params"]["E"].get<double>(), 4e6);
+  EXPECT_DOUBLE_EQ(r.resolved["params"]["beta"].get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(r.resolved["params"]["k"].get<double>(), 5.0);  // beta phi c0 / rho0
+  EXPECT_DOUBLE_EQ(r.resolved["params"]["c_half"].get<double>(), 0.1);
+  EXPECT_DOUBLE_EQ(r.resolved["numerics"]["dt"].get<double>(), 0.01 * 200 / 4e6);
+  EXPECT_TRUE(r.resolved["stop"]["front_distance"].is_null());
+  EXPECT_EQ(r.config.scene, SceneKind::Strip2D);
+  EXPECT_DOUBLE_EQ(r.config.physics.k, 5.0);
+}
+
+TEST(RunSpec, ResolvedSpecIsAFixedPoint) {
+  const auto a = resolve_spec({{"scene", "radial2d"}, {"params", {{"k", 12.0}, {"phi", 20}}}});
+  EXPECT_DOUBLE_EQ(a.resolved["params"]["beta"].get<double>(), 12.0 / 20.0);
+  const auto b = resolve_spec(a.resolved);
+  EXPECT_EQ(a.resolved, b.resolved);
+}
+
+TEST(RunSpec, DerivedDefaultsFollowTheirInputs) {
+  const auto r = resolve_spec({{"params", {{"c0", 3.0}, {"phi", 5.0}}}});
+  EXPECT_DOUBLE_EQ(r.resolved["params"]["c_half"].get<double>(), 0.3);
+  EXPECT_DOUBLE_EQ(r.resolved["numerics"]["nutrient_dt"].get<double>(), 0.002 / 5.0);
+}
+
+TEST(RunSpec, MalformedJson) {
+  try {
+    resolve_spec_text("{\"scene\": ");
+    ADD_FAILURE();
+  } catch (const SpecError& e) {
+    EXPECT_EQ(e.path(), "");
+    EXPECT_NE(e.reason().find("malformed JSON"), std::string::npos);
+  }
+}
+
+TEST(RunSpec, NotAnObject) { expect_error(json::array({1, 2}), "", "must be a JSON object"); }
+
+TEST(RunSpec, UnknownFields) {
+  expect_error({{"sene", "strip2d"}}, "sene", "unknown field");
+  expect_error({{"params", {{"Ee", 1}}}}, "params.Ee", "unknown field");
+  expect_error({{"numerics", {{"tolerance", 1}}}}, "numerics.tolerance", "unknown field");
+}
+
+TEST(RunSpec, WrongTypes) {
+  expect_error({{"params", {{"E", "big"}}}}, "params.E", "must be a number");
+  expect_error({{"seed", 1.5}}, "seed", "must be an integer");
+  expect_error({{"stop", {{"cells", 10.5}}}}, "stop.cells", "must be an integer");
+  expect_error({{"output", {{"nutrient_snapshots", 1}}}}, "output.nutrient_snapshots", "true or false");
+  expect_error({{"params", 3}}, "params", "must be an object");
+  expect_error({{"scene", 2}}, "scene", "must be a string");
+  expect_error({{"params", {{"E", nullptr}}}}, "params.E", "must not be null");
+}
+
+TEST(RunSpec, OutOfRange) {
+  expect_error({{"params", {{"E", -1}}}}, "params.E", "must be > 0 Pa (got -1)");
+  expect_error({{"params", {{"E", 0}}}}, "params.E", "must be > 0");
+  expect_error({{"params", {{"division_noise", 0.7}}}}, "params.division_noise", "must be <= 0.5");
+  expect_error({{"stop", {{"time", 0}}}}, "stop.time", "must be > 0 h");
+  expect_error({{"seed", -3}}, "seed", "must be >= 0");
+}
+
+TEST(RunSpec, BadChoices) {
+  expect_error({{"scene", "strip3d"}}, "scene", "must be one of");
+  expect_error({{"numerics", {{"integrator", "rk4"}}}}, "numerics.integrator", "must be one of");
+}
+
+TEST(RunSpec, KAndBetaAreOneOrTheOther) {
+  expect_error({{"params", {{"k", 1.0}, {"beta", 0.9}}}}, "params", "exactly one of k and beta");
+  EXPECT_NO_THROW(resolve_spec({{"params", {{"k", 5.0}, {"beta", 0.5}}}}));  // consistent
+}
+
+TEST(RunSpec, SceneSpecificFields) {
+  expect_error({{"scene", "radial2d"}, {"params", {{"width", 50}}}}, "params.width", "only for scene strip2d");
+  expect_error({{"params", {{"width", 9}}}}, "params.width", "must be >= 20");
+  expect_error({{"params", {{"width", 20}, {"aspect_ratio", 12}}}}, "params.width", "at least 2 x");
+}
+
+TEST(RunSpec, SceneOverrideFromTheCaller) {
+  EXPECT_EQ(resolve_spec(json::object(), std::string("radial2d")).config.scene, SceneKind::Radial2D);
+  try {
+    resolve_spec({{"scene", "strip2d"}}, std::string("radial2d"));
+    ADD_FAILURE();
+  } catch (const SpecError& e) {
+    EXPECT_EQ(e.path(), "scene");
+  }
+}
+
+TEST(RunSpec, SchemaComesFromTheSameTable) {
+  const json s = json_schema();
+  EXPECT_EQ(s["additionalProperties"], false);
+  const json& E = s["properties"]["params"]["properties"]["E"];
+  EXPECT_EQ(E["type"], "number");
+  EXPECT_EQ(E["exclusiveMinimum"], 0.0);
+  EXPECT_EQ(E["default"], 4e6);
+  EXPECT_EQ(E["x-unit"], "Pa");
+  // Every table field is in the schema and vice versa.
+  std::size_t n = 0;
+  for (const auto& f : field_definitions()) {
+    ++n;
+    const json& props = f.section.empty() ? s["properties"] : s["properties"][f.section]["properties"];
+    EXPECT_TRUE(props.contains(f.name)) << f.path();
+  }
+  std::size_t m = 0;
+  for (const auto& [k, v] : s["properties"].items()) {
+    if (v.contains("properties")) m += v["properties"].size();
+    else if (k != "derived") ++m;
+  }
+  EXPECT_EQ(n, m);
+  // A per-scene schema leaves out what does not apply.
+  EXPECT_FALSE(json_schema(std::string("radial2d"))["properties"]["params"]["properties"].contains("width"));
+}
+
+}  // namespace
+}  // namespace colony::api

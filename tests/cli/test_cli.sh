@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# The command-line contract: exit codes, messages on stderr, no output file on bad input,
+# a file with status "unstable" (exit 3) for a run that blows up.
+set -u
+colony=$1
+examples=$2
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+fail=0
+pass=0
+check() {  # name expected_code actual_code
+  if [ "$2" = "$3" ]; then pass=$((pass + 1)); else echo "FAIL $1: exit $3, expected $2"; fail=$((fail + 1)); fi
+}
+
+"$colony" schema > "$dir/schema.json"; check schema 0 $?
+grep -q '"additionalProperties": false' "$dir/schema.json"; check schema-content 0 $?
+
+"$colony" validate "$examples/strip2d.json" > "$dir/resolved.json"; check validate 0 $?
+grep -q '"beta": 0.5' "$dir/resolved.json"; check validate-content 0 $?
+
+echo '{"params": {"E": -5}}' > "$dir/bad.json"
+"$colony" run "$dir/bad.json" -o "$dir/bad.h5" 2> "$dir/err.txt"; check bad-range 2 $?
+grep -q 'params.E: must be > 0' "$dir/err.txt"; check bad-range-message 0 $?
+[ ! -e "$dir/bad.h5" ] && [ -z "$(ls "$dir" | grep 'bad.h5')" ]; check bad-no-file 0 $?
+
+echo '{"params": {"E": 1e6,}}' > "$dir/malformed.json"
+"$colony" run "$dir/malformed.json" -o "$dir/m.h5" 2> "$dir/err.txt"; check malformed 2 $?
+grep -q 'malformed JSON' "$dir/err.txt"; check malformed-message 0 $?
+
+"$colony" run "$dir/missing.json" -o "$dir/x.h5" 2> /dev/null; check missing-file 2 $?
+"$colony" run "$examples/strip2d.json" 2> /dev/null; check missing-output 2 $?
+"$colony" frobnicate 2> /dev/null; check unknown-command 2 $?
+
+cat > "$dir/ok.json" <<'JSON'
+{"scene": "radial2d", "seed": 4, "stop": {"cells": 40, "time": 2}, "output": {"metrics_interval": 0.02}}
+JSON
+"$colony" run "$dir/ok.json" -o "$dir/ok.h5" --threads 2 2> "$dir/err.txt"; check run-ok 0 $?
+grep -q 'successful' "$dir/err.txt"; check run-ok-message 0 $?
+[ -s "$dir/ok.h5" ] && [ -z "$(ls "$dir" | grep '\.tmp')" ]; check run-ok-file 0 $?
+
+cat > "$dir/unstable.json" <<'JSON'
+{"scene": "strip2d", "params": {"width": 30}, "numerics": {"integrator": "explicit_euler", "dt": 2e-4}, "stop": {"time": 0.5}}
+JSON
+"$colony" run "$dir/unstable.json" -o "$dir/unstable.h5" --quiet 2> "$dir/err.txt"; check unstable 3 $?
+grep -q 'unstable' "$dir/err.txt"; check unstable-message 0 $?
+[ -s "$dir/unstable.h5" ]; check unstable-file 0 $?
+
+echo "cli: $pass passed, $fail failed"
+[ "$fail" -eq 0 ]

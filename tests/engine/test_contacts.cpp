@@ -1,0 +1,123 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "engine/cells.hpp"
+#include "engine/contact_forces.hpp"
+#include "engine/geometry.hpp"
+#include "engine/neighbour_list.hpp"
+
+namespace colony {
+namespace {
+
+constexpr double kE = 4e6, kD = 1.0;
+
+// A dense, jammed-ish random packing of rods.
+Cells random_packing(int n, double box, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> pos(0, box), ang(0, 2 * std::numbers::pi), len(2, 4);
+  Cells c;
+  for (int i = 0; i < n; ++i) {
+    const double t = ang(rng), l = len(rng);
+    c.add(pos(rng), pos(rng), std::cos(t), std::sin(t), l, rod_area(l, kD), 5, i);
+  }
+  return c;
+}
+
+// Hertz energy of a pair at separation s of the axes: (2/5) E d^(1/2) h^(5/2).
+double pair_energy(const Cells& c, int i, int j) {
+  const double ai = 0.5 * (c.length[i] - kD), aj = 0.5 * (c.length[j] - kD);
+  const auto p = closest_points_on_segments(c.x[i] - c.x[j], c.y[i] - c.y[j], c.ux[i], c.uy[i], ai, c.ux[j], c.uy[j], aj);
+  const double h = std::max(kD - std::hypot(p.dx, p.dy), 0.0);
+  return 0.4 * kE * std::sqrt(kD) * std::pow(h, 2.5);
+}
+
+TEST(HertzContacts, ForcesSumToZeroAndTorquesBalance) {
+  Cells c = random_packing(400, 22, 5);
+  NeighbourList nl;
+  nl.build(c, 0, kD, 0.3);
+  HertzContacts hc;
+  const ContactStats st = hc.compute(c, nl, 0, kE, kD, Wall{});
+  ASSERT_GT(st.contacts, 300);
+  double fx = 0, fy = 0, tau = 0, scale = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    fx += hc.fx[i];
+    fy += hc.fy[i];
+    // Total angular momentum balance about the origin: r x F + T.
+    tau += c.x[i] * hc.fy[i] - c.y[i] * hc.fx[i] + hc.torque[i];
+    scale += std::hypot(hc.fx[i], hc.fy[i]);
+  }
+  EXPECT_LT(std::fabs(fx), 1e-12 * scale);
+  EXPECT_LT(std::fabs(fy), 1e-12 * scale);
+  EXPECT_LT(std::fabs(tau), 1e-10 * scale * 22);
+}
+
+TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
+  // Pairs in ordinary contact (0 < h < 0.3 d, axes at least 0.05 rad from parallel, where the
+  // closest-point pair is unique): force and torque must be -dU/dr and -dU/dtheta.
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi), len(1.2, 4.4), u(-2.5, 2.5);
+  int checked = 0;
+  for (int trial = 0; trial < 20000 && checked < 200; ++trial) {
+    Cells c;
+    const double t0 = ang(rng), t1 = ang(rng), l0 = len(rng), l1 = len(rng);
+    c.add(u(rng), u(rng), std::cos(t0), std::sin(t0), l0, rod_area(l0, kD), 5, 0);
+    c.add(0, 0, std::cos(t1), std::sin(t1), l1, rod_area(l1, kD), 5, 1);
+    if (std::pow(std::sin(t0 - t1), 2) < std::pow(std::sin(0.05), 2)) continue;
+    NeighbourList nl;
+    nl.build(c, 0, kD, 0.3);
+    HertzContacts hc;
+    const auto st = hc.compute(c, nl, 0, kE, kD, Wall{});
+    if (st.contacts != 1 || st.max_overlap < 0.01 || st.max_overlap > 0.3) continue;
+    ++checked;
+    const double eps = 1e-7;
+    auto energy_moved = [&](double ddx, double ddy, double dth) {
+      Cells q = c;
+      q.x[0] += ddx; q.y[0] += ddy;
+      const double ux = q.ux[0], uy = q.uy[0];
+      q.ux[0] = std::cos(dth) * ux - std::sin(dth) * uy;
+      q.uy[0] = std::sin(dth) * ux + std::cos(dth) * uy;
+      return pair_energy(q, 0, 1);
+    };
+    const double gx = (energy_moved(eps, 0, 0) - energy_moved(-eps, 0, 0)) / (2 * eps);
+    const double gy = (energy_moved(0, eps, 0) - energy_moved(0, -eps, 0)) / (2 * eps);
+    const double gt = (energy_moved(0, 0, eps) - energy_moved(0, 0, -eps)) / (2 * eps);
+    const double f = std::hypot(hc.fx[0], hc.fy[0]);
+    EXPECT_NEAR(-gx, hc.fx[0], 1e-5 * f) << trial;
+    EXPECT_NEAR(-gy, hc.fy[0], 1e-5 * f) << trial;
+    EXPECT_NEAR(-gt, hc.torque[0], 1e-5 * f * l0) << trial;
+  }
+  EXPECT_GE(checked, 100);
+}
+
+TEST(HertzContacts, HeadOnPairMagnitude) {
+  Cells c;
+  c.add(0, 0, 1, 0, 3, rod_area(3, kD), 5, 0);
+  c.add(0, 0.9, 1, 0, 3, rod_area(3, kD), 5, 1);  // parallel, overlap h = 0.1
+  NeighbourList nl;
+  nl.build(c, 0, kD, 0.3);
+  HertzContacts hc;
+  const auto st = hc.compute(c, nl, 0, kE, kD, Wall{});
+  EXPECT_NEAR(st.max_overlap, 0.1, 1e-12);
+  EXPECT_NEAR(hc.fy[1], kE * std::pow(0.1, 1.5), 1e-6);
+  EXPECT_NEAR(hc.fy[0], -kE * std::pow(0.1, 1.5), 1e-6);
+  EXPECT_NEAR(hc.torque[0], 0, 1e-6);  // parallel: contact at the middle of the overlap
+}
+
+TEST(HertzContacts, PeriodicImageIsSeen) {
+  Cells c;
+  c.add(0.2, 0, 0, 1, 2, rod_area(2, kD), 5, 0);
+  c.add(19.5, 0, 0, 1, 2, rod_area(2, kD), 5, 1);  // 0.7 apart across the seam of a 20 um strip
+  NeighbourList nl;
+  nl.build(c, 20, kD, 0.3);
+  HertzContacts hc;
+  const auto st = hc.compute(c, nl, 20, kE, kD, Wall{});
+  EXPECT_EQ(st.contacts, 1);
+  EXPECT_GT(hc.fx[0], 0);  // pushed in +x, away from the image at -0.5
+  EXPECT_NEAR(hc.fx[0], -hc.fx[1], 1e-9);
+}
+
+}  // namespace
+}  // namespace colony

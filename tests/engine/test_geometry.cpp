@@ -1,0 +1,98 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "engine/geometry.hpp"
+
+namespace colony {
+namespace {
+
+// Brute force: dense sampling of s, with the exact best t for each s.
+double brute_distance(double dx, double dy, double uix, double uiy, double ai, double ujx,
+                      double ujy, double aj) {
+  double best = 1e300;
+  const int n = 4000;
+  for (int k = 0; k <= n; ++k) {
+    const double s = ai == 0 ? 0 : -ai + 2 * ai * k / n;
+    const double px = dx + s * uix, py = dy + s * uiy;
+    const double t = std::clamp(px * ujx + py * ujy, -aj, aj);
+    best = std::min(best, std::hypot(px - t * ujx, py - t * ujy));
+  }
+  return best;
+}
+
+double dist(const SegmentPair& p) { return std::hypot(p.dx, p.dy); }
+
+TEST(ClosestPoints, MatchesBruteForceOnRandomPairs) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-3, 3), ang(0, 2 * M_PI), len(0, 2);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const double ti = ang(rng), tj = ang(rng);
+    const double ai = len(rng), aj = len(rng);
+    const double dx = u(rng), dy = u(rng);
+    const auto p = closest_points_on_segments(dx, dy, std::cos(ti), std::sin(ti), ai, std::cos(tj), std::sin(tj), aj);
+    const double b = brute_distance(dx, dy, std::cos(ti), std::sin(ti), ai, std::cos(tj), std::sin(tj), aj);
+    // Never below the true minimum (brute force samples s finely, so it may sit a hair above).
+    EXPECT_GE(dist(p), b - 2e-3) << trial;
+    // Exact outside the parallel blend; inside it (sin^2 < 1e-4) the contact is moved towards
+    // the middle of the overlap, which costs at most the overlap length times sin(angle).
+    const double sin2 = std::pow(std::sin(ti - tj), 2);
+    const double allowed = sin2 < kParallelBlendSin2 ? 2 * std::min(ai, aj) * std::sqrt(sin2) : 0.0;
+    EXPECT_LE(dist(p), b + allowed + 1e-9) << trial;
+    EXPECT_LE(std::fabs(p.s), ai + 1e-15);
+    EXPECT_LE(std::fabs(p.t), aj + 1e-15);
+  }
+}
+
+TEST(ClosestPoints, ParallelOverlappingRodsUseMidpointOfOverlap) {
+  // Two horizontal rods, j centred at origin [-1, 1], i centred at (1.5, 0.8) [0.5, 2.5].
+  const auto p = closest_points_on_segments(1.5, 0.8, 1, 0, 1, 1, 0, 1);
+  EXPECT_NEAR(dist(p), 0.8, 1e-12);
+  // Overlap of x-intervals is [0.5, 1]: midpoint 0.75, i.e. s = 0.75 - 1.5 = -0.75.
+  EXPECT_NEAR(p.s, -0.75, 1e-12);
+  EXPECT_NEAR(p.t, 0.75, 1e-12);
+}
+
+TEST(ClosestPoints, AntiparallelAndCollinear) {
+  // Collinear, end to end with a gap of 0.5: closest points are the facing ends.
+  auto p = closest_points_on_segments(2.5, 0, -1, 0, 1, 1, 0, 1);
+  EXPECT_NEAR(dist(p), 0.5, 1e-12);
+  EXPECT_NEAR(p.t, 1.0, 1e-12);
+  // Collinear and overlapping: distance 0.
+  p = closest_points_on_segments(1.0, 0, 1, 0, 1, 1, 0, 1);
+  EXPECT_NEAR(dist(p), 0.0, 1e-12);
+}
+
+TEST(ClosestPoints, TouchingEndsAndZeroLength) {
+  // T-junction: i vertical with its lower end touching j's upper side.
+  auto p = closest_points_on_segments(0.3, 1.5, 0, 1, 0.5, 1, 0, 1);
+  EXPECT_NEAR(dist(p), 1.0, 1e-12);
+  EXPECT_NEAR(p.s, -0.5, 1e-12);
+  EXPECT_NEAR(p.t, 0.3, 1e-12);
+  // Zero-length rods are spheres: the distance is between centres or to the segment.
+  p = closest_points_on_segments(0.3, 0.4, 1, 0, 0, 0, 1, 0);
+  EXPECT_NEAR(dist(p), 0.5, 1e-12);
+  p = closest_points_on_segments(0.5, 0.7, 0.6, 0.8, 0, 1, 0, 1);
+  EXPECT_NEAR(dist(p), 0.7, 1e-12);
+}
+
+TEST(ClosestPoints, ContinuousThroughParallel) {
+  // Turning rod i through parallel: distance and contact parameters change smoothly.
+  double prev_s = 0, prev_d = 0;
+  bool first = true;
+  for (int k = -200; k <= 200; ++k) {
+    const double th = k * 1e-5;
+    const auto p = closest_points_on_segments(0.7, 0.9, std::cos(th), std::sin(th), 1.2, 1, 0, 1);
+    if (!first) {
+      EXPECT_LT(std::fabs(p.s - prev_s), 0.02) << th;
+      EXPECT_LT(std::fabs(dist(p) - prev_d), 1e-4) << th;
+    }
+    prev_s = p.s;
+    prev_d = dist(p);
+    first = false;
+  }
+}
+
+}  // namespace
+}  // namespace colony

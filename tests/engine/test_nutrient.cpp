@@ -1,0 +1,98 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "engine/nutrient_field.hpp"
+
+namespace colony {
+namespace {
+
+TEST(NutrientField, DiffusionConservesWithBoundaryFluxTallied) {
+  for (auto geo : {NutrientField::Geometry::Strip, NutrientField::Geometry::Box}) {
+    NutrientField f;
+    if (geo == NutrientField::Geometry::Strip) f.init_strip(20, 1, 0, 30, 1.0, 100);
+    else f.init_box(-15, -15, 30, 30, 1.0, 1.0, 100);
+    // Empty the interior: the reservoir refills it through the c0 faces.
+    std::vector<NutrientField::Stencil> st;
+    std::vector<double> demand, granted;
+    for (int k = 0; k < 200; ++k) {
+      st.push_back(f.stencil(-10 + 0.1 * k + (geo == NutrientField::Geometry::Strip ? 15 : 0), 5 + 0.05 * k));
+      demand.push_back(3.0);
+    }
+    const double start = f.total();
+    double eaten = 0;
+    for (int it = 0; it < 50; ++it) {
+      f.take_uptake(st, demand, granted);
+      for (double g : granted) eaten += g;
+      f.diffuse(0.01);
+    }
+    EXPECT_GT(f.supplied(), 0);
+    EXPECT_GT(eaten, 0.5 * start);
+    EXPECT_NEAR(f.consumed(), eaten, 1e-12 * start) << "geometry " << static_cast<int>(geo);
+    for (double v : f.values()) { EXPECT_GE(v, 0); EXPECT_LE(v, 1.0 + 1e-12); }
+  }
+}
+
+TEST(NutrientField, PeriodicModeDecaysAtTheBackwardEulerRate) {
+  // A cos(2 pi x / W) mode in a tall strip: far from the c0 face it decays as
+  // (1 + 4 r sin^2(pi h / W))^-n, first-order close to exp(-D q^2 t).
+  const double W = 32, D = 10, dt = 0.05;
+  NutrientField f;
+  f.init_strip(W, 1, 0, 400, 1.0, D);
+  auto& c = const_cast<std::vector<double>&>(f.values());
+  for (int iy = 0; iy < f.ny(); ++iy)
+    for (int ix = 0; ix < f.nx(); ++ix)
+      c[iy * f.nx() + ix] = 1.0 + 0.1 * std::cos(2 * std::numbers::pi * (ix + 0.5) / W);
+  const int steps = 20;
+  for (int s = 0; s < steps; ++s) f.diffuse(dt);
+  const double r = D * dt;
+  const double lam = 4 * r * std::pow(std::sin(std::numbers::pi / W), 2);
+  const double expect = 0.1 * std::pow(1 + lam, -steps);
+  const double amp = c[5 * f.nx() + 0] - 1.0;  // row 5, near the no-flux face, far from the top
+  EXPECT_NEAR(amp / std::cos(std::numbers::pi / W), expect, 1e-6);
+  const double exact = 0.1 * std::exp(-D * std::pow(2 * std::numbers::pi / W, 2) * steps * dt);
+  EXPECT_NEAR(expect, exact, 0.02 * exact);  // first order in dt, and the grid's own dispersion
+}
+
+TEST(NutrientField, SteadyStateIsC0WithoutUptake) {
+  NutrientField f;
+  f.init_box(0, 0, 20, 20, 1.0, 0.5, 50);
+  auto& c = const_cast<std::vector<double>&>(f.values());
+  for (double& v : c) v = 0;
+  for (int s = 0; s < 200; ++s) f.diffuse(1.0);
+  for (double v : f.values()) EXPECT_NEAR(v, 0.5, 1e-6);
+  EXPECT_NEAR(f.supplied(), 0.5 * 400, 1e-6);
+}
+
+TEST(NutrientField, MovingWindowTalliesRowsInAndOut) {
+  NutrientField f;
+  f.init_strip(10, 1, 0, 10, 2.0, 10);
+  const double t0 = f.total();
+  f.move_strip(3, 5);
+  EXPECT_EQ(f.ny(), 8);
+  EXPECT_DOUBLE_EQ(f.y_lo(), 5.0);
+  EXPECT_NEAR(f.supplied(), 3 * 10 * 2.0, 1e-12);
+  EXPECT_NEAR(f.removed(), 5 * 10 * 2.0, 1e-12);
+  EXPECT_NEAR(f.consumed(), 0.0, 1e-12 * t0);
+}
+
+TEST(NutrientField, StencilWeightsSumToOneAndMatchSample) {
+  NutrientField f;
+  f.init_box(-5, -5, 10, 10, 1.0, 1.0, 1);
+  auto& c = const_cast<std::vector<double>&>(f.values());
+  for (std::size_t k = 0; k < c.size(); ++k) c[k] = 0.01 * static_cast<double>(k % 17);
+  for (double x : {-4.9, -0.3, 0.0, 2.71, 4.4}) {
+    const auto s = f.stencil(x, 0.37 * x + 0.1);
+    double w = 0;
+    for (double v : s.w) w += v;
+    EXPECT_NEAR(w, 1.0, 1e-14);
+    EXPECT_GE(f.sample(s), 0.0);
+  }
+  // A point exactly on a cell centre samples that cell.
+  const auto s = f.stencil(-5 + 3.5, -5 + 6.5);
+  EXPECT_NEAR(f.sample(s), c[6 * 10 + 3], 1e-14);
+}
+
+}  // namespace
+}  // namespace colony

@@ -1,0 +1,150 @@
+// Whole-scene tests: conservation (P10), determinism, growth law, instability detection.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "api/run_spec.hpp"
+#include "engine/run.hpp"
+#include "engine/simulation.hpp"
+#include "tests/support/h5_compare.hpp"
+#include "tests/support/specs.hpp"
+
+namespace colony {
+namespace {
+
+using nlohmann::json;
+using test::config_for;
+
+// biomass(t) - biomass(0) = (phi / k) x (nutrient(0) + supplied - removed - nutrient(t)).
+void expect_p10(Simulation& sim) {
+  const PhysicsParams& p = sim.config().physics;
+  const double made = sim.biomass_total() - sim.biomass_initial();
+  const double used = sim.nutrient().consumed();
+  ASSERT_GT(made, sim.biomass_initial());  // the colony at least doubled
+  EXPECT_NEAR(made, p.phi / p.k * used, 1e-9 * made);
+  EXPECT_NEAR(sim.nutrient_taken(), used, 1e-9 * used);
+}
+
+TEST(Strip2D, BiomassMadeEqualsYieldTimesNutrientUsed) {
+  Simulation sim(config_for("strip2d", {{"stop", {{"time", 0.25}}}}));
+  ASSERT_TRUE(sim.advance_to(0.25)) << sim.message();
+  expect_p10(sim);
+}
+
+TEST(Strip2D, P10HoldsWithMovingWindowAndDroppedCells) {
+  // A short freeze depth and nutrient window so that rows and cells leave during the run.
+  Simulation sim(config_for("strip2d", {{"params", {{"E", 1e6}}},
+                                        {"numerics", {{"freeze_depth", 12}, {"nutrient_ahead", 6}}}}));
+  ASSERT_TRUE(sim.advance_to(0.6)) << sim.message();
+  EXPECT_GT(sim.dropped_biomass(), 0);
+  EXPECT_GT(sim.nutrient().removed(), 0);
+  expect_p10(sim);
+}
+
+TEST(Radial2D, BiomassMadeEqualsYieldTimesNutrientUsed) {
+  Simulation sim(config_for("radial2d", {{"params", {{"beta", 2.0}}}}));
+  ASSERT_TRUE(sim.advance_to(0.5)) << sim.message();
+  ASSERT_GT(sim.cells().size(), 30u);
+  expect_p10(sim);
+}
+
+TEST(Radial2D, ExponentialGrowthAtPhiFc0WhileNutrientIsAbundant) {
+  // beta tiny: the nutrient barely drops, so biomass grows as exp(phi f(c0) t).
+  const auto cfg = config_for("radial2d", {{"params", {{"beta", 1e-4}, {"phi", 5}}}});
+  Simulation sim(cfg);
+  const double m0 = sim.biomass_total();
+  ASSERT_TRUE(sim.advance_to(0.8)) << sim.message();
+  const double rate = cfg.physics.phi * cfg.physics.monod(cfg.physics.c0);
+  const double expect = m0 * std::exp(rate * 0.8);
+  EXPECT_GT(sim.cells().size(), 20u);
+  EXPECT_NEAR(sim.biomass_total(), expect, 0.01 * expect);
+}
+
+TEST(Strip2D, ExplicitStepPastStabilityLimitIsReportedUnstable) {
+  // dt = 2e-4 h is ~30x the stability limit of a dense packing at E = 4e6 Pa, zeta = 200 Pa h.
+  Simulation sim(config_for("strip2d", {{"numerics", {{"integrator", "explicit_euler"}, {"dt", 2e-4}}}}));
+  EXPECT_FALSE(sim.advance_to(0.5));
+  EXPECT_EQ(sim.status(), RunStatus::Unstable);
+  EXPECT_NE(sim.message().find("unstable"), std::string::npos) << sim.message();
+  EXPECT_TRUE(sim.message().find("max_overlap") != std::string::npos ||
+              sim.message().find("non-finite") != std::string::npos) << sim.message();
+  EXPECT_NE(sim.message().find("t = "), std::string::npos);
+  for (std::size_t i = 0; i < sim.cells().size(); ++i) ASSERT_TRUE(std::isfinite(sim.cells().x[i]));
+}
+
+TEST(Strip2D, ExplicitStepInsideTheLimitIsStable) {
+  Simulation sim(config_for("strip2d", {{"numerics", {{"integrator", "explicit_euler"}, {"dt", 2e-6}}}}));
+  EXPECT_TRUE(sim.advance_to(0.1)) << sim.message();
+  EXPECT_LT(sim.contact_stats().max_overlap, 0.5);
+}
+
+class Determinism : public ::testing::TestWithParam<const char*> {};
+
+std::string run_file(const RunConfig& cfg, int threads, const std::string& name) {
+  omp_set_num_threads(threads);
+  const std::string path = test::temp_path(name);
+  Simulation sim(cfg);
+  ResultWriter w(path);
+  const RunOutcome o = run_simulation(sim, &w, nullptr);
+  EXPECT_EQ(o.status, RunStatus::Successful) << o.message;
+  return path;
+}
+
+TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
+  const std::string scene = GetParam();
+  const json patch = scene == "strip2d" ? json{{"stop", {{"time", 0.15}}}}
+                                       : json{{"stop", {{"time", 1.0}, {"cells", 400}}}};
+  const auto cfg = config_for(scene, patch);
+  const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
+  EXPECT_EQ(test::compare_h5(a, b), "");
+  EXPECT_EQ(test::compare_h5(a, c), "");
+  // A different seed gives a different colony.
+  auto other = cfg;
+  other.seed += 1;
+  const std::string d = run_file(other, 2, "d.h5");
+  EXPECT_NE(test::compare_h5(a, d), "");
+  for (const auto& f : {a, b, c, d}) std::filesystem::remove(f);
+  omp_set_num_threads(2);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d"));
+
+TEST(Run, StopsAtCellCountAndReportsProgress) {
+  struct Counter : RunObserver {
+    int progress = 0, metrics = 0;
+    double last_fraction = 0;
+    void on_progress(const Progress& p) override { ++progress; last_fraction = p.fraction; }
+    void on_metrics(const Metrics&) override { ++metrics; }
+  } obs;
+  Simulation sim(config_for("radial2d", {{"stop", {{"cells", 64}, {"time", 10}}}}));
+  const RunOutcome o = run_simulation(sim, nullptr, &obs, 0.0);
+  EXPECT_EQ(o.status, RunStatus::Successful);
+  EXPECT_EQ(o.message, "reached stop.cells");
+  EXPECT_GE(o.cells, 64);
+  EXPECT_GT(obs.metrics, 3);
+  EXPECT_GT(obs.progress, 3);
+  EXPECT_DOUBLE_EQ(obs.last_fraction, 1.0);
+}
+
+TEST(Run, CancellationKeepsAPartialResult) {
+  struct CancelAfter : RunObserver {
+    int metrics = 0;
+    void on_metrics(const Metrics&) override { ++metrics; }
+    bool cancel_requested() override { return metrics >= 3; }
+  } obs;
+  const std::string path = test::temp_path("cancel.h5");
+  Simulation sim(config_for("strip2d"));
+  {
+    ResultWriter w(path);
+    const RunOutcome o = run_simulation(sim, &w, &obs);
+    EXPECT_EQ(o.status, RunStatus::Cancelled);
+  }
+  EXPECT_EQ(test::read_root_attr(path, "status"), "cancelled");
+  EXPECT_GE(test::read_doubles(path, "/observables/front_position/value").size(), 3u);
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace colony
