@@ -433,4 +433,43 @@ json json_schema(const std::optional<std::string>& scene) {
   };
 }
 
+std::string spec_reference_markdown() {
+  std::ostringstream o;
+  o << "# Run spec reference\n\n"
+       "Generated from the field table in `api/run_spec.cpp` by `colony spec-doc`; a test keeps this\n"
+       "file equal to it. The JSON Schema (`colony schema`, `GET /processes/{id}`) comes from the same\n"
+       "table. Units: length um, time h, stress Pa, nutrient in units of c0. Unknown fields are errors;\n"
+       "every error names the field's JSON path and the reason.\n\n"
+       "The resolved spec (`colony validate`, `/parameters/resolved_spec` in a result file) has every\n"
+       "field filled in, both `k` and `beta`, and a `derived` block (front speed estimate, G =\n"
+       "E / (mu D rho0), penetration depth) that is ignored on input. A resolved spec resolves to itself.\n";
+  std::string section = "-";
+  for (const FieldDef& f : field_definitions()) {
+    if (f.section != section) {
+      section = f.section;
+      o << "\n## " << (section.empty() ? "Top level" : "`" + section + "`") << "\n\n"
+        << "| field | type | unit | default | range | scenes | meaning |\n"
+        << "|---|---|---|---|---|---|---|\n";
+    }
+    std::string type = f.type == FieldType::Number ? "number" : f.type == FieldType::Integer ? "integer"
+                       : f.type == FieldType::String ? "string" : "boolean";
+    if (f.nullable) type += " or null";
+    std::string range;
+    if (!f.choices.empty()) {
+      for (const auto& c : f.choices) range += (range.empty() ? "" : ", ") + ("`" + c + "`");
+    } else if (f.minimum || f.maximum) {
+      range = (f.minimum ? (f.exclusive_minimum ? "> " : ">= ") + fmt_num(*f.minimum) : std::string()) +
+              (f.minimum && f.maximum ? ", " : "") + (f.maximum ? "<= " + fmt_num(*f.maximum) : std::string());
+    }
+    std::string def = !f.default_rule.empty() ? f.default_rule
+                      : f.optional_pair        ? (f.name == "beta" ? "0.5 (when k is not given)" : "from beta")
+                      : f.fixed_default.dump();
+    std::string scenes;
+    for (const auto& s : f.scenes) scenes += (scenes.empty() ? "" : ", ") + s;
+    o << "| `" << f.name << "` | " << type << " | " << f.unit << " | " << def << " | " << range << " | "
+      << (scenes.empty() ? "all" : scenes) << " | " << f.description << " |\n";
+  }
+  return o.str();
+}
+
 }  // namespace colony::api

@@ -72,4 +72,7 @@ ResolvedSpec resolve_spec_text(const std::string& text,
 // JSON Schema (2020-12) of the run spec; restricted to one scene's fields when given.
 nlohmann::json json_schema(const std::optional<std::string>& scene = std::nullopt);
 
+// The human reference of every field (docs/SPEC.md is this text; a test keeps them equal).
+std::string spec_reference_markdown();
+
 }  // namespace colony::api

@@ -19,7 +19,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const std::size_t np = list.pairs();
   pfx_.resize(np); pfy_.resize(np); pti_.resize(np); ptj_.resize(np); pk_.resize(np);
   ph_.resize(np);
-  fx.assign(n, 0.0); fy.assign(n, 0.0); torque.assign(n, 0.0); stiffness.assign(n, 0.0);
+  fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n);
 
   const std::uint32_t* __restrict pi = list.first().data();
   const std::uint32_t* __restrict pj = list.second().data();
@@ -39,7 +39,8 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const double half_d = 0.5 * diameter;
   const double inv_d = 1.0 / diameter;
 
-#pragma omp parallel for simd schedule(static)
+  double hmax = 0;
+#pragma omp parallel for simd schedule(static) reduction(max : hmax)
   for (std::size_t p = 0; p < np; ++p) {
     const std::uint32_t i = pi[p], j = pj[p];
     double dx = x[i] - x[j];
@@ -65,6 +66,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     otj[p] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
     ok[p] = 1.5 * esd * sh;
     oh[p] = h * inv_d;
+    hmax = std::max(hmax, h * inv_d);
   }
 
   // Gather: thread t owns cells [n t / T, n (t+1) / T) and adds their terms in pair order.
@@ -78,6 +80,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     double* __restrict gfy = fy.data();
     double* __restrict gt = torque.data();
     double* __restrict gk = stiffness.data();
+    for (std::uint32_t i = lo; i < hi; ++i) { gfx[i] = 0; gfy[i] = 0; gt[i] = 0; gk[i] = 0; }
     for (std::size_t p = 0; p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
       if (i >= lo && i < hi) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; }
@@ -93,6 +96,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       const double low = y[k] + s * uy[k];
       const double h = std::max(half_d - (low - wall.y), 0.0);
       if (h <= 0) continue;
+      hmax = std::max(hmax, h * inv_d);
       const double sh = std::sqrt(h);
       const double f = esd * h * sh;
       fy[k] += f;
@@ -101,7 +105,14 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     }
   }
 
-  // Overlap statistics over touching pairs, in fixed blocks.
+  ContactStats st;
+  st.max_overlap = hmax;
+  return st;
+}
+
+ContactStats HertzContacts::overlap_stats() const {
+  // Sums over fixed blocks of pairs: the same for any thread count.
+  const std::size_t np = ph_.size();
   const std::size_t nblocks = (np + kStatBlock - 1) / kStatBlock;
   std::vector<double> bsum(nblocks, 0.0), bmax(nblocks, 0.0);
   std::vector<std::int64_t> bcount(nblocks, 0);
@@ -111,7 +122,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     std::int64_t k = 0;
     const std::size_t end = std::min(np, (b + 1) * kStatBlock);
     for (std::size_t p = b * kStatBlock; p < end; ++p) {
-      if (oh[p] > 0) { s += oh[p]; m = std::max(m, oh[p]); ++k; }
+      if (ph_[p] > 0) { s += ph_[p]; m = std::max(m, ph_[p]); ++k; }
     }
     bsum[b] = s; bmax[b] = m; bcount[b] = k;
   }

@@ -16,8 +16,8 @@ namespace colony {
 
 struct ContactStats {
   double max_overlap = 0;     // largest h/d over touching pairs
-  double sum_overlap = 0;     // sum of h/d over touching pairs
-  std::int64_t contacts = 0;  // touching pairs
+  double sum_overlap = 0;     // sum of h/d over touching pairs (filled by overlap_stats())
+  std::int64_t contacts = 0;  // touching pairs (filled by overlap_stats())
   double mean_overlap() const { return contacts > 0 ? sum_overlap / contacts : 0.0; }
 };
 
@@ -31,9 +31,11 @@ struct Wall {
 class HertzContacts {
  public:
   // Fills fx, fy (force, Pa um^2), torque (Pa um^3) and stiffness (sum over contacts of
-  // dF/dh, Pa um) for every cell. period_x > 0 for a periodic x direction.
+  // dF/dh, Pa um) for every cell. period_x > 0 for a periodic x direction. Returns the
+  // largest overlap only; the full statistics of the same evaluation cost one more pass.
   ContactStats compute(const Cells& cells, const NeighbourList& list, double period_x,
                        double E, double diameter, const Wall& wall);
+  ContactStats overlap_stats() const;
 
   std::vector<double> fx, fy, torque, stiffness;
 

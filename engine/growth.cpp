@@ -11,12 +11,12 @@ double division_length(const PhysicsParams& p, std::uint64_t seed, std::int64_t 
   return p.l_max() * (1.0 + p.division_noise * xi);
 }
 
-GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt) {
+GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt,
+                        std::vector<double>* drift) {
   const std::size_t n = c.size();
   stencils_.resize(n);
   c_.resize(n);
   demand_.resize(n);
-  GrowthStep out;
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     if (c.frozen[i]) { c_[i] = 0; demand_[i] = 0; continue; }
@@ -27,19 +27,38 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
   field.take_uptake(stencils_, demand_, granted_);
   const double yield = p.phi / p.k;  // biomass per unit nutrient
   const double d = p.diameter;
-  double made = 0, taken = 0, rate = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (c.frozen[i]) continue;
-    const double dm = yield * granted_[i];
-    c.mass[i] += dm;
-    c.length[i] = rod_length_from_area(c.mass[i], d);
-    made += dm;
-    taken += granted_[i];
-    rate += p.monod(c_[i]) * c.mass[i];
+  // Sums over fixed blocks of cells, so that they do not depend on the thread count.
+  constexpr std::size_t kBlock = 2048;
+  const std::size_t nb = (n + kBlock - 1) / kBlock;
+  block_.assign(4 * nb, 0.0);
+  double* dr = drift ? drift->data() : nullptr;
+#pragma omp parallel for schedule(static)
+  for (std::size_t b = 0; b < nb; ++b) {
+    double made = 0, taken = 0, rate = 0, dmax = 0;
+    const std::size_t end = std::min(n, (b + 1) * kBlock);
+    for (std::size_t i = b * kBlock; i < end; ++i) {
+      if (c.frozen[i]) continue;
+      const double dm = yield * granted_[i];
+      c.mass[i] += dm;
+      const double l = rod_length_from_area(c.mass[i], d);
+      if (dr) {
+        dr[i] += 0.5 * (l - c.length[i]);  // each end point moves out by half the growth
+        dmax = std::max(dmax, dr[i]);
+      }
+      c.length[i] = l;
+      made += dm;
+      taken += granted_[i];
+      rate += p.monod(c_[i]) * c.mass[i];
+    }
+    block_[4 * b] = made; block_[4 * b + 1] = taken; block_[4 * b + 2] = rate; block_[4 * b + 3] = dmax;
   }
-  out.biomass_made = made;
-  out.nutrient_taken = taken;
-  out.growth_rate_sum = rate;
+  GrowthStep out;
+  for (std::size_t b = 0; b < nb; ++b) {
+    out.biomass_made += block_[4 * b];
+    out.nutrient_taken += block_[4 * b + 1];
+    out.growth_rate_sum += block_[4 * b + 2];
+    out.max_drift = std::max(out.max_drift, block_[4 * b + 3]);
+  }
   return out;
 }
 

@@ -19,13 +19,16 @@ struct GrowthStep {
   double biomass_made = 0;    // um^2
   double nutrient_taken = 0;  // c um^2
   double growth_rate_sum = 0; // sum of f(c_i) m_i over mobile cells, um^2 (active-layer measure)
+  double max_drift = 0;       // largest drift bound after this step's tip extension, um
 };
 
 class Growth {
  public:
   // Samples c at every cell (into `c_at_cell`, 0 for frozen cells), takes the uptake from the
-  // field and grows the mobile cells over dt (h).
-  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt);
+  // field and grows the mobile cells over dt (h). `drift` (per cell, may be null): the
+  // neighbour list's drift bound, to which each tip's extension is added.
+  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt,
+                  std::vector<double>* drift = nullptr);
 
   // Divides every cell whose length reached its division length. Daughter A keeps the index,
   // daughter B is appended; both get fresh ids. Returns (index A, index B) per division.
@@ -37,7 +40,7 @@ class Growth {
 
  private:
   std::vector<NutrientField::Stencil> stencils_;
-  std::vector<double> c_, demand_, granted_;
+  std::vector<double> c_, demand_, granted_, block_;
 };
 
 // Division length of a newborn cell with this id: l_max (1 + sigma xi), xi ~ U[-1, 1].

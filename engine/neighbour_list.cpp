@@ -104,6 +104,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     ref_x0_[k] = c.x[k] - a * c.ux[k]; ref_y0_[k] = c.y[k] - a * c.uy[k];
     ref_x1_[k] = c.x[k] + a * c.ux[k]; ref_y1_[k] = c.y[k] + a * c.uy[k];
   }
+  drift_.assign(n, 0.0);
   i_.clear(); j_.clear();
   if (n < 2) return;
 
@@ -186,14 +187,18 @@ double NeighbourList::max_drift(const Cells& c) const {
 }
 
 void NeighbourList::add_daughters(
-    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions) {
+    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions, double turn_bound) {
   if (divisions.empty()) return;
   std::uint32_t n_new = 0;
   for (const auto& [m, d] : divisions) n_new = std::max(n_new, d + 1);
   daughter_of_.assign(n_new, -1);
   ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
+  drift_.resize(n_new, 0.0);
   for (const auto& [m, d] : divisions) {
     daughter_of_[m] = static_cast<std::int32_t>(d);
+    // Both daughters lie on the mother's axis, turned by at most the angle noise.
+    drift_[m] += turn_bound;
+    drift_[d] = drift_[m];
     ref_x0_[d] = ref_x0_[m]; ref_y0_[d] = ref_y0_[m];
     ref_x1_[d] = ref_x1_[m]; ref_y1_[d] = ref_y1_[m];
   }

@@ -22,13 +22,22 @@ class NeighbourList {
   // period_x > 0: the x direction is periodic with that period (um).
   void build(const Cells& cells, double period_x, double diameter, double skin);
 
-  // Largest distance of a mobile cell's end points from its reference segment (um).
+  // Largest distance of a mobile cell's end points from its reference segment (um), computed
+  // exactly. The step uses the cheaper running bound below; tests check bound >= exact.
   double max_drift(const Cells& cells) const;
-  bool needs_rebuild(const Cells& cells) const { return max_drift(cells) > 0.5 * skin_; }
+
+  // Running upper bound of each cell's drift since the build (um): the integrator adds
+  // |v| dt + |omega| a dt, growth adds the tip extension; reset by build().
+  std::vector<double>& drift_bound() { return drift_; }
+  const std::vector<double>& drift_bound() const { return drift_; }
+  bool needs_rebuild(double max_drift_bound) const { return max_drift_bound > 0.5 * skin_; }
 
   // Each (mother, daughter): the daughter (a new index) was split off the mother, which keeps
-  // its index. Copies the mother's pairs to the daughter and pairs the two.
-  void add_daughters(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions);
+  // its index. Copies the mother's pairs, reference segment and drift bound to the daughter
+  // and pairs the two. `turn_bound`: per division, how far turning the daughters (by the
+  // division angle noise) can have moved their end points (um).
+  void add_daughters(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions,
+                     double turn_bound);
 
   std::size_t pairs() const { return i_.size(); }
   const std::vector<std::uint32_t>& first() const { return i_; }
@@ -40,6 +49,7 @@ class NeighbourList {
   std::vector<std::uint32_t> i_, j_;
   // Reference end points per cell (r -+ a u at the build), um.
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
+  std::vector<double> drift_;
   double skin_ = 0;
   double diameter_ = 1;
   std::int64_t builds_ = 0;

@@ -81,39 +81,50 @@ double NutrientField::sample(const Stencil& s) const {
 void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vector<double>& demand,
                                 std::vector<double>& granted) {
   const std::size_t n = st.size();
-  const double area = h_ * h_;
-  demand_.assign(c_.size(), 0.0);
+  const double area = h_ * h_, inv_area = 1.0 / area;
+  if (demand_.size() != c_.size()) demand_.assign(c_.size(), 0.0);
+  // 1. Total demand per grid cell (serial: fixed order), remembering which cells were asked.
+  touched_.clear();
   for (std::size_t i = 0; i < n; ++i) {
     if (demand[i] <= 0) continue;
-    for (int k = 0; k < 4; ++k)
-      if (st[i].node[k] >= 0) demand_[st[i].node[k]] += st[i].w[k] * demand[i];
-  }
-  scale_.resize(c_.size());
-  for (std::size_t a = 0; a < c_.size(); ++a) {
-    const double have = c_[a] * area;
-    scale_[a] = demand_[a] > have ? have / demand_[a] : 1.0;
-  }
-  granted.assign(n, 0.0);
-  double from_reservoir = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (demand[i] <= 0) continue;
-    double g = 0;
     for (int k = 0; k < 4; ++k) {
       const std::int32_t a = st[i].node[k];
-      const double part = st[i].w[k] * demand[i];
-      if (a >= 0) {
-        const double take = part * scale_[a];
-        c_[a] -= take / area;
-        g += take;
-      } else if (a == kReservoir) {
-        from_reservoir += part;
-        g += part;
+      if (a < 0) continue;
+      if (demand_[a] == 0) touched_.push_back(a);
+      demand_[a] += st[i].w[k] * demand[i];
+    }
+  }
+  // 2. What each cell gets: its share, scaled down where the grid cell cannot meet the demand.
+  granted.resize(n);
+  reservoir_part_.resize(n);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    double g = 0, from_reservoir = 0;
+    if (demand[i] > 0) {
+      for (int k = 0; k < 4; ++k) {
+        const std::int32_t a = st[i].node[k];
+        const double part = st[i].w[k] * demand[i];
+        if (a >= 0) {
+          const double have = c_[a] * area;
+          g += demand_[a] > have ? part * (have / demand_[a]) : part;
+        } else if (a == kReservoir) {
+          g += part;
+          from_reservoir += part;
+        }
       }
     }
     granted[i] = g;
+    reservoir_part_[i] = from_reservoir;
+  }
+  double from_reservoir = 0;  // in cell order: the same sum for any thread count
+  for (std::size_t i = 0; i < n; ++i) from_reservoir += reservoir_part_[i];
+  // 3. Take it from the grid: each grid cell loses min(demand, content).
+  for (const std::int32_t a : touched_) {
+    const double have = c_[a] * area;
+    c_[a] = demand_[a] > have ? 0.0 : c_[a] - demand_[a] * inv_area;
+    demand_[a] = 0;
   }
   supplied_ += from_reservoir;
-  for (double& v : c_) v = std::max(v, 0.0);  // rounding only: take <= have by construction
 }
 
 void NutrientField::diffuse(double dt) {

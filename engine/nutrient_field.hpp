@@ -75,7 +75,8 @@ class NutrientField {
   Geometry geometry_ = Geometry::Strip;
   int nx_ = 0, ny_ = 0;
   double h_ = 1, x_lo_ = 0, y_lo_ = 0, c0_ = 1, D_ = 1;
-  std::vector<double> c_, demand_, scale_;
+  std::vector<double> c_, demand_, reservoir_part_;
+  std::vector<std::int32_t> touched_;
   double initial_ = 0, supplied_ = 0, removed_ = 0;
   std::vector<double> work_a_, work_b_, work_c_;
 };

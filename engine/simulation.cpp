@@ -12,6 +12,8 @@ double now_seconds() {
   using clock = std::chrono::steady_clock;
   return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
 }
+constexpr double kStabilityRateFactor = 4.0;
+
 struct StageTimer {
   double& acc;
   double t0 = now_seconds();
@@ -74,6 +76,7 @@ void Simulation::rebuild_neighbours() {
     for (double& x : cells_.x) x -= period * std::floor(x / period);
   }
   list_.build(cells_, period, p.diameter, config_.numerics.skin);
+  max_drift_ = 0;
   ++profile_.list_builds;
   force_rebuild_ = false;
 }
@@ -90,13 +93,14 @@ double Simulation::choose_dt() {
     if (cells_.frozen[i]) continue;
     const double l = cells_.length[i];
     const double mob = 1.0 / (p.zeta * l);
-    const double v = std::hypot(contacts_.fx[i], contacts_.fy[i]) * mob;
+    const double fx = contacts_.fx[i], fy = contacts_.fy[i];
+    const double v = std::sqrt(fx * fx + fy * fy) * mob;
     const double w = 12.0 * std::fabs(contacts_.torque[i]) * mob / (l * l);
     vmax = std::max(vmax, v + w * 0.5 * (l - d));
-    // Gershgorin-type bound on the largest rate of the linearised contact dynamics: each
-    // contact's stiffness, times the mobility at the contact point (translation plus rotation,
-    // at most 4 / (zeta l)), times 2 for the coupling to the partner.
-    lmax = std::max(lmax, 8.0 * contacts_.stiffness[i] * mob);
+    // Estimate of the largest rate of the linearised contact dynamics: 2 sum(k) / (zeta l) is
+    // the graph-Laplacian bound for translation (exact for the alternating mode of a chain);
+    // rotation at the contact adds up to the same again. docs/MODEL_NOTES.md.
+    lmax = std::max(lmax, kStabilityRateFactor * contacts_.stiffness[i] * mob);
   }
   double dt = n.dt_max;
   if (vmax > 0) dt = std::min(dt, n.max_displacement / vmax);
@@ -109,14 +113,14 @@ bool Simulation::step() {
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
 
-  if (force_rebuild_ || list_.needs_rebuild(cells_)) rebuild_neighbours();
+  if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
   {
     StageTimer timer{profile_.contacts};
     stats_ = contacts_.compute(cells_, list_, period, p.E, p.diameter, scene_->wall());
   }
   if (!(stats_.max_overlap <= config_.numerics.max_overlap))
-    return fail(fmt("unstable: max overlap h/d = %.4g exceeds numerics.max_overlap = %.4g at t = %.6g h (step %lld)",
+    return fail(fmt("max overlap h/d = %.4g exceeds numerics.max_overlap = %.4g at t = %.6g h (step %lld)",
                     stats_.max_overlap, config_.numerics.max_overlap, time_,
                     static_cast<long long>(steps_)));
 
@@ -128,15 +132,20 @@ bool Simulation::step() {
     if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     const std::size_t N = cells_.size();
     const double zeta = p.zeta;
+    const double half_d = 0.5 * p.diameter;
+    double* drift = list_.drift_bound().data();
     bool finite = true;
 #pragma omp parallel for reduction(&& : finite) schedule(static)
     for (std::size_t i = 0; i < N; ++i) {
       if (cells_.frozen[i]) continue;
       const double l = cells_.length[i];
       const double mob = dt / (zeta * l);
-      cells_.x[i] += contacts_.fx[i] * mob;
-      cells_.y[i] += contacts_.fy[i] * mob;
+      const double ddx = contacts_.fx[i] * mob, ddy = contacts_.fy[i] * mob;
+      cells_.x[i] += ddx;
+      cells_.y[i] += ddy;
       const double dth = 12.0 * contacts_.torque[i] * mob / (l * l);
+      // End points move by at most the centre's displacement plus the arm times the turn.
+      drift[i] += std::sqrt(ddx * ddx + ddy * ddy) + std::fabs(dth) * (0.5 * l - half_d);
       // Rotate the axis by dth (first order) and renormalise.
       const double ux = cells_.ux[i] - dth * cells_.uy[i];
       const double uy = cells_.uy[i] + dth * cells_.ux[i];
@@ -146,17 +155,21 @@ bool Simulation::step() {
       finite = finite && std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv);
     }
     if (!finite)
-      return fail(fmt("unstable: non-finite cell state after a step of dt = %.4g h at t = %.6g h (step %lld)",
+      return fail(fmt("non-finite cell state after a step of dt = %.4g h at t = %.6g h (step %lld)",
                       dt, time_, static_cast<long long>(steps_)));
   }
 
   {
     StageTimer timer{profile_.growth};
-    const GrowthStep g = growth_.grow(cells_, field_, p, dt);
+    const GrowthStep g = growth_.grow(cells_, field_, p, dt, &list_.drift_bound());
     nutrient_taken_ += g.nutrient_taken;
     growth_rate_sum_ = g.growth_rate_sum;
+    max_drift_ = g.max_drift;
     const auto divisions = growth_.divide(cells_, p, config_.seed, next_id_);
-    list_.add_daughters(divisions);
+    // A daughter's end points turn by at most its half-length times the angle noise.
+    const double turn = 0.5 * p.l_max() * (1 + p.division_noise) * p.division_angle_noise;
+    list_.add_daughters(divisions, turn);
+    for (const auto& [m, d] : divisions) max_drift_ = std::max(max_drift_, list_.drift_bound()[m]);
   }
 
   time_ += dt;
@@ -211,8 +224,9 @@ Metrics Simulation::measure() {
     speed_front_.erase(speed_front_.begin());
   }
   m.speed = fit_line(speed_t_, speed_front_).slope;
+  const ContactStats full = contacts_.overlap_stats();
   m.max_overlap = stats_.max_overlap;
-  m.mean_overlap = stats_.mean_overlap();
+  m.mean_overlap = full.mean_overlap();
   m.packing_fraction = scene_->packing_fraction(cells_, front_);
   m.active_layer_width = growth_rate_sum_ / (p.monod(p.c0) * scene_->front_length(front_));
   m.dt = last_dt_;

@@ -51,6 +51,7 @@ class Simulation {
   Cells& mutable_cells() { return cells_; }  // tests
   const NutrientField& nutrient() const { return field_; }
   const HertzContacts& contacts() const { return contacts_; }
+  const NeighbourList& neighbour_list() const { return list_; }
   const Scene& scene() const { return *scene_; }
   double time() const { return time_; }
   std::int64_t steps() const { return steps_; }
@@ -90,6 +91,7 @@ class Simulation {
   double time_ = 0, last_dt_ = 0, last_nutrient_time_ = 0;
   double biomass_initial_ = 0, dropped_biomass_ = 0, nutrient_taken_ = 0;
   double growth_rate_sum_ = 0;
+  double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um
   bool force_rebuild_ = true;
   RunStatus status_ = RunStatus::Running;
   std::string message_;

@@ -21,7 +21,8 @@ int usage(const char* msg = nullptr) {
   if (msg) std::cerr << "colony: " << msg << "\n";
   std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]\n"
                "       colony validate SPEC.json\n"
-               "       colony schema [--scene NAME]\n";
+               "       colony schema [--scene NAME]\n"
+               "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n";
   return 2;
 }
 
@@ -76,6 +77,10 @@ int main(int argc, char** argv) {
         else return usage("unknown argument to schema");
       }
       std::cout << colony::api::json_schema(scene).dump(2) << "\n";
+      return 0;
+    }
+    if (cmd == "spec-doc") {
+      std::cout << colony::api::spec_reference_markdown();
       return 0;
     }
     if (cmd == "validate") {

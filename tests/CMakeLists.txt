@@ -20,6 +20,7 @@ gtest_discover_tests(colony_engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS 
 
 add_executable(colony_api_tests api/test_run_spec.cpp)
 target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_main)
+target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")
 
 add_test(NAME cli.exit_codes

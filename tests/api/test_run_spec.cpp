@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 #include "api/run_spec.hpp"
 
@@ -131,6 +133,14 @@ TEST(RunSpec, SchemaComesFromTheSameTable) {
   EXPECT_EQ(n, m);
   // A per-scene schema leaves out what does not apply.
   EXPECT_FALSE(json_schema(std::string("radial2d"))["properties"]["params"]["properties"].contains("width"));
+}
+
+TEST(RunSpec, DocsSpecMdIsTheGeneratedReference) {
+  std::ifstream in(COLONY_SOURCE_DIR "/docs/SPEC.md");
+  ASSERT_TRUE(in) << "docs/SPEC.md missing: regenerate with build/bin/colony spec-doc > docs/SPEC.md";
+  std::stringstream s;
+  s << in.rdbuf();
+  EXPECT_EQ(s.str(), spec_reference_markdown()) << "regenerate: build/bin/colony spec-doc > docs/SPEC.md";
 }
 
 }  // namespace

@@ -39,7 +39,8 @@ TEST(HertzContacts, ForcesSumToZeroAndTorquesBalance) {
   NeighbourList nl;
   nl.build(c, 0, kD, 0.3);
   HertzContacts hc;
-  const ContactStats st = hc.compute(c, nl, 0, kE, kD, Wall{});
+  hc.compute(c, nl, 0, kE, kD, Wall{});
+  const ContactStats st = hc.overlap_stats();
   ASSERT_GT(st.contacts, 300);
   double fx = 0, fy = 0, tau = 0, scale = 0;
   for (std::size_t i = 0; i < c.size(); ++i) {
@@ -69,7 +70,8 @@ TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
     NeighbourList nl;
     nl.build(c, 0, kD, 0.3);
     HertzContacts hc;
-    const auto st = hc.compute(c, nl, 0, kE, kD, Wall{});
+    hc.compute(c, nl, 0, kE, kD, Wall{});
+    const auto st = hc.overlap_stats();
     if (st.contacts != 1 || st.max_overlap < 0.01 || st.max_overlap > 0.3) continue;
     ++checked;
     const double eps = 1e-7;
@@ -113,7 +115,8 @@ TEST(HertzContacts, PeriodicImageIsSeen) {
   NeighbourList nl;
   nl.build(c, 20, kD, 0.3);
   HertzContacts hc;
-  const auto st = hc.compute(c, nl, 20, kE, kD, Wall{});
+  hc.compute(c, nl, 20, kE, kD, Wall{});
+  const auto st = hc.overlap_stats();
   EXPECT_EQ(st.contacts, 1);
   EXPECT_GT(hc.fx[0], 0);  // pushed in +x, away from the image at -0.5
   EXPECT_NEAR(hc.fx[0], -hc.fx[1], 1e-9);

@@ -69,7 +69,7 @@ TEST(NeighbourList, StaysCompleteWhileDriftIsBelowHalfSkin) {
   nl.build(c, 25, 1.0, 0.4);
   std::mt19937_64 rng(1);
   std::normal_distribution<double> g(0, 0.01);
-  for (int it = 0; it < 200 && !nl.needs_rebuild(c); ++it) {
+  for (int it = 0; it < 200 && !nl.needs_rebuild(nl.max_drift(c)); ++it) {
     for (std::size_t i = 0; i < c.size(); ++i) {
       c.x[i] += g(rng); c.y[i] += g(rng);
       c.length[i] += 0.002;
@@ -90,7 +90,7 @@ TEST(NeighbourList, DaughtersInheritPairs) {
   Growth g;
   const auto div = g.divide(c, p, 1, next_id);
   ASSERT_GT(div.size(), 50u);
-  nl.add_daughters(div);
+  nl.add_daughters(div, 0.5 * 4.5 * p.division_angle_noise);
   expect_complete(c, nl, 0);
 }
 

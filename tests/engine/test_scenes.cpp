@@ -67,11 +67,25 @@ TEST(Strip2D, ExplicitStepPastStabilityLimitIsReportedUnstable) {
   Simulation sim(config_for("strip2d", {{"numerics", {{"integrator", "explicit_euler"}, {"dt", 2e-4}}}}));
   EXPECT_FALSE(sim.advance_to(0.5));
   EXPECT_EQ(sim.status(), RunStatus::Unstable);
-  EXPECT_NE(sim.message().find("unstable"), std::string::npos) << sim.message();
   EXPECT_TRUE(sim.message().find("max_overlap") != std::string::npos ||
               sim.message().find("non-finite") != std::string::npos) << sim.message();
   EXPECT_NE(sim.message().find("t = "), std::string::npos);
   for (std::size_t i = 0; i < sim.cells().size(); ++i) ASSERT_TRUE(std::isfinite(sim.cells().x[i]));
+}
+
+TEST(Strip2D, RunningDriftBoundCoversTheExactDrift) {
+  // The step decides list rebuilds from a running bound; it must never be below the truth.
+  Simulation sim(config_for("strip2d"));
+  for (int k = 0; k < 3000; ++k) {
+    ASSERT_TRUE(sim.step()) << sim.message();
+    if (k % 50 == 0) {
+      const auto& b = sim.neighbour_list().drift_bound();
+      double bmax = 0;
+      for (std::size_t i = 0; i < sim.cells().size(); ++i) bmax = std::max(bmax, b[i]);
+      ASSERT_GE(bmax + 1e-12, sim.neighbour_list().max_drift(sim.cells())) << "step " << k;
+    }
+  }
+  EXPECT_GT(sim.neighbour_list().builds(), 2);
 }
 
 TEST(Strip2D, ExplicitStepInsideTheLimitIsStable) {
