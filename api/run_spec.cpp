@@ -103,7 +103,7 @@ std::vector<FieldDef> make_fields() {
   v.push_back(derived(number("numerics", "dt_max", "h", "adaptive_euler: largest step.", 0.0, true, 1.0, json()),
                       "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }));
   v.push_back(number("numerics", "max_displacement", "um", "adaptive_euler: largest distance any cell tip moves in one step.", 0.0, true, 1.0, 0.05));
-  v.push_back(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_max, lambda_max a Gershgorin bound of the contact stiffness rate.", 0.0, true, 4.0, 0.8));
+  v.push_back(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_est, lambda_est = 4 sum(dF/dh) / (zeta l) over each cell's contacts (explicit Euler blew up between 2x and 4x the safety-1 step in radial2d at 2e4 cells: docs/MODEL_NOTES.md).", 0.0, true, 4.0, 1.2));
   v.push_back(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2.", 0.0, true, 5.0, 0.3));
   v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
   v.push_back(derived(number("numerics", "nutrient_dt", "h", "Interval between implicit nutrient diffusion solves (uptake is taken every step).", 0.0, true, 1.0, json()),

@@ -1,1 +1,2 @@
-
+add_executable(bench_growth bench_growth.cpp)
+target_link_libraries(bench_growth PRIVATE colony_api)

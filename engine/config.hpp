@@ -39,7 +39,7 @@ struct Numerics {
   double dt = 1e-5;               // h, fixed step (explicit_euler); initial step (adaptive)
   double dt_max = 1e-3;           // h, adaptive upper bound
   double max_displacement = 0.05; // um, adaptive: largest tip displacement per step
-  double stability_safety = 0.8;  // adaptive: dt <= safety * 2 / lambda_max (Gershgorin bound)
+  double stability_safety = 1.2;  // adaptive: dt <= safety * 2 / lambda_est (see Simulation::choose_dt)
   double skin = 0.3;              // um, neighbour-list skin
   double grid_spacing = 1;        // um, nutrient grid
   double nutrient_dt = 2e-4;      // h, interval between implicit diffusion solves

@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/contact_forces.hpp"
 
 #include <algorithm>
@@ -40,7 +41,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const double inv_d = 1.0 / diameter;
 
   double hmax = 0;
-#pragma omp parallel for simd schedule(static) reduction(max : hmax)
+#pragma omp parallel for simd schedule(static) reduction(max : hmax) if (np >= kParallelMinItems)
   for (std::size_t p = 0; p < np; ++p) {
     const std::uint32_t i = pi[p], j = pj[p];
     double dx = x[i] - x[j];
@@ -70,7 +71,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   }
 
   // Gather: thread t owns cells [n t / T, n (t+1) / T) and adds their terms in pair order.
-#pragma omp parallel
+#pragma omp parallel if (np >= kParallelMinItems)
   {
     const std::size_t nt = static_cast<std::size_t>(omp_get_num_threads());
     const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
@@ -81,11 +82,21 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     double* __restrict gt = torque.data();
     double* __restrict gk = stiffness.data();
     for (std::uint32_t i = lo; i < hi; ++i) { gfx[i] = 0; gfy[i] = 0; gt[i] = 0; gk[i] = 0; }
-    for (std::size_t p = 0; p < np; ++p) {
+    auto add = [&](std::size_t p) {
       const std::uint32_t i = pi[p], j = pj[p];
       if (i >= lo && i < hi) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; }
       if (j >= lo && j < hi) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += otj[p]; gk[j] += ok[p]; }
-    }
+    };
+    // The sorted part of the list: only pairs whose first index is within the span of this
+    // thread's cells can touch them. A cell's terms still arrive in pair order.
+    const std::size_t ns = list.sorted_pairs();
+    const std::uint32_t span = list.index_span();
+    const std::uint32_t from = lo > span ? lo - span : 0;
+    const std::uint32_t to = hi + span < hi ? hi : hi + span;  // (overflow guard)
+    const std::size_t p0 = static_cast<std::size_t>(std::lower_bound(pi, pi + ns, from) - pi);
+    const std::size_t p1 = static_cast<std::size_t>(std::lower_bound(pi, pi + ns, to) - pi);
+    for (std::size_t p = p0; p < p1; ++p) add(p);
+    for (std::size_t p = ns; p < np; ++p) add(p);
   }
 
   if (wall.enabled) {
@@ -116,7 +127,7 @@ ContactStats HertzContacts::overlap_stats() const {
   const std::size_t nblocks = (np + kStatBlock - 1) / kStatBlock;
   std::vector<double> bsum(nblocks, 0.0), bmax(nblocks, 0.0);
   std::vector<std::int64_t> bcount(nblocks, 0);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (np >= kParallelMinItems)
   for (std::size_t b = 0; b < nblocks; ++b) {
     double s = 0, m = 0;
     std::int64_t k = 0;

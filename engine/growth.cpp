@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/growth.hpp"
 
 #include <cmath>
@@ -17,7 +18,7 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
   stencils_.resize(n);
   c_.resize(n);
   demand_.resize(n);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {
     if (c.frozen[i]) { c_[i] = 0; demand_[i] = 0; continue; }
     stencils_[i] = field.stencil(c.x[i], c.y[i]);
@@ -32,7 +33,7 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   block_.assign(4 * nb, 0.0);
   double* dr = drift ? drift->data() : nullptr;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t b = 0; b < nb; ++b) {
     double made = 0, taken = 0, rate = 0, dmax = 0;
     const std::size_t end = std::min(n, (b + 1) * kBlock);

@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/neighbour_list.hpp"
 
 #include <algorithm>
@@ -93,7 +94,8 @@ std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double
   return perm;
 }
 
-void NeighbourList::build(const Cells& c, double period_x, double diameter, double skin) {
+void NeighbourList::build(const Cells& c, double period_x, double diameter, double skin,
+                          double bin) {
   skin_ = skin;
   diameter_ = diameter;
   ++builds_;
@@ -109,7 +111,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   if (n < 2) return;
 
   // Two cells can touch only if their centres are closer than (l_i + l_j)/2 (+ skin).
-  const double bin = max_cell_length(c) + skin;
+  bin = std::max(bin, max_cell_length(c) + skin);
   const Grid g = make_grid(c, period_x, bin);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
   std::vector<std::uint32_t> start(nbins + 1, 0), members(n), key(n);
@@ -141,7 +143,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   // Half stencil: own bin (later members), east, and the three bins of the next row.
   static constexpr int kStencil[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
   row_i_.resize(g.ny); row_j_.resize(g.ny);
-#pragma omp parallel for schedule(dynamic, 4)
+#pragma omp parallel for schedule(dynamic, 4) if (n >= kParallelMinItems)
   for (int ry = 0; ry < g.ny; ++ry) {
     auto& oi = row_i_[ry];
     auto& oj = row_j_[ry];
@@ -168,20 +170,50 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
     j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());
   }
+  // When cells are stored in the grid's bin order (Simulation sorts them so before a build),
+  // the list comes out sorted by its first index, which lets the force gather give each
+  // thread only the pairs near its cells.
+  bool sorted = true;
+  std::uint32_t span = 0;
+  for (std::size_t p = 0; p < i_.size(); ++p) {
+    if (p > 0 && i_[p] < i_[p - 1]) { sorted = false; break; }
+    span = std::max(span, i_[p] > j_[p] ? i_[p] - j_[p] : j_[p] - i_[p]);
+  }
+  sorted_ = sorted ? i_.size() : 0;
+  span_ = sorted ? span : static_cast<std::uint32_t>(n);
 }
+
+namespace {
+inline double cell_drift(const Cells& c, std::size_t k, double diameter, const std::vector<double>& x0,
+                         const std::vector<double>& y0, const std::vector<double>& x1,
+                         const std::vector<double>& y1) {
+  const double a = 0.5 * (c.length[k] - diameter);
+  const double px0 = c.x[k] - a * c.ux[k], py0 = c.y[k] - a * c.uy[k];
+  const double px1 = c.x[k] + a * c.ux[k], py1 = c.y[k] + a * c.uy[k];
+  return std::max(point_segment_distance(px0, py0, x0[k], y0[k], x1[k], y1[k]),
+                  point_segment_distance(px1, py1, x0[k], y0[k], x1[k], y1[k]));
+}
+}  // namespace
 
 double NeighbourList::max_drift(const Cells& c) const {
   const std::size_t n = c.size();
   double worst = 0;
-#pragma omp parallel for reduction(max : worst) schedule(static)
+#pragma omp parallel for reduction(max : worst) schedule(static) if (n >= kParallelMinItems)
   for (std::size_t k = 0; k < n; ++k) {
     if (c.frozen[k]) continue;
-    const double a = 0.5 * (c.length[k] - diameter_);
-    const double px0 = c.x[k] - a * c.ux[k], py0 = c.y[k] - a * c.uy[k];
-    const double px1 = c.x[k] + a * c.ux[k], py1 = c.y[k] + a * c.uy[k];
-    const double d0 = point_segment_distance(px0, py0, ref_x0_[k], ref_y0_[k], ref_x1_[k], ref_y1_[k]);
-    const double d1 = point_segment_distance(px1, py1, ref_x0_[k], ref_y0_[k], ref_x1_[k], ref_y1_[k]);
-    worst = std::max(worst, std::max(d0, d1));
+    worst = std::max(worst, cell_drift(c, k, diameter_, ref_x0_, ref_y0_, ref_x1_, ref_y1_));
+  }
+  return worst;
+}
+
+double NeighbourList::tighten(const Cells& c) {
+  const std::size_t n = c.size();
+  double worst = 0;
+#pragma omp parallel for reduction(max : worst) schedule(static) if (n >= kParallelMinItems)
+  for (std::size_t k = 0; k < n; ++k) {
+    if (c.frozen[k]) continue;
+    drift_[k] = cell_drift(c, k, diameter_, ref_x0_, ref_y0_, ref_x1_, ref_y1_);
+    worst = std::max(worst, drift_[k]);
   }
   return worst;
 }

@@ -19,8 +19,9 @@ namespace colony {
 
 class NeighbourList {
  public:
-  // period_x > 0: the x direction is periodic with that period (um).
-  void build(const Cells& cells, double period_x, double diameter, double skin);
+  // period_x > 0: the x direction is periodic with that period (um). bin: grid bin size (um),
+  // raised to the longest cell + skin if smaller; pass the one spatial_order used.
+  void build(const Cells& cells, double period_x, double diameter, double skin, double bin = 0);
 
   // Largest distance of a mobile cell's end points from its reference segment (um), computed
   // exactly. The step uses the cheaper running bound below; tests check bound >= exact.
@@ -31,6 +32,9 @@ class NeighbourList {
   std::vector<double>& drift_bound() { return drift_; }
   const std::vector<double>& drift_bound() const { return drift_; }
   bool needs_rebuild(double max_drift_bound) const { return max_drift_bound > 0.5 * skin_; }
+  // Replaces each cell's bound by its exact drift and returns the largest. A cell that jitters
+  // in place piles up |v| dt in its bound; this avoids rebuilding for motion that cancelled.
+  double tighten(const Cells& cells);
 
   // Each (mother, daughter): the daughter (a new index) was split off the mother, which keeps
   // its index. Copies the mother's pairs, reference segment and drift bound to the daughter
@@ -40,6 +44,10 @@ class NeighbourList {
                      double turn_bound);
 
   std::size_t pairs() const { return i_.size(); }
+  // Pairs [0, sorted_pairs()) come from the last build, sorted by first(), with
+  // |second - first| <= index_span(); later ones were appended by add_daughters.
+  std::size_t sorted_pairs() const { return sorted_; }
+  std::uint32_t index_span() const { return span_; }
   const std::vector<std::uint32_t>& first() const { return i_; }
   const std::vector<std::uint32_t>& second() const { return j_; }
   std::int64_t builds() const { return builds_; }
@@ -50,6 +58,8 @@ class NeighbourList {
   // Reference end points per cell (r -+ a u at the build), um.
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
   std::vector<double> drift_;
+  std::size_t sorted_ = 0;
+  std::uint32_t span_ = 0;
   double skin_ = 0;
   double diameter_ = 1;
   std::int64_t builds_ = 0;

@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/nutrient_field.hpp"
 
 #include <algorithm>
@@ -36,48 +37,6 @@ void NutrientField::init_box(double x_lo, double y_lo, int nx, int ny, double sp
   supplied_ = removed_ = 0;
 }
 
-NutrientField::Stencil NutrientField::stencil(double x, double y) const {
-  Stencil s;
-  const bool strip = geometry_ == Geometry::Strip;
-  if (y < y_lo_ && strip) {  // behind the window: nutrient long gone
-    for (int k = 0; k < 4; ++k) { s.node[k] = kDepleted; s.w[k] = 0.25; }
-    return s;
-  }
-  const double gx = (x - x_lo_) / h_ - 0.5, gy = (y - y_lo_) / h_ - 0.5;
-  const double fx0 = std::floor(gx), fy0 = std::floor(gy);
-  const double tx = gx - fx0, ty = gy - fy0;
-  const long ix0 = static_cast<long>(fx0), iy0 = static_cast<long>(fy0);
-  const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty};
-  for (int b = 0; b < 2; ++b) {
-    long iy = iy0 + b;
-    for (int a = 0; a < 2; ++a) {
-      long ix = ix0 + a;
-      const int k = 2 * b + a;
-      s.w[k] = wx[a] * wy[b];
-      bool reservoir = false;
-      if (strip) {
-        ix %= nx_;
-        if (ix < 0) ix += nx_;
-        if (iy < 0) iy = 0;  // no-flux face: mirror
-        if (iy >= ny_) reservoir = true;
-      } else {
-        reservoir = ix < 0 || ix >= nx_ || iy < 0 || iy >= ny_;
-      }
-      s.node[k] = reservoir ? kReservoir : static_cast<std::int32_t>(iy * nx_ + ix);
-    }
-  }
-  return s;
-}
-
-double NutrientField::sample(const Stencil& s) const {
-  double c = 0;
-  for (int k = 0; k < 4; ++k) {
-    const std::int32_t n = s.node[k];
-    c += s.w[k] * (n >= 0 ? c_[n] : (n == kReservoir ? c0_ : 0.0));
-  }
-  return c;
-}
-
 void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vector<double>& demand,
                                 std::vector<double>& granted) {
   const std::size_t n = st.size();
@@ -97,7 +56,7 @@ void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vecto
   // 2. What each cell gets: its share, scaled down where the grid cell cannot meet the demand.
   granted.resize(n);
   reservoir_part_.resize(n);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {
     double g = 0, from_reservoir = 0;
     if (demand[i] > 0) {

@@ -12,6 +12,7 @@
 //   nutrient consumed = initial + supplied - removed - total().
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -80,5 +81,48 @@ class NutrientField {
   double initial_ = 0, supplied_ = 0, removed_ = 0;
   std::vector<double> work_a_, work_b_, work_c_;
 };
+
+// Inline: called for every cell every step.
+inline NutrientField::Stencil NutrientField::stencil(double x, double y) const {
+  Stencil s;
+  const bool strip = geometry_ == Geometry::Strip;
+  if (y < y_lo_ && strip) {  // behind the window: nutrient long gone
+    for (int k = 0; k < 4; ++k) { s.node[k] = kDepleted; s.w[k] = 0.25; }
+    return s;
+  }
+  const double gx = (x - x_lo_) / h_ - 0.5, gy = (y - y_lo_) / h_ - 0.5;
+  const double fx0 = std::floor(gx), fy0 = std::floor(gy);
+  const double tx = gx - fx0, ty = gy - fy0;
+  const long ix0 = static_cast<long>(fx0), iy0 = static_cast<long>(fy0);
+  const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty};
+  for (int b = 0; b < 2; ++b) {
+    long iy = iy0 + b;
+    for (int a = 0; a < 2; ++a) {
+      long ix = ix0 + a;
+      const int k = 2 * b + a;
+      s.w[k] = wx[a] * wy[b];
+      bool reservoir = false;
+      if (strip) {
+        ix %= nx_;
+        if (ix < 0) ix += nx_;
+        if (iy < 0) iy = 0;  // no-flux face: mirror
+        if (iy >= ny_) reservoir = true;
+      } else {
+        reservoir = ix < 0 || ix >= nx_ || iy < 0 || iy >= ny_;
+      }
+      s.node[k] = reservoir ? kReservoir : static_cast<std::int32_t>(iy * nx_ + ix);
+    }
+  }
+  return s;
+}
+
+inline double NutrientField::sample(const Stencil& s) const {
+  double c = 0;
+  for (int k = 0; k < 4; ++k) {
+    const std::int32_t n = s.node[k];
+    c += s.w[k] * (n >= 0 ? c_[n] : (n == kReservoir ? c0_ : 0.0));
+  }
+  return c;
+}
 
 }  // namespace colony

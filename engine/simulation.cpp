@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/simulation.hpp"
 
 #include <algorithm>
@@ -70,12 +71,14 @@ void Simulation::rebuild_neighbours() {
   pending_drops_ = 0;
   drop_.clear();
   // Reorder by grid bin (memory locality), dropping what is marked.
-  const double bin = p.l_max() * (1 + p.division_noise) + config_.numerics.skin;
+  double longest = p.l_max() * (1 + p.division_noise);
+  for (double l : cells_.length) longest = std::max(longest, l);
+  const double bin = longest + config_.numerics.skin;
   cells_.reorder(spatial_order(cells_, period, bin, keep));
   if (period > 0) {
     for (double& x : cells_.x) x -= period * std::floor(x / period);
   }
-  list_.build(cells_, period, p.diameter, config_.numerics.skin);
+  list_.build(cells_, period, p.diameter, config_.numerics.skin, bin);
   max_drift_ = 0;
   ++profile_.list_builds;
   force_rebuild_ = false;
@@ -88,7 +91,7 @@ double Simulation::choose_dt() {
   const std::size_t N = cells_.size();
   double vmax = 0, lmax = 0;
   const double d = p.diameter;
-#pragma omp parallel for reduction(max : vmax, lmax) schedule(static)
+#pragma omp parallel for reduction(max : vmax, lmax) schedule(static) if (N >= kParallelMinItems)
   for (std::size_t i = 0; i < N; ++i) {
     if (cells_.frozen[i]) continue;
     const double l = cells_.length[i];
@@ -102,10 +105,12 @@ double Simulation::choose_dt() {
     // rotation at the contact adds up to the same again. docs/MODEL_NOTES.md.
     lmax = std::max(lmax, kStabilityRateFactor * contacts_.stiffness[i] * mob);
   }
-  double dt = n.dt_max;
-  if (vmax > 0) dt = std::min(dt, n.max_displacement / vmax);
-  if (lmax > 0) dt = std::min(dt, n.stability_safety * 2.0 / lmax);
-  return dt;
+  const double by_disp = vmax > 0 ? n.max_displacement / vmax : n.dt_max;
+  const double by_stab = lmax > 0 ? n.stability_safety * 2.0 / lmax : n.dt_max;
+  if (n.dt_max <= std::min(by_disp, by_stab)) { ++profile_.dt_by_max; return n.dt_max; }
+  if (by_disp <= by_stab) { ++profile_.dt_by_displacement; return by_disp; }
+  ++profile_.dt_by_stability;
+  return by_stab;
 }
 
 bool Simulation::step() {
@@ -113,6 +118,10 @@ bool Simulation::step() {
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
 
+  if (!force_rebuild_ && list_.needs_rebuild(max_drift_)) {
+    StageTimer timer{profile_.neighbours};
+    max_drift_ = list_.tighten(cells_);
+  }
   if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
   {
@@ -135,7 +144,7 @@ bool Simulation::step() {
     const double half_d = 0.5 * p.diameter;
     double* drift = list_.drift_bound().data();
     bool finite = true;
-#pragma omp parallel for reduction(&& : finite) schedule(static)
+#pragma omp parallel for reduction(&& : finite) schedule(static) if (N >= kParallelMinItems)
     for (std::size_t i = 0; i < N; ++i) {
       if (cells_.frozen[i]) continue;
       const double l = cells_.length[i];
@@ -161,7 +170,10 @@ bool Simulation::step() {
 
   {
     StageTimer timer{profile_.growth};
+    const double t_up = now_seconds();
     const GrowthStep g = growth_.grow(cells_, field_, p, dt, &list_.drift_bound());
+    const double t_div = now_seconds();
+    profile_.uptake += t_div - t_up;
     nutrient_taken_ += g.nutrient_taken;
     growth_rate_sum_ = g.growth_rate_sum;
     max_drift_ = g.max_drift;
@@ -170,6 +182,7 @@ bool Simulation::step() {
     const double turn = 0.5 * p.l_max() * (1 + p.division_noise) * p.division_angle_noise;
     list_.add_daughters(divisions, turn);
     for (const auto& [m, d] : divisions) max_drift_ = std::max(max_drift_, list_.drift_bound()[m]);
+    profile_.division += now_seconds() - t_div;
   }
 
   time_ += dt;

@@ -30,9 +30,13 @@ enum class RunStatus { Running, Successful, Unstable, Cancelled };
 const char* status_name(RunStatus s);
 
 struct StepProfile {
-  double neighbours = 0, contacts = 0, integrate = 0, growth = 0, nutrient = 0;  // seconds
+  // seconds; growth = uptake (sample c, take nutrient, grow) + division (divide, extend list)
+  double neighbours = 0, contacts = 0, integrate = 0, growth = 0, nutrient = 0;
+  double uptake = 0, division = 0;
   std::int64_t list_builds = 0;
   double cell_steps = 0;  // sum over steps of the number of mobile cells integrated
+  // adaptive_euler: steps whose dt was set by dt_max, by max_displacement, by the stability bound
+  std::int64_t dt_by_max = 0, dt_by_displacement = 0, dt_by_stability = 0;
 };
 
 class Simulation {

@@ -1,0 +1,119 @@
+// bench_growth: grows a colony with the engine's default numerics and reports, side by side in
+// one run, the production step and the mechanics step (neighbour list + contacts + integrate)
+// in cell-steps per second at chosen colony sizes, plus the wall time, steps and peak memory
+// of the whole growth. The numbers in docs/BENCHMARKS.md come from this program.
+//
+//   bench_growth [--scene radial2d] [--cells 100000] [--at 10000,100000] [--window 300]
+//                [--threads 2] [--spec FILE]
+#include <omp.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "api/run_spec.hpp"
+#include "engine/simulation.hpp"
+
+namespace {
+
+double wall() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+double peak_rss_mib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;
+}
+double mechanics_seconds(const colony::StepProfile& p) { return p.neighbours + p.contacts + p.integrate; }
+
+struct Window {
+  std::size_t target;
+  bool done = false;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scene = "radial2d", spec_file;
+  long long max_cells = 100000;
+  std::vector<std::size_t> at = {10000, 100000};
+  int window = 300, threads = 2;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
+    if (a == "--scene") scene = next();
+    else if (a == "--cells") max_cells = std::stoll(next());
+    else if (a == "--window") window = std::stoi(next());
+    else if (a == "--threads") threads = std::stoi(next());
+    else if (a == "--spec") spec_file = next();
+    else if (a == "--at") {
+      at.clear();
+      std::stringstream s(next());
+      std::string x;
+      while (std::getline(s, x, ',')) at.push_back(std::stoull(x));
+    } else {
+      std::fprintf(stderr, "unknown argument %s\n", a.c_str());
+      return 2;
+    }
+  }
+  omp_set_num_threads(threads);
+  nlohmann::json spec = {{"scene", scene}, {"stop", {{"cells", max_cells}, {"time", 1e4}}}};
+  if (!spec_file.empty()) {
+    std::ifstream in(spec_file);
+    spec = nlohmann::json::parse(in);
+  }
+  const auto resolved = colony::api::resolve_spec(spec);
+  colony::Simulation sim(resolved.config);
+  std::printf("# bench_growth scene=%s threads=%d integrator=%s default numerics\n", scene.c_str(), threads,
+              colony::integrator_name(resolved.config.numerics.integrator));
+  std::printf("# %8s %10s %12s %14s %14s %10s %10s %8s\n", "cells", "steps", "t_sim_h", "full_cs_per_s",
+              "mech_cs_per_s", "dt_h", "max_h_d", "rss_MiB");
+  const double t0 = wall();
+  std::vector<Window> windows;
+  for (auto n : at) windows.push_back({n});
+  bool stop = false;
+  while (!stop) {
+    if (!sim.step()) {
+      std::printf("# run ended: %s\n", sim.message().c_str());
+      return 3;
+    }
+    const std::size_t n = sim.cells().size();
+    for (auto& w : windows) {
+      if (w.done || n < w.target) continue;
+      // Measure the next `window` steps of this colony.
+      const colony::StepProfile p0 = sim.profile();
+      const double w0 = wall();
+      for (int k = 0; k < window; ++k)
+        if (!sim.step()) break;
+      const double w1 = wall();
+      const colony::StepProfile p1 = sim.profile();
+      const double cs = p1.cell_steps - p0.cell_steps;
+      std::printf("  %8zu %10lld %12.5f %14.4g %14.4g %10.3g %10.4f %8.1f\n", sim.cells().size(),
+                  static_cast<long long>(sim.steps()), sim.time(), cs / (w1 - w0),
+                  cs / (mechanics_seconds(p1) - mechanics_seconds(p0)), sim.last_dt(),
+                  sim.contact_stats().max_overlap, peak_rss_mib());
+      std::fflush(stdout);
+      w.done = true;
+    }
+    if (static_cast<long long>(sim.cells().size()) >= max_cells) stop = true;
+  }
+  const double t1 = wall();
+  const colony::StepProfile& p = sim.profile();
+  std::printf("# grew to %zu cells: wall %.1f s, %lld steps, t = %.4f h, last dt = %.3g h, "
+              "max overlap %.3f d, peak RSS %.1f MiB, %.3g cell-steps/s overall\n",
+              sim.cells().size(), t1 - t0, static_cast<long long>(sim.steps()), sim.time(), sim.last_dt(),
+              sim.contact_stats().max_overlap, peak_rss_mib(), p.cell_steps / (t1 - t0));
+  std::printf("# stage seconds: neighbours %.2f (%lld builds), contacts %.2f, integrate %.2f, growth %.2f "
+              "(uptake %.2f, division %.2f), nutrient %.2f\n",
+              p.neighbours, static_cast<long long>(p.list_builds), p.contacts, p.integrate, p.growth,
+              p.uptake, p.division, p.nutrient);
+  std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld\n",
+              static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
+              static_cast<long long>(p.dt_by_stability));
+  return 0;
+}
