@@ -106,6 +106,9 @@ std::vector<FieldDef> make_fields() {
   v.push_back(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_est, lambda_est = 4 sum(dF/dh) / (zeta l) over each cell's contacts (explicit Euler blew up between 2x and 4x the safety-1 step in radial2d at 2e4 cells: docs/MODEL_NOTES.md).", 0.0, true, 4.0, 1.2));
   v.push_back(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2.", 0.0, true, 5.0, 0.3));
   v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
+  v.push_back(derived(number("numerics", "growth_dt", "h", "Interval between growth updates (uptake, growth, division) over the mechanics steps taken meanwhile: "
+                             "growth needs phi dt << 1, the contact mechanics far smaller steps.", 0.0, true, 1.0, json()),
+                      "0.0005 / phi", [](const json& r) { return 0.0005 / num(r, "params", "phi"); }));
   v.push_back(derived(number("numerics", "nutrient_dt", "h", "Interval between implicit nutrient diffusion solves (uptake is taken every step).", 0.0, true, 1.0, json()),
                       "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }));
   v.push_back(derived(number("numerics", "nutrient_ahead", "um", "Distance from the front's leading point to the c = c0 boundary.", 1.0, false, 1e5, json()),
@@ -126,6 +129,18 @@ std::vector<FieldDef> make_fields() {
     v.push_back(f);
   }
   v.push_back(number("numerics", "max_overlap", "", "Overlap h/d above which the run stops as unstable.", 0.0, true, 2.0, 0.9));
+  {
+    FieldDef f;
+    f.section = "numerics"; f.name = "freeze"; f.type = FieldType::Boolean;
+    f.description = "Freeze cells that no longer grow or move: they stay as immobile obstacles, are not "
+                    "integrated, and wake when pushed harder (freeze_growth, freeze_speed, wake_overlap).";
+    f.fixed_default = true;
+    v.push_back(f);
+  }
+  v.push_back(number("numerics", "freeze_growth", "", "A cell counts as starved when f(c) / f(c0) is below this.", 0.0, false, 1.0, 1e-3));
+  v.push_back(derived(number("numerics", "freeze_speed", "um/h", "A starved cell is frozen when its tips moved slower than this over the last nutrient_dt.", 0.0, false, 1e9, json()),
+                      "0.02 v_est", [](const json& r) { return 0.02 * speed_estimate(r); }));
+  v.push_back(number("numerics", "wake_overlap", "", "A frozen cell wakes when a contact's overlap h/d exceeds its overlap at freezing by this.", 0.0, true, 1.0, 0.05));
   // stop
   v.push_back(number("stop", "time", "h", "Simulated time to run.", 0.0, true, 1e6, 1.0));
   {
@@ -236,10 +251,15 @@ RunConfig to_config(const json& r) {
   nu.integrator = integrator_kind(n.at("integrator"));
   nu.dt = n.at("dt"); nu.dt_max = n.at("dt_max"); nu.max_displacement = n.at("max_displacement");
   nu.stability_safety = n.at("stability_safety"); nu.skin = n.at("skin");
+  nu.growth_dt = n.at("growth_dt");
   nu.grid_spacing = n.at("grid_spacing"); nu.nutrient_dt = n.at("nutrient_dt");
   nu.nutrient_ahead = n.at("nutrient_ahead");
   if (n.contains("freeze_depth")) nu.freeze_depth = n.at("freeze_depth");
   nu.max_overlap = n.at("max_overlap");
+  nu.freeze = n.at("freeze");
+  nu.freeze_growth = n.at("freeze_growth");
+  nu.freeze_speed = n.at("freeze_speed");
+  nu.wake_overlap = n.at("wake_overlap");
   const json& s = r.at("stop");
   c.stop.time = s.at("time"); c.stop.cells = s.at("cells");
   if (!s.at("front_distance").is_null()) c.stop.front_distance = s.at("front_distance").get<double>();

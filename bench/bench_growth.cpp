@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
     else if (a == "--window") window = std::stoi(next());
     else if (a == "--threads") threads = std::stoi(next());
     else if (a == "--spec") spec_file = next();
+    else if (a == "--no-freeze") continue;
     else if (a == "--at") {
       at.clear();
       std::stringstream s(next());
@@ -63,6 +64,9 @@ int main(int argc, char** argv) {
   }
   omp_set_num_threads(threads);
   nlohmann::json spec = {{"scene", scene}, {"stop", {{"cells", max_cells}, {"time", 1e4}}}};
+  bool no_freeze = false;
+  for (int i = 1; i < argc; ++i) no_freeze |= std::string(argv[i]) == "--no-freeze";
+  if (no_freeze) spec["numerics"] = {{"freeze", false}};
   if (!spec_file.empty()) {
     std::ifstream in(spec_file);
     spec = nlohmann::json::parse(in);
@@ -71,8 +75,8 @@ int main(int argc, char** argv) {
   colony::Simulation sim(resolved.config);
   std::printf("# bench_growth scene=%s threads=%d integrator=%s default numerics\n", scene.c_str(), threads,
               colony::integrator_name(resolved.config.numerics.integrator));
-  std::printf("# %8s %10s %12s %14s %14s %10s %10s %8s\n", "cells", "steps", "t_sim_h", "full_cs_per_s",
-              "mech_cs_per_s", "dt_h", "max_h_d", "rss_MiB");
+  std::printf("# %8s %8s %10s %12s %14s %14s %10s %10s %8s\n", "cells", "frozen", "steps", "t_sim_h",
+              "full_cs_per_s", "mech_cs_per_s", "dt_h", "max_h_d", "rss_MiB");
   const double t0 = wall();
   std::vector<Window> windows;
   for (auto n : at) windows.push_back({n});
@@ -93,7 +97,9 @@ int main(int argc, char** argv) {
       const double w1 = wall();
       const colony::StepProfile p1 = sim.profile();
       const double cs = p1.cell_steps - p0.cell_steps;
-      std::printf("  %8zu %10lld %12.5f %14.4g %14.4g %10.3g %10.4f %8.1f\n", sim.cells().size(),
+      std::size_t frozen = 0;
+      for (auto f : sim.cells().frozen) frozen += f;
+      std::printf("  %8zu %8zu %10lld %12.5f %14.4g %14.4g %10.3g %10.4f %8.1f\n", sim.cells().size(), frozen,
                   static_cast<long long>(sim.steps()), sim.time(), cs / (w1 - w0),
                   cs / (mechanics_seconds(p1) - mechanics_seconds(p0)), sim.last_dt(),
                   sim.contact_stats().max_overlap, peak_rss_mib());
@@ -112,8 +118,8 @@ int main(int argc, char** argv) {
               "(uptake %.2f, division %.2f), nutrient %.2f\n",
               p.neighbours, static_cast<long long>(p.list_builds), p.contacts, p.integrate, p.growth,
               p.uptake, p.division, p.nutrient);
-  std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld\n",
+  std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld; %lld wakes\n",
               static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
-              static_cast<long long>(p.dt_by_stability));
+              static_cast<long long>(p.dt_by_stability), static_cast<long long>(p.wakes));
   return 0;
 }

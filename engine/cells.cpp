@@ -17,6 +17,8 @@ void Cells::reorder(const std::vector<std::uint32_t>& perm) {
   permute(x, perm); permute(y, perm); permute(ux, perm); permute(uy, perm);
   permute(length, perm); permute(mass, perm); permute(div_length, perm);
   permute(frozen, perm); permute(id, perm);
+  permute(check_x, perm); permute(check_y, perm); permute(check_ux, perm); permute(check_uy, perm);
+  permute(frozen_overlap, perm);
 }
 
 const char* scene_name(SceneKind s) {

@@ -28,6 +28,9 @@ struct Cells {
   std::vector<std::uint8_t> frozen;  // 1: an immobile obstacle, not integrated, not growing
   // Cold.
   std::vector<std::int64_t> id;
+  // Freezing bookkeeping: pose at the last freeze check, and the cell's largest overlap (h/d)
+  // when it was frozen (it wakes when pushed clearly harder than that).
+  std::vector<double> check_x, check_y, check_ux, check_uy, frozen_overlap;
 
   std::size_t size() const { return x.size(); }
 
@@ -36,6 +39,8 @@ struct Cells {
     x.push_back(x_); y.push_back(y_); ux.push_back(ux_); uy.push_back(uy_);
     length.push_back(length_); mass.push_back(mass_); div_length.push_back(div_length_);
     frozen.push_back(0); id.push_back(id_);
+    check_x.push_back(x_); check_y.push_back(y_); check_ux.push_back(ux_); check_uy.push_back(uy_);
+    frozen_overlap.push_back(0);
   }
 
   // New cell k is old cell perm[k]; old cells not listed are dropped.

@@ -43,9 +43,18 @@ struct Numerics {
   double skin = 0.3;              // um, neighbour-list skin
   double grid_spacing = 1;        // um, nutrient grid
   double nutrient_dt = 2e-4;      // h, interval between implicit diffusion solves
+  double growth_dt = 5e-5;        // h, interval between growth (uptake, growth, division) updates
   double nutrient_ahead = 25;     // um, Dirichlet c = c0 boundary kept this far ahead of the front
   double freeze_depth = 80;       // um, strip2d: cells this far behind the front are frozen
   double max_overlap = 0.9;       // h/d above which the run is declared unstable
+  // Freezing of cells that no longer grow or move (checked every nutrient_dt): a mobile cell
+  // with f(c)/f(c0) < freeze_growth whose tips moved less than freeze_speed x nutrient_dt since
+  // the last check becomes an immobile obstacle; it wakes when any listed contact's overlap
+  // exceeds its overlap at freezing by wake_overlap (h/d).
+  bool freeze = true;
+  double freeze_growth = 1e-3;
+  double freeze_speed = 5;        // um/h
+  double wake_overlap = 0.05;
 };
 
 struct StopCondition {

@@ -20,7 +20,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const std::size_t np = list.pairs();
   pfx_.resize(np); pfy_.resize(np); pti_.resize(np); ptj_.resize(np); pk_.resize(np);
   ph_.resize(np);
-  fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n);
+  fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
 
   const std::uint32_t* __restrict pi = list.first().data();
   const std::uint32_t* __restrict pj = list.second().data();
@@ -81,11 +81,16 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     double* __restrict gfy = fy.data();
     double* __restrict gt = torque.data();
     double* __restrict gk = stiffness.data();
-    for (std::uint32_t i = lo; i < hi; ++i) { gfx[i] = 0; gfy[i] = 0; gt[i] = 0; gk[i] = 0; }
+    double* __restrict gh = max_overlap.data();
+    for (std::uint32_t i = lo; i < hi; ++i) { gfx[i] = 0; gfy[i] = 0; gt[i] = 0; gk[i] = 0; gh[i] = 0; }
     auto add = [&](std::size_t p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      if (i >= lo && i < hi) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; }
-      if (j >= lo && j < hi) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += otj[p]; gk[j] += ok[p]; }
+      if (i >= lo && i < hi) {
+        gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]);
+      }
+      if (j >= lo && j < hi) {
+        gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += otj[p]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]);
+      }
     };
     // The sorted part of the list: only pairs whose first index is within the span of this
     // thread's cells can touch them. A cell's terms still arrive in pair order.

@@ -38,6 +38,7 @@ class HertzContacts {
   ContactStats overlap_stats() const;
 
   std::vector<double> fx, fy, torque, stiffness;
+  std::vector<double> max_overlap;  // per cell, largest h/d over its listed pairs
 
   // Per-pair terms of the last compute (for tests of Newton's third law and torque balance).
   const std::vector<double>& pair_fx() const { return pfx_; }

@@ -264,6 +264,10 @@ void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, 
   append_frame(series("particles/cells/frozen", 2, H5T_NATIVE_UINT8, 0.0), step, time, c.frozen.data(), n, 1);
 }
 
+void ResultWriter::append_front_profile(std::int64_t step, double time, const std::vector<double>& h) {
+  append_frame(series("observables/front_profile", 2, H5T_NATIVE_DOUBLE, 0.0), step, time, h.data(), h.size(), 1);
+}
+
 void ResultWriter::append_nutrient(std::int64_t step, double time, const NutrientField& field) {
   const hid_t f = static_cast<hid_t>(file_);
   hid_t g = make_group(f, "fields/nutrient/frames");

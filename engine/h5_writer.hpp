@@ -6,6 +6,8 @@
 //                               value is (frame, cell, [2]); the cell count grows, so later
 //                               columns of early frames hold the fill value (id = -1)
 //   /observables/NAME/{step,time,value}
+//   /observables/front_profile/{step,time,value}   (frame, bin) at each snapshot; bins past a
+//                               frame's own count (radial fronts gain bins) hold 0
 //   /fields/nutrient/{step,time}, /fields/nutrient/frames/NNNNNN (ny, nx) with attributes
 //                               origin (um), spacing (um), step, time
 //   /parameters/spec, /parameters/resolved_spec   JSON text
@@ -41,6 +43,8 @@ class ResultWriter {
   void append_observables(const Metrics& m);
   void append_cells(std::int64_t step, double time, const Cells& cells, double period_x);
   void append_nutrient(std::int64_t step, double time, const NutrientField& field);
+  // h(x) (strip) or R(theta) (radial) per bin, um: /observables/front_profile, (frame, bin).
+  void append_front_profile(std::int64_t step, double time, const std::vector<double>& heights);
   void write_timing(const std::vector<std::pair<std::string, double>>& figures);
   void set_status(const std::string& status, const std::string& message);
   void commit();

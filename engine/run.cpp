@@ -25,6 +25,7 @@ RunOutcome run_simulation(Simulation& sim, ResultWriter* writer, RunObserver* ob
   auto snapshot = [&]() {
     if (!writer) return;
     writer->append_cells(sim.steps(), sim.time(), sim.cells(), period);
+    writer->append_front_profile(sim.steps(), sim.time(), sim.scene().measure_front(sim.cells()).height);
     if (out.nutrient_snapshots) writer->append_nutrient(sim.steps(), sim.time(), sim.nutrient());
   };
   auto sample = [&]() {

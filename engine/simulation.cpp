@@ -80,6 +80,7 @@ void Simulation::rebuild_neighbours() {
   }
   list_.build(cells_, period, p.diameter, config_.numerics.skin, bin);
   max_drift_ = 0;
+  frozen_since_build_ = 0;
   ++profile_.list_builds;
   force_rebuild_ = false;
 }
@@ -144,9 +145,18 @@ bool Simulation::step() {
     const double half_d = 0.5 * p.diameter;
     double* drift = list_.drift_bound().data();
     bool finite = true;
-#pragma omp parallel for reduction(&& : finite) schedule(static) if (N >= kParallelMinItems)
+    int woke = 0;
+    std::int64_t mobile = 0;
+    double dmax = 0;
+    const double wake = config_.numerics.wake_overlap;
+#pragma omp parallel for reduction(&& : finite) reduction(+ : woke, mobile) reduction(max : dmax) schedule(static) if (N >= kParallelMinItems)
     for (std::size_t i = 0; i < N; ++i) {
-      if (cells_.frozen[i]) continue;
+      if (cells_.frozen[i]) {
+        // Pushed clearly harder than when it was frozen: it takes part again from the next step.
+        if (contacts_.max_overlap[i] > cells_.frozen_overlap[i] + wake) { cells_.frozen[i] = 0; ++woke; }
+        continue;
+      }
+      ++mobile;
       const double l = cells_.length[i];
       const double mob = dt / (zeta * l);
       const double ddx = contacts_.fx[i] * mob, ddy = contacts_.fy[i] * mob;
@@ -155,6 +165,7 @@ bool Simulation::step() {
       const double dth = 12.0 * contacts_.torque[i] * mob / (l * l);
       // End points move by at most the centre's displacement plus the arm times the turn.
       drift[i] += std::sqrt(ddx * ddx + ddy * ddy) + std::fabs(dth) * (0.5 * l - half_d);
+      dmax = std::max(dmax, drift[i]);
       // Rotate the axis by dth (first order) and renormalise.
       const double ux = cells_.ux[i] - dth * cells_.uy[i];
       const double uy = cells_.uy[i] + dth * cells_.ux[i];
@@ -163,15 +174,75 @@ bool Simulation::step() {
       cells_.uy[i] = uy * inv;
       finite = finite && std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv);
     }
+    profile_.cell_steps += static_cast<double>(mobile);
+    max_drift_ = std::max(max_drift_, dmax);
+    if (woke > 0) {
+      force_rebuild_ = true;  // its pairs with other frozen cells are not in the list
+      profile_.wakes += woke;
+    }
     if (!finite)
       return fail(fmt("non-finite cell state after a step of dt = %.4g h at t = %.6g h (step %lld)",
                       dt, time_, static_cast<long long>(steps_)));
   }
 
+  time_ += dt;
+  last_dt_ = dt;
+  ++steps_;
+
+  // Growth and the nutrient run on their own, slower clocks over the mechanics steps.
+  const bool at_end = time_ >= config_.stop.time * (1 - 1e-12);
+  const bool nutrient_due = time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) || at_end;
+  if (nutrient_due || time_ - last_growth_time_ >= config_.numerics.growth_dt * (1 - 1e-12)) grow(time_ - last_growth_time_);
+  if (nutrient_due) nutrient_update();
+  return true;
+}
+
+void Simulation::nutrient_update() {
+  StageTimer timer{profile_.nutrient};
+  const double interval = time_ - last_nutrient_time_;
+  field_.diffuse(interval);
+  last_nutrient_time_ = time_;
+  front_ = scene_->measure_front(cells_);
+  scene_->follow_front(field_, front_);
+  pending_drops_ = scene_->freeze_behind(cells_, front_, drop_);
+  if (config_.numerics.freeze) freeze_still_cells(interval);
+  // Dropping renumbers cells: do it with the next list build, or force one once it pays.
+  if (pending_drops_ > std::max<std::size_t>(64, cells_.size() / 20)) force_rebuild_ = true;
+}
+
+void Simulation::freeze_still_cells(double interval) {
+  const PhysicsParams& p = config_.physics;
+  const Numerics& n = config_.numerics;
+  const double f_limit = n.freeze_growth * p.monod(p.c0);
+  const double move_limit = n.freeze_speed * interval;
+  const std::vector<double>& c = growth_.c_at_cell();
+  const std::size_t N = std::min(cells_.size(), c.size());
+  std::size_t newly = 0;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (cells_.frozen[i]) continue;
+    const double a = 0.5 * (cells_.length[i] - p.diameter);
+    const double moved = std::hypot(cells_.x[i] - cells_.check_x[i], cells_.y[i] - cells_.check_y[i]) +
+                         a * std::hypot(cells_.ux[i] - cells_.check_ux[i], cells_.uy[i] - cells_.check_uy[i]);
+    if (p.monod(c[i]) < f_limit && moved < move_limit && i < contacts_.max_overlap.size()) {
+      cells_.frozen[i] = 1;
+      cells_.frozen_overlap[i] = contacts_.max_overlap[i];
+      ++newly;
+    }
+    cells_.check_x[i] = cells_.x[i]; cells_.check_y[i] = cells_.y[i];
+    cells_.check_ux[i] = cells_.ux[i]; cells_.check_uy[i] = cells_.uy[i];
+  }
+  frozen_since_build_ += newly;
+  // Frozen pairs leave the list at the next build: force one once that is worth it.
+  if (frozen_since_build_ > std::max<std::size_t>(256, cells_.size() / 10)) force_rebuild_ = true;
+}
+
+void Simulation::grow(double dt) {
+  const PhysicsParams& p = config_.physics;
   {
     StageTimer timer{profile_.growth};
     const double t_up = now_seconds();
     const GrowthStep g = growth_.grow(cells_, field_, p, dt, &list_.drift_bound());
+    last_growth_time_ = time_;
     const double t_div = now_seconds();
     profile_.uptake += t_div - t_up;
     nutrient_taken_ += g.nutrient_taken;
@@ -184,28 +255,6 @@ bool Simulation::step() {
     for (const auto& [m, d] : divisions) max_drift_ = std::max(max_drift_, list_.drift_bound()[m]);
     profile_.division += now_seconds() - t_div;
   }
-
-  time_ += dt;
-  last_dt_ = dt;
-  ++steps_;
-  profile_.cell_steps += static_cast<double>(cells_.size());
-
-  if (time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) ||
-      time_ >= config_.stop.time) {
-    nutrient_update();
-  }
-  return true;
-}
-
-void Simulation::nutrient_update() {
-  StageTimer timer{profile_.nutrient};
-  field_.diffuse(time_ - last_nutrient_time_);
-  last_nutrient_time_ = time_;
-  front_ = scene_->measure_front(cells_);
-  scene_->follow_front(field_, front_);
-  pending_drops_ = scene_->freeze_behind(cells_, front_, drop_);
-  // Dropping renumbers cells: do it with the next list build, or force one once it pays.
-  if (pending_drops_ > std::max<std::size_t>(64, cells_.size() / 20)) force_rebuild_ = true;
 }
 
 bool Simulation::advance_to(double t_end) {

@@ -34,9 +34,10 @@ struct StepProfile {
   double neighbours = 0, contacts = 0, integrate = 0, growth = 0, nutrient = 0;
   double uptake = 0, division = 0;
   std::int64_t list_builds = 0;
-  double cell_steps = 0;  // sum over steps of the number of mobile cells integrated
+  double cell_steps = 0;  // sum over steps of the number of mobile (integrated) cells
   // adaptive_euler: steps whose dt was set by dt_max, by max_displacement, by the stability bound
   std::int64_t dt_by_max = 0, dt_by_displacement = 0, dt_by_stability = 0;
+  std::int64_t wakes = 0;  // frozen cells woken by a harder push
 };
 
 class Simulation {
@@ -76,6 +77,8 @@ class Simulation {
   void rebuild_neighbours();
   void nutrient_update();
   double choose_dt();
+  void freeze_still_cells(double interval);
+  void grow(double dt);
   bool fail(const std::string& what);
 
   RunConfig config_;
@@ -89,10 +92,11 @@ class Simulation {
   StepProfile profile_;
   std::vector<std::uint8_t> drop_;
   std::size_t pending_drops_ = 0;
+  std::size_t frozen_since_build_ = 0;
   FrontProfile front_;
   std::int64_t next_id_ = 0;
   std::int64_t steps_ = 0;
-  double time_ = 0, last_dt_ = 0, last_nutrient_time_ = 0;
+  double time_ = 0, last_dt_ = 0, last_nutrient_time_ = 0, last_growth_time_ = 0;
   double biomass_initial_ = 0, dropped_biomass_ = 0, nutrient_taken_ = 0;
   double growth_rate_sum_ = 0;
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um

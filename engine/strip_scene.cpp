@@ -68,7 +68,10 @@ class StripScene final : public Scene {
     drop.assign(c.size(), 0);
     for (std::size_t i = 0; i < c.size(); ++i) {
       const double top = c.y[i] + 0.5 * (c.length[i] - p_.diameter) * std::fabs(c.uy[i]) + 0.5 * p_.diameter;
-      if (top < line) c.frozen[i] = 1;
+      if (top < line && !c.frozen[i]) {
+        c.frozen[i] = 1;
+        c.frozen_overlap[i] = 1e300;  // deep behind the front: never woken, dropped later
+      }
       if (c.frozen[i] && top < line - backing) { drop[i] = 1; ++n_drop; }
     }
     return n_drop;
