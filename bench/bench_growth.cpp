@@ -80,6 +80,8 @@ int main(int argc, char** argv) {
   const double t0 = wall();
   std::vector<Window> windows;
   for (auto n : at) windows.push_back({n});
+  struct MechAll { std::size_t cells; double rate, builds, max_overlap; };
+  std::vector<MechAll> mech_all;
   bool stop = false;
   while (!stop) {
     if (!sim.step()) {
@@ -99,6 +101,21 @@ int main(int argc, char** argv) {
       const double cs = p1.cell_steps - p0.cell_steps;
       std::size_t frozen = 0;
       for (auto f : sim.cells().frozen) frozen += f;
+      // The mechanics step alone on this colony with every cell mobile (a dense packing, as
+      // in ../shared/PERFORMANCE.md): a copy, so the growth run goes on untouched.
+      {
+        colony::Simulation copy = sim;
+        for (auto& f : copy.mutable_cells().frozen) f = 0;
+        double dt = 0;
+        copy.mechanics_step(dt);  // first step rebuilds the list for the unfrozen cells
+        const colony::StepProfile q0 = copy.profile();
+        const double m0 = wall();
+        for (int k = 0; k < window; ++k) copy.mechanics_step(dt);
+        const double m1 = wall();
+        const colony::StepProfile q1 = copy.profile();
+        mech_all.push_back({copy.cells().size(), (q1.cell_steps - q0.cell_steps) / (m1 - m0),
+                            static_cast<double>(q1.list_builds - q0.list_builds), copy.contact_stats().max_overlap});
+      }
       std::printf("  %8zu %8zu %10lld %12.5f %14.4g %14.4g %10.3g %10.4f %8.1f\n", sim.cells().size(), frozen,
                   static_cast<long long>(sim.steps()), sim.time(), cs / (w1 - w0),
                   cs / (mechanics_seconds(p1) - mechanics_seconds(p0)), sim.last_dt(),
@@ -121,5 +138,8 @@ int main(int argc, char** argv) {
   std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld; %lld wakes\n",
               static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
               static_cast<long long>(p.dt_by_stability), static_cast<long long>(p.wakes));
+  for (const auto& m : mech_all)
+    std::printf("# mechanics step, all %zu cells mobile: %.4g cell-steps/s (%d steps, %.0f list builds, max overlap %.3f d)\n",
+                m.cells, m.rate, window, m.builds, m.max_overlap);
   return 0;
 }

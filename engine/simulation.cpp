@@ -115,6 +115,21 @@ double Simulation::choose_dt() {
 }
 
 bool Simulation::step() {
+  double dt = 0;
+  if (!mechanics_step(dt)) return false;
+  time_ += dt;
+  last_dt_ = dt;
+  ++steps_;
+
+  // Growth and the nutrient run on their own, slower clocks over the mechanics steps.
+  const bool at_end = time_ >= config_.stop.time * (1 - 1e-12);
+  const bool nutrient_due = time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) || at_end;
+  if (nutrient_due || time_ - last_growth_time_ >= config_.numerics.growth_dt * (1 - 1e-12)) grow(time_ - last_growth_time_);
+  if (nutrient_due) nutrient_update();
+  return true;
+}
+
+bool Simulation::mechanics_step(double& dt) {
   if (status_ != RunStatus::Running) return false;
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
@@ -134,7 +149,6 @@ bool Simulation::step() {
                     stats_.max_overlap, config_.numerics.max_overlap, time_,
                     static_cast<long long>(steps_)));
 
-  double dt;
   {
     StageTimer timer{profile_.integrate};
     dt = choose_dt();
@@ -185,15 +199,6 @@ bool Simulation::step() {
                       dt, time_, static_cast<long long>(steps_)));
   }
 
-  time_ += dt;
-  last_dt_ = dt;
-  ++steps_;
-
-  // Growth and the nutrient run on their own, slower clocks over the mechanics steps.
-  const bool at_end = time_ >= config_.stop.time * (1 - 1e-12);
-  const bool nutrient_due = time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) || at_end;
-  if (nutrient_due || time_ - last_growth_time_ >= config_.numerics.growth_dt * (1 - 1e-12)) grow(time_ - last_growth_time_);
-  if (nutrient_due) nutrient_update();
   return true;
 }
 

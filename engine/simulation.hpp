@@ -46,6 +46,9 @@ class Simulation {
 
   // Advances one step; false when the run became unstable (see status(), message()).
   bool step();
+  // The mechanics of one step only (neighbours, contacts, integrate; no growth, no nutrient,
+  // time does not advance): what bench/ times as "the mechanics step".
+  bool mechanics_step(double& dt);
   // Advances until time >= t_end (h) or instability; the last step lands on t_end exactly.
   bool advance_to(double t_end);
 
@@ -82,7 +85,7 @@ class Simulation {
   bool fail(const std::string& what);
 
   RunConfig config_;
-  std::unique_ptr<Scene> scene_;
+  std::shared_ptr<const Scene> scene_;  // immutable: copies of a Simulation share it
   Cells cells_;
   NutrientField field_;
   NeighbourList list_;
