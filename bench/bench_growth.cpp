@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
   const double t0 = wall();
   std::vector<Window> windows;
   for (auto n : at) windows.push_back({n});
-  struct MechAll { std::size_t cells; double rate, builds, max_overlap; };
+  struct MechAll { std::size_t cells; double rate, builds, max_overlap, pairs_per_cell, contacts_per_cell, mean_overlap; };
   std::vector<MechAll> mech_all;
   bool stop = false;
   while (!stop) {
@@ -113,8 +113,11 @@ int main(int argc, char** argv) {
         for (int k = 0; k < window; ++k) copy.mechanics_step(dt);
         const double m1 = wall();
         const colony::StepProfile q1 = copy.profile();
+        const colony::ContactStats full = copy.contacts().overlap_stats();
         mech_all.push_back({copy.cells().size(), (q1.cell_steps - q0.cell_steps) / (m1 - m0),
-                            static_cast<double>(q1.list_builds - q0.list_builds), copy.contact_stats().max_overlap});
+                            static_cast<double>(q1.list_builds - q0.list_builds), copy.contact_stats().max_overlap,
+                            static_cast<double>(copy.neighbour_list().pairs()) / copy.cells().size(),
+                            2.0 * full.contacts / copy.cells().size(), full.mean_overlap()});
       }
       std::printf("  %8zu %8zu %10lld %12.5f %14.4g %14.4g %10.3g %10.4f %8.1f\n", sim.cells().size(), frozen,
                   static_cast<long long>(sim.steps()), sim.time(), cs / (w1 - w0),
@@ -139,7 +142,8 @@ int main(int argc, char** argv) {
               static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
               static_cast<long long>(p.dt_by_stability), static_cast<long long>(p.wakes));
   for (const auto& m : mech_all)
-    std::printf("# mechanics step, all %zu cells mobile: %.4g cell-steps/s (%d steps, %.0f list builds, max overlap %.3f d)\n",
-                m.cells, m.rate, window, m.builds, m.max_overlap);
+    std::printf("# mechanics step, all %zu cells mobile: %.4g cell-steps/s (%d steps, %.0f list builds; "
+                "%.2f listed pairs and %.2f contacts per cell, overlap mean %.3f max %.3f d)\n",
+                m.cells, m.rate, window, m.builds, m.pairs_per_cell, m.contacts_per_cell, m.mean_overlap, m.max_overlap);
   return 0;
 }

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include <omp.h>
 
 #include "engine/geometry.hpp"
 
@@ -18,7 +17,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
                                     double E, double diameter, const Wall& wall) {
   const std::size_t n = c.size();
   const std::size_t np = list.pairs();
-  pfx_.resize(np); pfy_.resize(np); pti_.resize(np); ptj_.resize(np); pk_.resize(np);
+  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); pk_.resize(np);
   ph_.resize(np);
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
 
@@ -31,8 +30,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const double* __restrict len = c.length.data();
   double* __restrict ofx = pfx_.data();
   double* __restrict ofy = pfy_.data();
-  double* __restrict oti = pti_.data();
-  double* __restrict otj = ptj_.data();
+  double* __restrict ot = pt_.data();  // torque on first (2p) and on second (2p + 1)
   double* __restrict ok = pk_.data();
   double* __restrict oh = ph_.data();
   const double esd = E * std::sqrt(diameter);
@@ -63,45 +61,45 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     ofy[p] = fyp;
     // The contact point is the midpoint of p_i and p_j; (p_j - p_i) is parallel to F, so the
     // lever arm reduces to s u_i for i and t u_j for j.
-    oti[p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
-    otj[p] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
+    ot[2 * p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
+    ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
     ok[p] = 1.5 * esd * sh;
     oh[p] = h * inv_d;
     hmax = std::max(hmax, h * inv_d);
   }
 
-  // Gather: thread t owns cells [n t / T, n (t+1) / T) and adds their terms in pair order.
-#pragma omp parallel if (np >= kParallelMinItems)
+  // Gather per cell over its entries, in ascending pair order: the sums are the same for any
+  // thread count. Pairs appended since the build (daughters) follow, in pair order.
   {
-    const std::size_t nt = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
-    const std::uint32_t lo = static_cast<std::uint32_t>(n * t / nt);
-    const std::uint32_t hi = static_cast<std::uint32_t>(n * (t + 1) / nt);
+    const std::uint32_t* __restrict start = list.cell_start().data();
+    const std::uint32_t* __restrict entry = list.cell_entries().data();
     double* __restrict gfx = fx.data();
     double* __restrict gfy = fy.data();
     double* __restrict gt = torque.data();
     double* __restrict gk = stiffness.data();
     double* __restrict gh = max_overlap.data();
-    for (std::uint32_t i = lo; i < hi; ++i) { gfx[i] = 0; gfy[i] = 0; gt[i] = 0; gk[i] = 0; gh[i] = 0; }
-    auto add = [&](std::size_t p) {
+    const std::size_t nb = list.cell_start().size() - 1;  // cells known at the build
+#pragma omp parallel for schedule(static) if (np >= kParallelMinItems)
+    for (std::size_t c = 0; c < n; ++c) {
+      double sx = 0, sy = 0, st = 0, sk = 0, sh = 0;
+      if (c < nb) {
+        for (std::uint32_t e = start[c]; e < start[c + 1]; ++e) {
+          const std::uint32_t q = entry[e], p = q >> 1;
+          const double sign = (q & 1u) ? -1.0 : 1.0;
+          sx += sign * ofx[p];
+          sy += sign * ofy[p];
+          st += ot[q];
+          sk += ok[p];
+          sh = std::max(sh, oh[p]);
+        }
+      }
+      gfx[c] = sx; gfy[c] = sy; gt[c] = st; gk[c] = sk; gh[c] = sh;
+    }
+    for (std::size_t p = list.built_pairs(); p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      if (i >= lo && i < hi) {
-        gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += oti[p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]);
-      }
-      if (j >= lo && j < hi) {
-        gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += otj[p]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]);
-      }
-    };
-    // The sorted part of the list: only pairs whose first index is within the span of this
-    // thread's cells can touch them. A cell's terms still arrive in pair order.
-    const std::size_t ns = list.sorted_pairs();
-    const std::uint32_t span = list.index_span();
-    const std::uint32_t from = lo > span ? lo - span : 0;
-    const std::uint32_t to = hi + span < hi ? hi : hi + span;  // (overflow guard)
-    const std::size_t p0 = static_cast<std::size_t>(std::lower_bound(pi, pi + ns, from) - pi);
-    const std::size_t p1 = static_cast<std::size_t>(std::lower_bound(pi, pi + ns, to) - pi);
-    for (std::size_t p = p0; p < p1; ++p) add(p);
-    for (std::size_t p = ns; p < np; ++p) add(p);
+      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]);
+      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]);
+    }
   }
 
   if (wall.enabled) {

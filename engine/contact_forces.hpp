@@ -45,7 +45,7 @@ class HertzContacts {
   const std::vector<double>& pair_fy() const { return pfy_; }
 
  private:
-  std::vector<double> pfx_, pfy_, pti_, ptj_, pk_, ph_;
+  std::vector<double> pfx_, pfy_, pt_, pk_, ph_;
 };
 
 }  // namespace colony

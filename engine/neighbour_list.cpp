@@ -108,6 +108,9 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   }
   drift_.assign(n, 0.0);
   i_.clear(); j_.clear();
+  built_ = 0;
+  csr_start_.assign(n + 1, 0);
+  csr_entry_.clear();
   if (n < 2) return;
 
   // Two cells can touch only if their centres are closer than (l_i + l_j)/2 (+ skin).
@@ -170,17 +173,19 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
     j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());
   }
-  // When cells are stored in the grid's bin order (Simulation sorts them so before a build),
-  // the list comes out sorted by its first index, which lets the force gather give each
-  // thread only the pairs near its cells.
-  bool sorted = true;
-  std::uint32_t span = 0;
-  for (std::size_t p = 0; p < i_.size(); ++p) {
-    if (p > 0 && i_[p] < i_[p - 1]) { sorted = false; break; }
-    span = std::max(span, i_[p] > j_[p] ? i_[p] - j_[p] : j_[p] - i_[p]);
+  // Per-cell entries (counting sort over both sides, stable: ascending pair index per cell).
+  built_ = i_.size();
+  csr_start_.assign(n + 1, 0);
+  for (std::size_t p = 0; p < built_; ++p) { ++csr_start_[i_[p] + 1]; ++csr_start_[j_[p] + 1]; }
+  for (std::size_t k = 0; k < n; ++k) csr_start_[k + 1] += csr_start_[k];
+  csr_entry_.resize(2 * built_);
+  {
+    std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
+    for (std::size_t p = 0; p < built_; ++p) {
+      csr_entry_[fill[i_[p]]++] = static_cast<std::uint32_t>(2 * p);
+      csr_entry_[fill[j_[p]]++] = static_cast<std::uint32_t>(2 * p + 1);
+    }
   }
-  sorted_ = sorted ? i_.size() : 0;
-  span_ = sorted ? span : static_cast<std::uint32_t>(n);
 }
 
 namespace {

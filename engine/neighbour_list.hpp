@@ -44,10 +44,13 @@ class NeighbourList {
                      double turn_bound);
 
   std::size_t pairs() const { return i_.size(); }
-  // Pairs [0, sorted_pairs()) come from the last build, sorted by first(), with
-  // |second - first| <= index_span(); later ones were appended by add_daughters.
-  std::size_t sorted_pairs() const { return sorted_; }
-  std::uint32_t index_span() const { return span_; }
+  // Pairs [0, built_pairs()) come from the last build; later ones were appended by
+  // add_daughters. For the built ones, cell c's entries are cell_entries()[cell_start()[c] ..
+  // cell_start()[c+1]), each 2 p + side (side 0: c is first() of pair p, 1: second()), in
+  // ascending p: the force gather walks them per cell, in parallel and in pair order.
+  std::size_t built_pairs() const { return built_; }
+  const std::vector<std::uint32_t>& cell_start() const { return csr_start_; }
+  const std::vector<std::uint32_t>& cell_entries() const { return csr_entry_; }
   const std::vector<std::uint32_t>& first() const { return i_; }
   const std::vector<std::uint32_t>& second() const { return j_; }
   std::int64_t builds() const { return builds_; }
@@ -58,8 +61,8 @@ class NeighbourList {
   // Reference end points per cell (r -+ a u at the build), um.
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
   std::vector<double> drift_;
-  std::size_t sorted_ = 0;
-  std::uint32_t span_ = 0;
+  std::size_t built_ = 0;
+  std::vector<std::uint32_t> csr_start_, csr_entry_;
   double skin_ = 0;
   double diameter_ = 1;
   std::int64_t builds_ = 0;
