@@ -86,6 +86,22 @@ void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vecto
   supplied_ += from_reservoir;
 }
 
+namespace {
+// Thomas factorisation of tridiag(-r, diag, -r), reused for every row or column of a sweep.
+void factor_tridiagonal(const std::vector<double>& diag, double r, std::vector<double>& inv,
+                        std::vector<double>& cp) {
+  const std::size_t n = diag.size();
+  inv.resize(n);
+  cp.resize(n);
+  inv[0] = 1 / diag[0];
+  cp[0] = -r * inv[0];
+  for (std::size_t i = 1; i < n; ++i) {
+    inv[i] = 1 / (diag[i] + r * cp[i - 1]);
+    cp[i] = -r * inv[i];
+  }
+}
+}  // namespace
+
 void NutrientField::diffuse(double dt) {
   const double r = D_ * dt / (h_ * h_);
   sweep_x(r);
@@ -99,8 +115,7 @@ void NutrientField::sweep_x(double r) {
   const double area = h_ * h_;
   std::vector<double>& cp = work_a_;
   std::vector<double>& z = work_b_;
-  std::vector<double>& rhs = work_c_;
-  cp.assign(n, 0.0); z.assign(n, 0.0); rhs.assign(n, 0.0);
+  z.assign(n, 0.0);
   std::vector<double> diag(n, 1 + 2 * r), inv(n);
   double gamma = 0, vz = 0;
   const bool periodic = geometry_ == Geometry::Strip;
@@ -113,13 +128,7 @@ void NutrientField::sweep_x(double r) {
     diag[n - 1] += r;
     if (n == 1) diag[0] = 1 + 4 * r;
   }
-  // Thomas factorisation (constant over rows).
-  inv[0] = 1 / diag[0];
-  cp[0] = -r * inv[0];
-  for (int i = 1; i < n; ++i) {
-    inv[i] = 1 / (diag[i] + r * cp[i - 1]);
-    cp[i] = -r * inv[i];
-  }
+  factor_tridiagonal(diag, r, inv, cp);
   auto solve = [&](double* d) {
     d[0] *= inv[0];
     for (int i = 1; i < n; ++i) d[i] = (d[i] + r * d[i - 1]) * inv[i];
@@ -163,12 +172,7 @@ void NutrientField::sweep_y(double r) {
     diag[n - 1] += r;
     if (n == 1) diag[0] = 1 + 4 * r;
   }
-  inv[0] = 1 / diag[0];
-  cp[0] = -r * inv[0];
-  for (int i = 1; i < n; ++i) {
-    inv[i] = 1 / (diag[i] + r * cp[i - 1]);
-    cp[i] = -r * inv[i];
-  }
+  factor_tridiagonal(diag, r, inv, cp);
   const bool bottom_dirichlet = geometry_ == Geometry::Box;
   double* c = c_.data();
   auto rowp = [&](int iy) { return c + static_cast<std::size_t>(iy) * m; };

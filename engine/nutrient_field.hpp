@@ -79,7 +79,7 @@ class NutrientField {
   std::vector<double> c_, demand_, reservoir_part_;
   std::vector<std::int32_t> touched_;
   double initial_ = 0, supplied_ = 0, removed_ = 0;
-  std::vector<double> work_a_, work_b_, work_c_;
+  std::vector<double> work_a_, work_b_;
 };
 
 // Inline: called for every cell every step.
