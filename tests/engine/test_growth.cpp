@@ -49,16 +49,24 @@ TEST(Division, AngleNoiseIsBoundedAndSeeded) {
   EXPECT_EQ(division_length(p, 1, 10), division_length(p, 1, 10));
 }
 
+// Five 2 um rods in a row on a 10 x 10 um strip of c = 1.
+struct RowOfCells {
+  NutrientField f;
+  Cells c;
+  RowOfCells() {
+    f.init_strip(10, 1, 0, 10, 1.0, 100);
+    for (int i = 0; i < 5; ++i) c.add(1 + 2 * i, 3, 1, 0, 2, rod_area(2, 1), 4, i);
+  }
+};
+
 TEST(Growth, BiomassMadeIsYieldTimesNutrientTaken) {
   PhysicsParams p;
   p.k = 3; p.phi = 10;
-  NutrientField f;
-  f.init_strip(10, 1, 0, 10, 1.0, 100);
-  Cells c;
-  for (int i = 0; i < 5; ++i) c.add(1 + 2 * i, 3, 1, 0, 2, rod_area(2, 1), 4, i);
+  RowOfCells r;
+  NutrientField& f = r.f;
   Growth g;
   const double before = f.total();
-  const GrowthStep s = g.grow(c, f, p, 1e-3);
+  const GrowthStep s = g.grow(r.c, f, p, 1e-3);
   EXPECT_GT(s.biomass_made, 0);
   EXPECT_NEAR(s.biomass_made, p.phi / p.k * s.nutrient_taken, 1e-14 * s.biomass_made);
   EXPECT_NEAR(before - f.total() + f.supplied(), s.nutrient_taken, 1e-13 * before);
@@ -67,13 +75,11 @@ TEST(Growth, BiomassMadeIsYieldTimesNutrientTaken) {
 TEST(Growth, StarvedGridNeverGoesNegative) {
   PhysicsParams p;
   p.k = 1e5; p.phi = 10;  // absurd uptake: one step would eat far more than is there
-  NutrientField f;
-  f.init_strip(10, 1, 0, 10, 1.0, 100);
-  Cells c;
-  for (int i = 0; i < 5; ++i) c.add(1 + 2 * i, 3, 1, 0, 2, rod_area(2, 1), 4, i);
+  RowOfCells r;
+  NutrientField& f = r.f;
   Growth g;
   const double before = f.total();
-  const GrowthStep s = g.grow(c, f, p, 1.0);
+  const GrowthStep s = g.grow(r.c, f, p, 1.0);
   for (double v : f.values()) EXPECT_GE(v, 0.0);
   EXPECT_NEAR(before - f.total(), s.nutrient_taken, 1e-12 * before);
   EXPECT_NEAR(s.biomass_made, p.phi / p.k * s.nutrient_taken, 1e-12 * s.biomass_made);
