@@ -15,6 +15,9 @@ check() {  # name expected_code actual_code
 "$colony" schema > "$dir/schema.json"; check schema 0 $?
 grep -q '"additionalProperties": false' "$dir/schema.json"; check schema-content 0 $?
 
+for ex in "$examples"/*.json; do
+  "$colony" validate "$ex" > /dev/null; check "validate-$(basename "$ex")" 0 $?
+done
 "$colony" validate "$examples/strip2d.json" > "$dir/resolved.json"; check validate 0 $?
 grep -q '"beta": 0.5' "$dir/resolved.json"; check validate-content 0 $?
 
