@@ -134,9 +134,9 @@ int main(int argc, char** argv) {
               "max overlap %.3f d, peak RSS %.1f MiB, %.3g cell-steps/s overall\n",
               sim.cells().size(), t1 - t0, static_cast<long long>(sim.steps()), sim.time(), sim.last_dt(),
               sim.contact_stats().max_overlap, peak_rss_mib(), p.cell_steps / (t1 - t0));
-  std::printf("# stage seconds: neighbours %.2f (%lld builds), contacts %.2f, integrate %.2f, growth %.2f "
+  std::printf("# stage seconds: neighbours %.2f (%lld builds, %lld exact drift checks), contacts %.2f, integrate %.2f, growth %.2f "
               "(uptake %.2f, division %.2f), nutrient %.2f\n",
-              p.neighbours, static_cast<long long>(p.list_builds), p.contacts, p.integrate, p.growth,
+              p.neighbours, static_cast<long long>(p.list_builds), static_cast<long long>(p.drift_checks), p.contacts, p.integrate, p.growth,
               p.uptake, p.division, p.nutrient);
   std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld; %lld wakes\n",
               static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),

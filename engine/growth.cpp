@@ -12,8 +12,7 @@ double division_length(const PhysicsParams& p, std::uint64_t seed, std::int64_t 
   return p.l_max() * (1.0 + p.division_noise * xi);
 }
 
-GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt,
-                        std::vector<double>* drift) {
+GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt) {
   const std::size_t n = c.size();
   stencils_.resize(n);
   c_.resize(n);
@@ -32,7 +31,6 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
   constexpr std::size_t kBlock = 2048;
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   block_.assign(4 * nb, 0.0);
-  double* dr = drift ? drift->data() : nullptr;
 #pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t b = 0; b < nb; ++b) {
     double made = 0, taken = 0, rate = 0, dmax = 0;
@@ -42,10 +40,7 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
       const double dm = yield * granted_[i];
       c.mass[i] += dm;
       const double l = rod_length_from_area(c.mass[i], d);
-      if (dr) {
-        dr[i] += 0.5 * (l - c.length[i]);  // each end point moves out by half the growth
-        dmax = std::max(dmax, dr[i]);
-      }
+      dmax = std::max(dmax, 0.5 * (l - c.length[i]));  // each end point moves out by half
       c.length[i] = l;
       made += dm;
       taken += granted_[i];
@@ -58,7 +53,7 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
     out.biomass_made += block_[4 * b];
     out.nutrient_taken += block_[4 * b + 1];
     out.growth_rate_sum += block_[4 * b + 2];
-    out.max_drift = std::max(out.max_drift, block_[4 * b + 3]);
+    out.max_tip_growth = std::max(out.max_tip_growth, block_[4 * b + 3]);
   }
   return out;
 }

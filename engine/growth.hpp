@@ -19,16 +19,14 @@ struct GrowthStep {
   double biomass_made = 0;    // um^2
   double nutrient_taken = 0;  // c um^2
   double growth_rate_sum = 0; // sum of f(c_i) m_i over mobile cells, um^2 (active-layer measure)
-  double max_drift = 0;       // largest drift bound after this step's tip extension, um
+  double max_tip_growth = 0;  // largest tip extension, (l_new - l_old) / 2, um
 };
 
 class Growth {
  public:
   // Samples c at every cell (into `c_at_cell`, 0 for frozen cells), takes the uptake from the
-  // field and grows the mobile cells over dt (h). `drift` (per cell, may be null): the
-  // neighbour list's drift bound, to which each tip's extension is added.
-  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt,
-                  std::vector<double>* drift = nullptr);
+  // field and grows the mobile cells over dt (h).
+  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt);
 
   // Divides every cell whose length reached its division length. Daughter A keeps the index,
   // daughter B is appended; both get fresh ids. Returns (index A, index B) per division.

@@ -106,7 +106,8 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     ref_x0_[k] = c.x[k] - a * c.ux[k]; ref_y0_[k] = c.y[k] - a * c.uy[k];
     ref_x1_[k] = c.x[k] + a * c.ux[k]; ref_y1_[k] = c.y[k] + a * c.uy[k];
   }
-  drift_.assign(n, 0.0);
+  base_.resize(n); bx_.resize(n); by_.resize(n); bux_.resize(n); buy_.resize(n); ba_.resize(n);
+  for (std::size_t k = 0; k < n; ++k) rebase(c, k, 0.0);
   i_.clear(); j_.clear();
   built_ = 0;
   csr_start_.assign(n + 1, 0);
@@ -211,31 +212,40 @@ double NeighbourList::max_drift(const Cells& c) const {
   return worst;
 }
 
+void NeighbourList::rebase(const Cells& c, std::size_t i, double base) {
+  base_[i] = base;
+  bx_[i] = c.x[i]; by_[i] = c.y[i]; bux_[i] = c.ux[i]; buy_[i] = c.uy[i];
+  ba_[i] = 0.5 * (c.length[i] - diameter_);
+}
+
 double NeighbourList::tighten(const Cells& c) {
   const std::size_t n = c.size();
   double worst = 0;
 #pragma omp parallel for reduction(max : worst) schedule(static) if (n >= kParallelMinItems)
   for (std::size_t k = 0; k < n; ++k) {
     if (c.frozen[k]) continue;
-    drift_[k] = cell_drift(c, k, diameter_, ref_x0_, ref_y0_, ref_x1_, ref_y1_);
-    worst = std::max(worst, drift_[k]);
+    const double d = cell_drift(c, k, diameter_, ref_x0_, ref_y0_, ref_x1_, ref_y1_);
+    rebase(c, k, d);
+    worst = std::max(worst, d);
   }
   return worst;
 }
 
 void NeighbourList::add_daughters(
-    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions, double turn_bound) {
+    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions, const Cells& cells,
+    const std::vector<double>& mother_bound, double turn_bound) {
   if (divisions.empty()) return;
   std::uint32_t n_new = 0;
   for (const auto& [m, d] : divisions) n_new = std::max(n_new, d + 1);
   daughter_of_.assign(n_new, -1);
   ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
-  drift_.resize(n_new, 0.0);
-  for (const auto& [m, d] : divisions) {
+  base_.resize(n_new); bx_.resize(n_new); by_.resize(n_new); bux_.resize(n_new); buy_.resize(n_new);
+  ba_.resize(n_new);
+  for (std::size_t k = 0; k < divisions.size(); ++k) {
+    const auto [m, d] = divisions[k];
     daughter_of_[m] = static_cast<std::int32_t>(d);
-    // Both daughters lie on the mother's axis, turned by at most the angle noise.
-    drift_[m] += turn_bound;
-    drift_[d] = drift_[m];
+    rebase(cells, m, mother_bound[k] + turn_bound);
+    rebase(cells, d, mother_bound[k] + turn_bound);
     ref_x0_[d] = ref_x0_[m]; ref_y0_[d] = ref_y0_[m];
     ref_x1_[d] = ref_x1_[m]; ref_y1_[d] = ref_y1_[m];
   }

@@ -9,6 +9,7 @@
 // segment and pairs, so divisions do not force a rebuild (add_daughters).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -27,21 +28,26 @@ class NeighbourList {
   // exactly. The step uses the cheaper running bound below; tests check bound >= exact.
   double max_drift(const Cells& cells) const;
 
-  // Running upper bound of each cell's drift since the build (um): the integrator adds
-  // |v| dt + |omega| a dt, growth adds the tip extension; reset by build().
-  std::vector<double>& drift_bound() { return drift_; }
-  const std::vector<double>& drift_bound() const { return drift_; }
+  // Cheap upper bound of cell i's drift (um): its drift at a base pose plus how far its end
+  // points can have moved since, |r - r_b| + a |u - u_b| + |a - a_b| (triangle inequality).
+  // Unlike a sum of |v| dt it does not grow for a cell that jitters in place.
+  double drift_bound(const Cells& c, std::size_t i) const {
+    const double a = 0.5 * (c.length[i] - diameter_);
+    const double dx = c.x[i] - bx_[i], dy = c.y[i] - by_[i];
+    const double du = c.ux[i] - bux_[i], dv = c.uy[i] - buy_[i];
+    return base_[i] + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba_[i]);
+  }
   bool needs_rebuild(double max_drift_bound) const { return max_drift_bound > 0.5 * skin_; }
-  // Replaces each cell's bound by its exact drift and returns the largest. A cell that jitters
-  // in place piles up |v| dt in its bound; this avoids rebuilding for motion that cancelled.
+  // Makes every mobile cell's base its exact drift at its current pose; returns the largest.
   double tighten(const Cells& cells);
 
   // Each (mother, daughter): the daughter (a new index) was split off the mother, which keeps
-  // its index. Copies the mother's pairs, reference segment and drift bound to the daughter
-  // and pairs the two. `turn_bound`: per division, how far turning the daughters (by the
-  // division angle noise) can have moved their end points (um).
+  // its index. Copies the mother's pairs and reference segment to the daughter and pairs the
+  // two. Both daughters lie on the mother's axis, so their drift is at most the mother's
+  // (mother_bound[k], taken before the division) plus `turn_bound`, how far turning them by
+  // the division angle noise can move their end points (um).
   void add_daughters(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions,
-                     double turn_bound);
+                     const Cells& cells, const std::vector<double>& mother_bound, double turn_bound);
 
   std::size_t pairs() const { return i_.size(); }
   // Pairs [0, built_pairs()) come from the last build; later ones were appended by
@@ -60,7 +66,8 @@ class NeighbourList {
   std::vector<std::uint32_t> i_, j_;
   // Reference end points per cell (r -+ a u at the build), um.
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
-  std::vector<double> drift_;
+  void rebase(const Cells& c, std::size_t i, double base);
+  std::vector<double> base_, bx_, by_, bux_, buy_, ba_;  // drift at a base pose, and that pose
   std::size_t built_ = 0;
   std::vector<std::uint32_t> csr_start_, csr_entry_;
   double skin_ = 0;

@@ -137,6 +137,7 @@ bool Simulation::mechanics_step(double& dt) {
   if (!force_rebuild_ && list_.needs_rebuild(max_drift_)) {
     StageTimer timer{profile_.neighbours};
     max_drift_ = list_.tighten(cells_);
+    ++profile_.drift_checks;
   }
   if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
@@ -156,8 +157,6 @@ bool Simulation::mechanics_step(double& dt) {
     if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     const std::size_t N = cells_.size();
     const double zeta = p.zeta;
-    const double half_d = 0.5 * p.diameter;
-    double* drift = list_.drift_bound().data();
     bool finite = true;
     int woke = 0;
     std::int64_t mobile = 0;
@@ -177,9 +176,7 @@ bool Simulation::mechanics_step(double& dt) {
       cells_.x[i] += ddx;
       cells_.y[i] += ddy;
       const double dth = 12.0 * contacts_.torque[i] * mob / (l * l);
-      // End points move by at most the centre's displacement plus the arm times the turn.
-      drift[i] += std::sqrt(ddx * ddx + ddy * ddy) + std::fabs(dth) * (0.5 * l - half_d);
-      dmax = std::max(dmax, drift[i]);
+      dmax = std::max(dmax, list_.drift_bound(cells_, i));
       // Rotate the axis by dth (first order) and renormalise.
       const double ux = cells_.ux[i] - dth * cells_.uy[i];
       const double uy = cells_.uy[i] + dth * cells_.ux[i];
@@ -189,7 +186,7 @@ bool Simulation::mechanics_step(double& dt) {
       finite = finite && std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv);
     }
     profile_.cell_steps += static_cast<double>(mobile);
-    max_drift_ = std::max(max_drift_, dmax);
+    max_drift_ = dmax;  // a fresh bound for every mobile cell
     if (woke > 0) {
       force_rebuild_ = true;  // its pairs with other frozen cells are not in the list
       profile_.wakes += woke;
@@ -246,18 +243,23 @@ void Simulation::grow(double dt) {
   {
     StageTimer timer{profile_.growth};
     const double t_up = now_seconds();
-    const GrowthStep g = growth_.grow(cells_, field_, p, dt, &list_.drift_bound());
+    const GrowthStep g = growth_.grow(cells_, field_, p, dt);
     last_growth_time_ = time_;
     const double t_div = now_seconds();
     profile_.uptake += t_div - t_up;
     nutrient_taken_ += g.nutrient_taken;
     growth_rate_sum_ = g.growth_rate_sum;
-    max_drift_ = g.max_drift;
+    max_drift_ += g.max_tip_growth;  // until the next step recomputes it
+    // Drift bounds of the cells about to divide (divide() takes them in index order).
+    mother_bound_.clear();
+    for (std::size_t i = 0; i < cells_.size(); ++i)
+      if (!cells_.frozen[i] && cells_.length[i] >= cells_.div_length[i])
+        mother_bound_.push_back(list_.drift_bound(cells_, i));
     const auto divisions = growth_.divide(cells_, p, config_.seed, next_id_);
     // A daughter's end points turn by at most its half-length times the angle noise.
     const double turn = 0.5 * p.l_max() * (1 + p.division_noise) * p.division_angle_noise;
-    list_.add_daughters(divisions, turn);
-    for (const auto& [m, d] : divisions) max_drift_ = std::max(max_drift_, list_.drift_bound()[m]);
+    list_.add_daughters(divisions, cells_, mother_bound_, turn);
+    for (double b : mother_bound_) max_drift_ = std::max(max_drift_, b + turn);
     profile_.division += now_seconds() - t_div;
   }
 }

@@ -34,6 +34,7 @@ struct StepProfile {
   double neighbours = 0, contacts = 0, integrate = 0, growth = 0, nutrient = 0;
   double uptake = 0, division = 0;
   std::int64_t list_builds = 0;
+  std::int64_t drift_checks = 0;  // exact drift computations (when the running bound tripped)
   double cell_steps = 0;  // sum over steps of the number of mobile (integrated) cells
   // adaptive_euler: steps whose dt was set by dt_max, by max_displacement, by the stability bound
   std::int64_t dt_by_max = 0, dt_by_displacement = 0, dt_by_stability = 0;
@@ -106,7 +107,8 @@ class Simulation {
   bool force_rebuild_ = true;
   RunStatus status_ = RunStatus::Running;
   std::string message_;
-  std::vector<double> speed_t_, speed_front_;  // trailing history for the speed fit
+  std::vector<double> speed_t_, speed_front_;
+  std::vector<double> mother_bound_;  // trailing history for the speed fit
 };
 
 }  // namespace colony

@@ -90,7 +90,8 @@ TEST(NeighbourList, DaughtersInheritPairs) {
   Growth g;
   const auto div = g.divide(c, p, 1, next_id);
   ASSERT_GT(div.size(), 50u);
-  nl.add_daughters(div, 0.5 * 4.5 * p.division_angle_noise);
+  // Mother bounds before the division: the list was just built, so 0.
+  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 4.5 * p.division_angle_noise);
   expect_complete(c, nl, 0);
 }
 

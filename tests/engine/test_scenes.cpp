@@ -79,9 +79,9 @@ TEST(Strip2D, RunningDriftBoundCoversTheExactDrift) {
   for (int k = 0; k < 3000; ++k) {
     ASSERT_TRUE(sim.step()) << sim.message();
     if (k % 50 == 0) {
-      const auto& b = sim.neighbour_list().drift_bound();
       double bmax = 0;
-      for (std::size_t i = 0; i < sim.cells().size(); ++i) bmax = std::max(bmax, b[i]);
+      for (std::size_t i = 0; i < sim.cells().size(); ++i)
+        if (!sim.cells().frozen[i]) bmax = std::max(bmax, sim.neighbour_list().drift_bound(sim.cells(), i));
       ASSERT_GE(bmax + 1e-12, sim.neighbour_list().max_drift(sim.cells())) << "step " << k;
     }
   }
