@@ -40,10 +40,6 @@ class HertzContacts {
   std::vector<double> fx, fy, torque, stiffness;
   std::vector<double> max_overlap;  // per cell, largest h/d over its listed pairs
 
-  // Per-pair terms of the last compute (for tests of Newton's third law and torque balance).
-  const std::vector<double>& pair_fx() const { return pfx_; }
-  const std::vector<double>& pair_fy() const { return pfy_; }
-
  private:
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_;
 };
