@@ -40,6 +40,7 @@ RunOutcome run_simulation(Simulation& sim, ResultWriter* writer, RunObserver* ob
     p.cells = static_cast<std::int64_t>(sim.cells().size());
     p.time = sim.time();
     p.wall_seconds = wall_now() - t_start;
+    p.cell_steps = sim.profile().cell_steps;
     double f = sim.time() / stop.time;
     // Cell counts grow exponentially at first: report their share on a log scale.
     if (stop.cells > 1) f = std::max(f, std::log(std::max<double>(p.cells, 1)) / std::log(static_cast<double>(stop.cells)));

@@ -18,6 +18,7 @@ struct Progress {
   double time = 0;           // simulated, h
   double wall_seconds = 0;
   double eta_seconds = -1;   // -1 while unknown
+  double cell_steps = 0;     // mobile cells integrated, summed over steps so far
 };
 
 class RunObserver {

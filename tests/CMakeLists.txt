@@ -26,3 +26,13 @@ gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api
 add_test(NAME cli.exit_codes
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
+
+# The daemon, end to end over HTTP on 127.0.0.1 (each test starts its own colonyd).
+add_executable(colony_server_tests server/daemon.cpp server/test_colonyd.cpp server/test_job_store.cpp
+               server/test_jobs_page.cpp)
+target_link_libraries(colony_server_tests PRIVATE colony_test_support colony_server GTest::gtest_main)
+add_dependencies(colony_server_tests colonyd colony)
+target_compile_definitions(colony_server_tests PRIVATE COLONYD_PATH="$<TARGET_FILE:colonyd>"
+                           COLONY_CLI_PATH="$<TARGET_FILE:colony>")
+gtest_discover_tests(colony_server_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS server TIMEOUT 600 ENVIRONMENT "${COLONY_TEST_ENV}")

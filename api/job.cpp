@@ -1,0 +1,142 @@
+#include "api/job.hpp"
+
+#include <map>
+#include <stdexcept>
+
+#include <omp.h>
+
+#include "engine/run.hpp"
+
+namespace colony::api {
+
+using nlohmann::json;
+
+namespace {
+
+struct SceneText {
+  const char* title;
+  const char* description;
+};
+
+const std::map<std::string, SceneText>& scene_texts() {
+  static const std::map<std::string, SceneText> t = {
+      {"strip2d",
+       {"Planar front in a periodic strip (2D agents)",
+        "A line of cells at a hard wall grows into a strip periodic across params.width, fed by a "
+        "nutrient that diffuses from a boundary kept numerics.nutrient_ahead ahead of the front. "
+        "The front's speed, roughness and width are measured (Farrell et al., PRL 2013, Figs. 1-3)."}},
+      {"radial2d",
+       {"Radial colony from one cell (2D agents)",
+        "One cell grows into a colony on a plane with a diffusing nutrient supplied from a circle "
+        "kept ahead of the front; radius, roughness of R(theta) and front speed are measured."}},
+  };
+  return t;
+}
+
+class Bridge : public RunObserver {
+ public:
+  explicit Bridge(JobReporter& r) : r_(r) {}
+  void on_progress(const Progress& p) override {
+    r_.progress({{"fraction", p.fraction}, {"step", p.step}, {"cells", p.cells}, {"time", p.time},
+                 {"wall_seconds", p.wall_seconds}, {"eta_seconds", p.eta_seconds},
+                 {"cell_steps", p.cell_steps}});
+  }
+  void on_metrics(const Metrics& m) override {
+    r_.metrics({{"step", m.step}, {"time", m.time}, {"cells", m.cells}, {"frozen_cells", m.frozen_cells},
+                {"biomass", m.biomass}, {"nutrient_consumed", m.nutrient_consumed},
+                {"front_position", m.front_position}, {"roughness", m.roughness}, {"width", m.width},
+                {"speed", m.speed}, {"max_overlap", m.max_overlap}, {"mean_overlap", m.mean_overlap},
+                {"packing_fraction", m.packing_fraction}, {"active_layer_width", m.active_layer_width},
+                {"dt", m.dt}});
+  }
+  bool cancel_requested() override { return r_.cancel_requested(); }
+
+ private:
+  JobReporter& r_;
+};
+
+}  // namespace
+
+JobOutcome run_job(const ResolvedSpec& spec, const std::string& output_path, JobReporter& reporter,
+                   int threads) {
+  // omp_set_num_threads sets the calling thread's own setting: each worker thread keeps its own.
+  if (threads > 0) omp_set_num_threads(threads);
+  Bridge bridge(reporter);
+  Simulation sim(spec.config);
+  ResultWriter writer(output_path);
+  const RunOutcome o = run_simulation(sim, &writer, &bridge);
+  JobOutcome out;
+  out.status = status_name(o.status);
+  out.message = o.message;
+  out.summary = {{"steps", o.steps}, {"cells", o.cells}, {"time", o.time}, {"wall_seconds", o.wall_seconds}};
+  return out;
+}
+
+std::vector<std::string> process_ids() {
+  std::vector<std::string> ids;
+  for (const auto& s : scene_names())
+    if (scene_runnable(s)) ids.push_back(s);
+  return ids;
+}
+
+json process_summary(const std::string& id) {
+  const auto& t = scene_texts().at(id);
+  return {{"id", id},
+          {"title", t.title},
+          {"description", t.description},
+          {"version", "1.0.0"},
+          {"jobControlOptions", {"async-execute", "dismiss"}},
+          {"outputTransmission", {"reference"}},
+          {"links", json::array({{{"href", "/processes/" + id}, {"rel", "self"}, {"type", "application/json"}},
+                                 {{"href", "/processes/" + id + "/execution"},
+                                  {"rel", "http://www.opengis.net/def/rel/ogc/1.0/execute"},
+                                  {"type", "application/json"}}})}};
+}
+
+json process_description(const std::string& id) {
+  if (!scene_texts().count(id) || !scene_runnable(id)) throw std::out_of_range("unknown process " + id);
+  json d = process_summary(id);
+  const json schema = json_schema(id);
+  json inputs = json::object();
+  for (const auto& [name, sub] : schema.at("properties").items()) {
+    if (name == "derived") continue;  // output only
+    json in = {{"title", name}, {"schema", sub}, {"minOccurs", 0}, {"maxOccurs", 1}};
+    if (sub.contains("description")) in["description"] = sub["description"];
+    inputs[name] = in;
+  }
+  d["inputs"] = inputs;
+  d["outputs"] = {{"result.h5",
+                   {{"title", "Result file (HDF5, H5MD layout)"},
+                    {"description", "Cell snapshots, observables time series, nutrient snapshots, the spec "
+                                    "as given and as resolved, status attribute."},
+                    {"schema", {{"type", "string"}, {"contentMediaType", "application/x-hdf5"}}}}}};
+  d["x-run-spec-schema"] = schema;
+  return d;
+}
+
+ResolvedSpec resolve_execute_request(const json& body, const std::string& process_id) {
+  if (!body.is_object()) throw SpecError("", "the request body must be a JSON object");
+  if (body.contains("inputs")) {
+    // OGC execute request: {"inputs": {...}, "outputs"?: ..., "response"?: ...}
+    for (const auto& [k, v] : body.items()) {
+      if (k == "inputs" || k == "outputs" || k == "response" || k == "subscriber") continue;
+      throw SpecError(k, "unknown member of an execute request (expected inputs, outputs, response)");
+    }
+    if (body.contains("response") && !(body["response"] == "document" || body["response"] == "raw"))
+      throw SpecError("response", "must be \"document\" or \"raw\"");
+    if (!body["inputs"].is_object()) throw SpecError("inputs", "must be a JSON object (the run spec)");
+    try {
+      return resolve_spec(body["inputs"], process_id);
+    } catch (const SpecError& e) {
+      throw SpecError(e.path().empty() ? "inputs" : "inputs." + e.path(), e.reason());
+    }
+  }
+  return resolve_spec(body, process_id);
+}
+
+const std::vector<std::string>& result_names() {
+  static const std::vector<std::string> names = {"result.h5"};
+  return names;
+}
+
+}  // namespace colony::api

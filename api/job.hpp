@@ -1,0 +1,53 @@
+// A run as the daemon sees it: JSON in, JSON reports out. This is the only place where the
+// engine's Progress and Metrics become JSON and where a scene is described as an OGC process,
+// so that server/ needs to know nothing of physics.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "api/run_spec.hpp"
+
+namespace colony::api {
+
+// What a running job tells its owner. Called on the worker's thread.
+class JobReporter {
+ public:
+  virtual ~JobReporter() = default;
+  // {"fraction", "step", "cells", "time", "wall_seconds", "eta_seconds", "cell_steps"}
+  virtual void progress(const nlohmann::json&) {}
+  // One metrics sample (the names of /observables in the result file), at output.metrics_interval.
+  virtual void metrics(const nlohmann::json&) {}
+  // Polled every step: true stops the run (partial result kept, status "cancelled").
+  virtual bool cancel_requested() { return false; }
+};
+
+struct JobOutcome {
+  std::string status;   // "successful", "unstable" or "cancelled"
+  std::string message;  // why it stopped
+  nlohmann::json summary;  // steps, cells, time, wall_seconds
+};
+
+// Runs a resolved spec to `output_path` (written atomically). threads <= 0: OpenMP's default.
+// Throws std::exception on an internal failure (the result file is then not created).
+JobOutcome run_job(const ResolvedSpec& spec, const std::string& output_path, JobReporter& reporter,
+                   int threads);
+
+// The processes a daemon offers: one per runnable scene.
+std::vector<std::string> process_ids();
+// OGC API - Processes description of one process (id, title, inputs with their JSON Schema,
+// outputs, jobControlOptions). Throws std::out_of_range for an unknown id.
+nlohmann::json process_description(const std::string& id);
+// Short form for the process list.
+nlohmann::json process_summary(const std::string& id);
+
+// The body of POST /processes/{id}/execution: either {"inputs": {...run spec...}} (OGC) or the
+// run spec itself. Throws SpecError naming the field.
+ResolvedSpec resolve_execute_request(const nlohmann::json& body, const std::string& process_id);
+
+// The file names a finished job offers for download (in its own folder).
+const std::vector<std::string>& result_names();
+
+}  // namespace colony::api

@@ -1,0 +1,212 @@
+// colonyd: the simulation service. OGC API - Processes over HTTP, a SQLite job store, a worker
+// pool, live events. Usage: colonyd --help.
+#include <signal.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <httplib.h>
+
+#include "server/event_hub.hpp"
+#include "server/http_api.hpp"
+#include "server/job_store.hpp"
+#include "server/worker_pool.hpp"
+
+#ifndef COLONY_WEB_DIR
+#define COLONY_WEB_DIR "web"
+#endif
+
+namespace fs = std::filesystem;
+using namespace colony::server;
+
+namespace {
+
+struct Options {
+  std::string host = "127.0.0.1";
+  int port = 8080;
+  std::string data_dir = "data";
+  std::string web_dir = COLONY_WEB_DIR;
+  std::string port_file;
+  int workers = 0;
+  int threads_per_job = 0;
+  ServiceOptions service;
+  double drain_seconds = 30;
+};
+
+const char* kUsage =
+    "usage: colonyd [options]\n"
+    "  --host ADDR             listen address (default 127.0.0.1)\n"
+    "  --port N                port, 0 = any free one (default 8080)\n"
+    "  --port-file FILE        write the bound port there once listening\n"
+    "  --data-dir DIR          job store and results (default ./data)\n"
+    "  --workers N             jobs run at once (default: the number of cores)\n"
+    "  --threads-per-job N     OpenMP threads of each job (default: cores / workers, at least 1)\n"
+    "  --max-queued N          accepted jobs waiting; more answer 429 (default 1000)\n"
+    "  --token TOKEN           require 'Authorization: Bearer TOKEN' on every request but /health\n"
+    "                          (also read from $COLONYD_TOKEN)\n"
+    "  --max-body-bytes N      largest request body (default 1048576)\n"
+    "  --max-streams N         concurrent event streams (default 64)\n"
+    "  --heartbeat-seconds S   event-stream heartbeat (default 5)\n"
+    "  --drain-seconds S       on SIGTERM, time running jobs get to finish before they are\n"
+    "                          stopped and re-queued (default 30)\n"
+    "  --web-dir DIR           the jobs page (default: the source tree's web/)\n";
+
+[[noreturn]] void bad(const std::string& msg) {
+  std::cerr << "colonyd: " << msg << "\n" << kUsage;
+  std::exit(2);
+}
+
+long integer_arg(const std::string& name, const char* v, long lo, long hi) {
+  char* end = nullptr;
+  const long x = std::strtol(v, &end, 10);
+  if (!*v || *end || x < lo || x > hi)
+    bad(name + " must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")");
+  return x;
+}
+
+double number_arg(const std::string& name, const char* v, double lo, double hi) {
+  char* end = nullptr;
+  const double x = std::strtod(v, &end);
+  if (!*v || *end || !(x >= lo && x <= hi))
+    bad(name + " must be a number from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")");
+  return x;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  if (const char* t = std::getenv("COLONYD_TOKEN")) o.service.token = t;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") { std::cout << kUsage; std::exit(0); }
+    if (i + 1 >= argc) bad("unknown argument or missing value: " + a);
+    const char* v = argv[++i];
+    if (a == "--host") o.host = v;
+    else if (a == "--port") o.port = static_cast<int>(integer_arg(a, v, 0, 65535));
+    else if (a == "--port-file") o.port_file = v;
+    else if (a == "--data-dir") o.data_dir = v;
+    else if (a == "--web-dir") o.web_dir = v;
+    else if (a == "--workers") o.workers = static_cast<int>(integer_arg(a, v, 1, 256));
+    else if (a == "--threads-per-job") o.threads_per_job = static_cast<int>(integer_arg(a, v, 1, 256));
+    else if (a == "--max-queued") o.service.max_queued = integer_arg(a, v, 0, 1000000);
+    else if (a == "--token") o.service.token = v;
+    else if (a == "--max-body-bytes") o.service.max_body_bytes = static_cast<std::size_t>(integer_arg(a, v, 1024, 1L << 30));
+    else if (a == "--max-streams") o.service.max_streams = static_cast<int>(integer_arg(a, v, 1, 4096));
+    else if (a == "--heartbeat-seconds") o.service.heartbeat_seconds = number_arg(a, v, 0.05, 3600);
+    else if (a == "--drain-seconds") o.drain_seconds = number_arg(a, v, 0, 86400);
+    else bad("unknown argument " + a);
+  }
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.workers == 0) o.workers = cores;
+  if (o.threads_per_job == 0) o.threads_per_job = std::max(1, cores / o.workers);
+  return o;
+}
+
+std::mutex log_mu;
+void log_line(const std::string& s) {
+  const std::string line = utc_now_rfc3339() + " " + s + "\n";
+  std::lock_guard lock(log_mu);
+  std::fwrite(line.data(), 1, line.size(), stderr);
+  std::fflush(stderr);
+}
+
+// Temporary files of interrupted writes never become results: remove them at start-up.
+void remove_stale_files(const std::string& data_dir, const std::vector<std::string>& requeued) {
+  std::error_code ec;
+  for (const auto& dir : fs::directory_iterator(fs::path(data_dir) / "jobs", ec)) {
+    if (!dir.is_directory()) continue;
+    for (const auto& f : fs::directory_iterator(dir.path(), ec))
+      if (f.path().filename().string().find(".tmp.") != std::string::npos) fs::remove(f.path(), ec);
+  }
+  for (const auto& id : requeued) fs::remove(fs::path(WorkerPool::job_dir(data_dir, id)) / "result.h5", ec);
+}
+
+void write_port_file(const std::string& path, int port) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << port << "\n";
+  }
+  fs::rename(tmp, path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt = parse(argc, argv);
+  opt.service.data_dir = opt.data_dir;
+  opt.service.web_dir = opt.web_dir;
+
+  // Signals are taken by one thread with sigwait; every other thread has them blocked.
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGTERM);
+  sigaddset(&sigs, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  try {
+    fs::create_directories(fs::path(opt.data_dir) / "jobs");
+    JobStore store((fs::path(opt.data_dir) / "jobs.sqlite").string());
+    const auto requeued = store.recover_interrupted();
+    for (const auto& id : requeued) log_line("job " + id + ": running -> accepted (the previous daemon stopped while it ran)");
+    remove_stale_files(opt.data_dir, requeued);
+
+    EventHub hub;
+    Service* service_ptr = nullptr;
+    WorkerOptions wo;
+    wo.workers = opt.workers;
+    wo.threads_per_job = opt.threads_per_job;
+    wo.data_dir = opt.data_dir;
+    WorkerPool pool(store, hub, wo, [&](const JobRecord& r) { return service_ptr->status_info(r); }, log_line);
+    Service service(store, hub, pool, opt.service, log_line);
+    service_ptr = &service;
+
+    httplib::Server svr;
+    // Each connection holds a pool thread for its life: room for every allowed event stream
+    // plus the ordinary requests, so that streams can never starve /health.
+    const std::size_t threads = static_cast<std::size_t>(opt.service.max_streams) + 32;
+    svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    svr.set_keep_alive_timeout(2);
+    svr.set_read_timeout(10);
+    svr.set_write_timeout(30);
+    service.install(svr);
+
+    int port = opt.port;
+    if (port == 0) port = svr.bind_to_any_port(opt.host);
+    else if (!svr.bind_to_port(opt.host, port)) port = -1;
+    if (port <= 0) {
+      log_line("cannot listen on " + opt.host + ":" + std::to_string(opt.port));
+      return 1;
+    }
+    pool.start();
+    log_line("colonyd listening on http://" + opt.host + ":" + std::to_string(port) + " (data " + opt.data_dir +
+             ", " + std::to_string(opt.workers) + " workers x " + std::to_string(opt.threads_per_job) +
+             " threads, token " + (opt.service.token.empty() ? "off" : "on") + ")");
+    if (!opt.port_file.empty()) write_port_file(opt.port_file, port);
+
+    std::thread signals([&] {
+      int sig = 0;
+      sigwait(&sigs, &sig);
+      log_line(std::string("received ") + (sig == SIGTERM ? "SIGTERM" : "SIGINT") + ": draining (new jobs answer 503)");
+      service.set_draining(true);
+      pool.drain(opt.drain_seconds);
+      hub.shutdown();
+      svr.stop();
+    });
+    const bool ok = svr.listen_after_bind();
+    if (!ok || !hub.shutting_down()) pthread_kill(signals.native_handle(), SIGTERM);
+    signals.join();
+    log_line("colonyd stopped");
+    return 0;
+  } catch (const std::exception& e) {
+    log_line(std::string("colonyd: fatal: ") + e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,577 @@
+#include "server/http_api.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "api/job.hpp"
+#include "api/run_spec.hpp"
+
+namespace colony::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using httplib::Request;
+using httplib::Response;
+
+namespace {
+
+const std::string kOgcExceptions = "http://www.opengis.net/def/exceptions/ogcapi-processes-1/1.0/";
+const std::string kProblems = "urn:colony:problem:";
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void write_json(Response& res, int status, const json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+bool valid_job_id(const std::string& s) {
+  if (s.size() != 32) return false;
+  for (char c : s)
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  return true;
+}
+
+bool known_process(const std::string& id) {
+  for (const auto& p : api::process_ids())
+    if (p == id) return true;
+  return false;
+}
+
+// Accept: does the client prefer HTML (a browser) over JSON?
+bool wants_html(const Request& req) {
+  if (req.has_param("f")) return req.get_param_value("f") == "html";
+  const std::string a = req.get_header_value("Accept");
+  const auto h = a.find("text/html"), j = a.find("application/json");
+  return h != std::string::npos && (j == std::string::npos || h < j);
+}
+
+std::string sse_event(const std::string& type, const json& data, std::int64_t id = 0) {
+  std::string s = "event: " + type + "\n";
+  if (id > 0) s += "id: " + std::to_string(id) + "\n";
+  s += "data: " + data.dump() + "\n\n";
+  return s;
+}
+
+thread_local double t_request_start = 0;
+
+}  // namespace
+
+void write_problem(Response& res, int status, const std::string& type, const std::string& title,
+                   const std::string& detail, const json& extra) {
+  json p = {{"type", type}, {"title", title}, {"status", status}, {"detail", detail}};
+  for (const auto& [k, v] : extra.items()) p[k] = v;
+  res.status = status;
+  res.set_content(p.dump(), "application/problem+json");
+}
+
+Service::Service(JobStore& store, EventHub& hub, WorkerPool& pool, ServiceOptions opt, Logger log)
+    : store_(store), hub_(hub), pool_(pool), opt_(std::move(opt)), log_(std::move(log)), started_(now_seconds()) {
+  build_routes();
+}
+
+json Service::status_info(const JobRecord& r) const {
+  const std::string self = "/jobs/" + r.id;
+  json links = json::array({{{"href", self}, {"rel", "self"}, {"type", "application/json"}, {"title", "this job"}},
+                            {{"href", self + "/events"}, {"rel", "monitor"}, {"type", "text/event-stream"},
+                             {"title", "live progress and metrics (Server-Sent Events)"}}});
+  if (is_final_status(r.status) && !r.result_file.empty()) {
+    links.push_back({{"href", self + "/results"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/results"},
+                     {"type", "application/json"}, {"title", "results"}});
+    links.push_back({{"href", self + "/results/result.h5"}, {"rel", "enclosure"}, {"type", "application/x-hdf5"},
+                     {"title", "result file (HDF5)"}});
+  }
+  json s = {{"jobID", r.id},
+            {"processID", r.process},
+            {"type", "process"},
+            {"status", r.status},
+            {"message", r.message},
+            {"created", r.created},
+            {"updated", r.updated},
+            {"progress", static_cast<int>(std::floor(std::clamp(r.progress, 0.0, 100.0)))},
+            {"links", links}};
+  if (!r.started.empty()) s["started"] = r.started;
+  if (!r.finished.empty()) s["finished"] = r.finished;
+  if (!r.progress_detail.is_null()) s["progress_detail"] = r.progress_detail;
+  if (!r.metrics.is_null()) s["metrics"] = r.metrics;
+  if (r.cancel_requested && !is_final_status(r.status)) s["message"] = "cancel requested";
+  s["attempts"] = r.attempts;
+  return s;
+}
+
+void Service::build_routes() {
+  auto bind = [this](void (Service::*m)(const Request&, Response&)) {
+    return [this, m](const Request& q, Response& s) { (this->*m)(q, s); };
+  };
+  routes_ = {
+      {"GET", "/", "getLandingPage", "Landing page: links (JSON), or the jobs page for a browser", {200}, bind(&Service::landing)},
+      {"GET", "/conformance", "getConformanceClasses", "Conformance classes implemented", {200}, bind(&Service::conformance)},
+      {"GET", "/api", "getAPIDefinition", "This OpenAPI 3 document", {200}, bind(&Service::api_doc)},
+      {"GET", "/processes", "getProcesses", "The processes (one per scene)", {200}, bind(&Service::processes)},
+      {"GET", "/processes/{processID}", "getProcessDescription", "A process and its inputs (the run spec's JSON Schema)", {200, 404}, bind(&Service::process)},
+      {"POST", "/processes/{processID}/execution", "execute", "Submit a run: body {\"inputs\": run spec} or the run spec itself", {201, 400, 404, 413, 415, 429, 503}, bind(&Service::execute)},
+      {"GET", "/jobs", "getJobs", "Jobs, newest first (filters status, processID, limit)", {200, 400}, bind(&Service::jobs)},
+      {"GET", "/jobs/{jobID}", "getStatus", "Status, progress and latest metrics of a job", {200, 404}, bind(&Service::job)},
+      {"DELETE", "/jobs/{jobID}", "dismiss", "Cancel a queued or running job (partial result kept) or remove a finished one's results", {200, 404}, bind(&Service::dismiss)},
+      {"GET", "/jobs/{jobID}/results", "getResults", "Links to the result files of a finished job", {200, 404}, bind(&Service::results)},
+      {"GET", "/jobs/{jobID}/results/{resultName}", "getResult", "A result file, streamed, with Range support", {200, 206, 404, 416}, bind(&Service::result_file)},
+      {"GET", "/jobs/{jobID}/events", "getJobEvents", "Server-Sent Events: status, progress and metrics; ends after the final status", {200, 404, 503}, bind(&Service::events)},
+      {"GET", "/health", "getHealth", "Liveness (never needs the token)", {200}, bind(&Service::health)},
+      {"GET", "/ready", "getReadiness", "Readiness: 503 while draining or when the job store does not answer", {200, 503}, bind(&Service::ready)},
+      {"GET", "/metrics", "getMetrics", "Prometheus text format", {200}, bind(&Service::prometheus)},
+      {"GET", "/web/{asset}", "getWebAsset", "Static files of the jobs page", {200, 404}, bind(&Service::web_asset)},
+  };
+}
+
+void Service::install(httplib::Server& svr) {
+  for (const Route& r : routes_) {
+    // {name} -> one path segment. httplib matches the decoded path, so an encoded slash is a
+    // slash here and can never be part of a segment.
+    const std::string pattern = std::regex_replace(r.path, std::regex(R"(\{[A-Za-z]+\})"), "([^/]+)");
+    auto h = r.handler;
+    auto wrapped = [this, h](const Request& q, Response& s) {
+      try {
+        h(q, s);
+      } catch (const std::exception& e) {
+        log_(std::string("internal error: ") + e.what());
+        write_problem(s, 500, kProblems + "internal", "Internal Server Error", e.what());
+      }
+    };
+    if (r.method == "GET") svr.Get(pattern, wrapped);
+    else if (r.method == "POST") svr.Post(pattern, wrapped);
+    else if (r.method == "DELETE") svr.Delete(pattern, wrapped);
+  }
+  svr.set_payload_max_length(opt_.max_body_bytes);
+  svr.set_pre_routing_handler([this](const Request& req, Response& res) {
+    t_request_start = now_seconds();
+    if (opt_.token.empty() || req.path == "/health") return httplib::Server::HandlerResponse::Unhandled;
+    const std::string auth = req.get_header_value("Authorization");
+    const std::string given = auth.rfind("Bearer ", 0) == 0 ? auth.substr(7)
+                              : req.has_param("access_token") ? req.get_param_value("access_token") : "";
+    // Constant-time comparison: the time taken does not tell how much of a guess was right.
+    unsigned diff = given.size() != opt_.token.size();
+    for (std::size_t i = 0; i < given.size(); ++i) diff |= static_cast<unsigned>(given[i] ^ opt_.token[i % opt_.token.size()]);
+    if (diff == 0) return httplib::Server::HandlerResponse::Unhandled;
+    res.set_header("WWW-Authenticate", "Bearer realm=\"colonyd\"");
+    write_problem(res, 401, kProblems + "unauthorized", "Unauthorized",
+                  given.empty() ? "this server needs a bearer token (Authorization: Bearer TOKEN, or ?access_token=TOKEN)"
+                                : "the bearer token is not valid");
+    return httplib::Server::HandlerResponse::Handled;
+  });
+  svr.set_error_handler(httplib::Server::HandlerWithResponse([](const Request& req, Response& res) {
+    if (!res.body.empty() || res.status < 400) return httplib::Server::HandlerResponse::Unhandled;
+    if (res.status == 404)
+      write_problem(res, 404, kProblems + "not-found", "Not Found", "no resource at " + req.method + " " + req.path);
+    else if (res.status == 413)
+      write_problem(res, 413, kProblems + "payload-too-large", "Payload Too Large",
+                    "the request body is larger than the server's limit (--max-body-bytes)");
+    else
+      write_problem(res, res.status, kProblems + "http-" + std::to_string(res.status),
+                    "HTTP " + std::to_string(res.status), "");
+    return httplib::Server::HandlerResponse::Handled;
+  }));
+  svr.set_exception_handler([this](const Request&, Response& res, std::exception_ptr ep) {
+    std::string what = "unknown exception";
+    try {
+      if (ep) std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = e.what();
+    } catch (...) {
+    }
+    log_("internal error: " + what);
+    write_problem(res, 500, kProblems + "internal", "Internal Server Error", what);
+  });
+  svr.set_logger([this](const Request& req, const Response& res) {
+    count_request(res.status);
+    const double ms = t_request_start > 0 ? 1e3 * (now_seconds() - t_request_start) : 0;
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.1f ms", ms);
+    std::string target = req.path;
+    if (!req.params.empty()) {
+      target += "?";
+      bool first = true;
+      for (const auto& [k, v] : req.params) {
+        if (!first) target += "&";
+        first = false;
+        target += k + "=" + (k == "access_token" ? std::string("***") : v);
+      }
+    }
+    log_(req.method + " " + target + " " + std::to_string(res.status) + " " + std::to_string(res.body.size()) +
+         " B " + buf + " " + req.remote_addr);
+  });
+}
+
+void Service::count_request(int status) {
+  std::lock_guard lock(counts_mu_);
+  ++requests_by_code_[status];
+}
+
+std::optional<JobRecord> Service::find_job(const Request& req, Response& res) {
+  const std::string id = req.matches[1];
+  std::optional<JobRecord> r;
+  if (valid_job_id(id)) r = store_.get(id);
+  if (!r) write_problem(res, 404, kOgcExceptions + "no-such-job", "No such job", "there is no job " + id);
+  return r;
+}
+
+void Service::landing(const Request& req, Response& res) {
+  if (wants_html(req)) {
+    if (!serve_file(opt_.web_dir, "index.html", "text/html; charset=utf-8", req, res))
+      write_problem(res, 404, kProblems + "not-found", "Not Found", "the jobs page is not installed (--web-dir)");
+    return;
+  }
+  write_json(res, 200,
+             {{"title", "colonyd: growing bacterial colonies (Farrell et al., PRL 2013)"},
+              {"description", "Run the colony model as OGC API - Processes jobs; results as HDF5."},
+              {"links", json::array({{{"href", "/"}, {"rel", "self"}, {"type", "application/json"}},
+                                     {{"href", "/api"}, {"rel", "service-desc"}, {"type", "application/vnd.oai.openapi+json;version=3.0"}},
+                                     {{"href", "/conformance"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/conformance"}, {"type", "application/json"}},
+                                     {{"href", "/processes"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/processes"}, {"type", "application/json"}},
+                                     {{"href", "/jobs"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/job-list"}, {"type", "application/json"}},
+                                     {{"href", "/?f=html"}, {"rel", "alternate"}, {"type", "text/html"}, {"title", "the jobs page"}}})}});
+}
+
+void Service::conformance(const Request&, Response& res) {
+  const std::string b = "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/";
+  write_json(res, 200, {{"conformsTo", {b + "core", b + "json", b + "job-list", b + "dismiss", b + "oas30"}}});
+}
+
+void Service::api_doc(const Request&, Response& res) {
+  res.status = 200;
+  res.set_content(openapi().dump(2), "application/vnd.oai.openapi+json;version=3.0");
+}
+
+void Service::processes(const Request&, Response& res) {
+  json list = json::array();
+  for (const auto& id : api::process_ids()) list.push_back(api::process_summary(id));
+  write_json(res, 200, {{"processes", list}, {"links", json::array({{{"href", "/processes"}, {"rel", "self"}, {"type", "application/json"}}})}});
+}
+
+void Service::process(const Request& req, Response& res) {
+  const std::string id = req.matches[1];
+  if (!known_process(id)) {
+    write_problem(res, 404, kOgcExceptions + "no-such-process", "No such process",
+                  "there is no process \"" + id + "\" (GET /processes lists them)");
+    return;
+  }
+  write_json(res, 200, api::process_description(id));
+}
+
+void Service::execute(const Request& req, Response& res) {
+  const std::string pid = req.matches[1];
+  if (!known_process(pid)) {
+    write_problem(res, 404, kOgcExceptions + "no-such-process", "No such process",
+                  "there is no process \"" + pid + "\" (GET /processes lists them)");
+    return;
+  }
+  if (draining_) {
+    res.set_header("Retry-After", "30");
+    write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is shutting down; submit again after it restarts");
+    return;
+  }
+  const std::string ct = req.get_header_value("Content-Type");
+  if (!ct.empty() && ct.rfind("application/json", 0) != 0) {
+    write_problem(res, 415, kProblems + "unsupported-media-type", "Unsupported Media Type",
+                  "the body must be application/json (got " + ct + ")");
+    return;
+  }
+  json body;
+  try {
+    body = json::parse(req.body);
+  } catch (const json::parse_error& e) {
+    write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON",
+                  std::string("the body is not valid JSON: ") + e.what(), {{"byte", e.byte}});
+    return;
+  }
+  api::ResolvedSpec spec;
+  try {
+    spec = api::resolve_execute_request(body, pid);
+  } catch (const api::SpecError& e) {
+    write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid run spec", e.what(),
+                  {{"field", e.path()}, {"reason", e.reason()}});
+    return;
+  }
+  JobRecord r;
+  try {
+    r = store_.insert(pid, spec.given, spec.resolved, opt_.max_queued);
+  } catch (const QueueFull& e) {
+    res.set_header("Retry-After", "10");
+    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
+    return;
+  }
+  log_("job " + r.id + " " + pid + ": submitted -> accepted");
+  pool_.notify();
+  res.set_header("Location", "/jobs/" + r.id);
+  write_json(res, 201, status_info(r));
+}
+
+void Service::jobs(const Request& req, Response& res) {
+  JobFilter f;
+  for (const auto& [k, v] : req.params) {
+    if (k != "status" && k != "processID" && k != "limit" && k != "before" && k != "access_token" && k != "f") {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    "unknown query parameter " + k + " (known: status, processID, limit, before)", {{"field", k}, {"reason", "unknown"}});
+      return;
+    }
+  }
+  auto values = [&](const std::string& key) {
+    std::vector<std::string> out;
+    for (std::size_t i = 0; i < req.get_param_value_count(key); ++i) {
+      std::stringstream ss(req.get_param_value(key, i));
+      std::string item;
+      while (std::getline(ss, item, ',')) if (!item.empty()) out.push_back(item);
+    }
+    return out;
+  };
+  for (const auto& s : values("status")) {
+    if (!is_known_status(s)) {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    "status: \"" + s + "\" is not one of accepted, running, successful, failed, dismissed",
+                    {{"field", "status"}, {"reason", "unknown status"}});
+      return;
+    }
+    f.status.push_back(s);
+  }
+  for (const auto& p : values("processID")) {
+    if (!known_process(p)) {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    "processID: no process \"" + p + "\"", {{"field", "processID"}, {"reason", "unknown process"}});
+      return;
+    }
+    f.process.push_back(p);
+  }
+  auto integer = [&](const std::string& key, long lo, long hi, long& out) {
+    if (!req.has_param(key)) return true;
+    const std::string v = req.get_param_value(key);
+    char* end = nullptr;
+    const long x = std::strtol(v.c_str(), &end, 10);
+    if (v.empty() || *end || x < lo || x > hi) {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    key + ": must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")",
+                    {{"field", key}, {"reason", "out of range"}});
+      return false;
+    }
+    out = x;
+    return true;
+  };
+  long limit = 100, before = 0;
+  if (!integer("limit", 1, 10000, limit) || !integer("before", 1, 1L << 62, before)) return;
+  f.limit = static_cast<int>(limit);
+  f.before_seq = before;
+  const auto rows = store_.list(f);
+  json list = json::array();
+  for (const auto& r : rows) list.push_back(status_info(r));
+  json links = json::array({{{"href", "/jobs"}, {"rel", "self"}, {"type", "application/json"}}});
+  if (static_cast<long>(rows.size()) == limit && !rows.empty())
+    links.push_back({{"href", "/jobs?limit=" + std::to_string(limit) + "&before=" + std::to_string(rows.back().seq)},
+                     {"rel", "next"}, {"type", "application/json"}});
+  write_json(res, 200, {{"jobs", list}, {"links", links}});
+}
+
+void Service::job(const Request& req, Response& res) {
+  if (auto r = find_job(req, res)) write_json(res, 200, status_info(*r));
+}
+
+void Service::dismiss(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  const std::string before = r->status;
+  r = store_.dismiss(r->id);
+  if (!r) { find_job(req, res); return; }
+  if (before == kRunning) {
+    pool_.cancel(r->id);
+    // The worker checks the flag every step; wait briefly so the answer can say "dismissed".
+    const double until = now_seconds() + 10;
+    while (now_seconds() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      auto now = store_.get(r->id);
+      if (now && is_final_status(now->status)) { r = now; break; }
+    }
+  } else if (before == kAccepted) {
+    hub_.close(r->id, status_info(*r));
+  } else if (is_final_status(before) && before != kDismissed) {
+    std::error_code ec;
+    fs::remove_all(WorkerPool::job_dir(opt_.data_dir, r->id), ec);
+    store_.set_result_file(r->id, "");
+    r = store_.get(r->id);
+  }
+  log_("job " + r->id + ": DELETE (" + before + " -> " + r->status + ")");
+  write_json(res, 200, status_info(*r));
+}
+
+void Service::results(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  if (!is_final_status(r->status)) {
+    write_problem(res, 404, kOgcExceptions + "result-not-ready", "Result not ready",
+                  "job " + r->id + " is " + r->status + "; results exist once it has finished");
+    return;
+  }
+  if (r->result_file.empty()) {
+    write_problem(res, 404, kOgcExceptions + "no-such-job", "No results",
+                  "job " + r->id + " (" + r->status + ") has no result file: " + r->message);
+    return;
+  }
+  json doc = json::object();
+  for (const auto& name : api::result_names())
+    doc[name] = {{"href", "/jobs/" + r->id + "/results/" + name}, {"type", "application/x-hdf5"}};
+  write_json(res, 200, doc);
+}
+
+void Service::result_file(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  const std::string name = req.matches[2];
+  bool known = false;
+  for (const auto& n : api::result_names()) known |= n == name;
+  if (!known) {
+    write_problem(res, 404, kProblems + "no-such-result", "No such result",
+                  "job results are: result.h5 (asked for \"" + name + "\")");
+    return;
+  }
+  if (!is_final_status(r->status)) {
+    write_problem(res, 404, kOgcExceptions + "result-not-ready", "Result not ready",
+                  "job " + r->id + " is " + r->status + "; results exist once it has finished");
+    return;
+  }
+  if (r->result_file.empty() ||
+      !serve_file(WorkerPool::job_dir(opt_.data_dir, r->id), name, "application/x-hdf5", req, res, "colony-" + r->id + ".h5"))
+    write_problem(res, 404, kProblems + "no-such-result", "No such result", "job " + r->id + " has no " + name);
+}
+
+void Service::events(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  if (streams_.fetch_add(1) >= opt_.max_streams) {
+    --streams_;
+    res.set_header("Retry-After", "5");
+    write_problem(res, 503, kProblems + "too-many-streams", "Service Unavailable",
+                  "already " + std::to_string(opt_.max_streams) + " event streams open (--max-streams)");
+    return;
+  }
+  std::int64_t after = 0;
+  if (req.has_header("Last-Event-ID")) after = std::atoll(req.get_header_value("Last-Event-ID").c_str());
+  struct State {
+    std::unique_ptr<EventHub::Subscription> sub;
+    bool first = true;
+    std::int64_t replayed = 0;  // metrics numbers already sent
+  };
+  auto st = std::make_shared<State>();
+  // Subscribe before reading the store: an event after the read is then in the channel.
+  st->sub = std::make_unique<EventHub::Subscription>(hub_, r->id);
+  st->replayed = after;
+  const std::string id = r->id;
+  const auto heartbeat = std::chrono::milliseconds(static_cast<long>(1000 * opt_.heartbeat_seconds));
+  res.set_header("Cache-Control", "no-cache");
+  res.set_header("X-Accel-Buffering", "no");
+  res.set_chunked_content_provider(
+      "text/event-stream",
+      [this, st, id, heartbeat](std::size_t, httplib::DataSink& sink) {
+        if (st->first) {
+          st->first = false;
+          auto now = store_.get(id);
+          if (!now) { sink.done(); return true; }
+          // The current state first: a finished job's stream is its history, then its final status.
+          const bool final = is_final_status(now->status);
+          std::string out = "retry: 3000\n\n";
+          if (!final) out += sse_event("status", status_info(*now));
+          for (const auto& [n, m] : store_.metrics_since(id, st->replayed, opt_.metrics_replay)) {
+            out += sse_event("metrics", m, n);
+            st->replayed = n;
+          }
+          if (!now->progress_detail.is_null()) out += sse_event("progress", now->progress_detail);
+          if (final) out += sse_event("status", status_info(*now));
+          if (!sink.write(out.data(), out.size())) return false;
+          if (final) sink.done();
+          return true;
+        }
+        bool ended = false;
+        const auto evs = st->sub->wait(heartbeat, ended);
+        std::string out;
+        for (const Event& e : evs) {
+          if (e.type == "metrics") {
+            if (e.metrics_n <= st->replayed) continue;  // already sent from the store
+            st->replayed = e.metrics_n;
+          } else if (e.seq <= st->sub->start_seq()) {
+            continue;  // a status or progress older than the state sent first
+          }
+          out += sse_event(e.type, e.data, e.type == "metrics" ? e.metrics_n : 0);
+        }
+        if (out.empty() && !ended) out = ": heartbeat\n\n";
+        if (!out.empty() && !sink.write(out.data(), out.size())) return false;
+        if (ended) sink.done();
+        return true;
+      },
+      [this, st](bool) {
+        st->sub.reset();
+        --streams_;
+      });
+}
+
+void Service::health(const Request&, Response& res) {
+  write_json(res, 200, {{"status", "ok"}, {"ready", !draining_.load()}, {"workers", pool_.size()},
+                        {"workers_busy", pool_.busy()}, {"event_streams", streams_.load()}});
+}
+
+void Service::ready(const Request&, Response& res) {
+  if (draining_) {
+    write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is draining");
+    return;
+  }
+  try {
+    const auto c = store_.count_by_status();
+    write_json(res, 200, {{"status", "ready"}, {"queued", c.at(kAccepted)}});
+  } catch (const std::exception& e) {
+    write_problem(res, 503, kProblems + "store-unavailable", "Service Unavailable", e.what());
+  }
+}
+
+void Service::prometheus(const Request&, Response& res) {
+  std::ostringstream o;
+  const auto counts = store_.count_by_status();
+  o << "# HELP colonyd_jobs Jobs in the store by status.\n# TYPE colonyd_jobs gauge\n";
+  for (const auto& [s, n] : counts) o << "colonyd_jobs{status=\"" << s << "\"} " << n << "\n";
+  o << "# HELP colonyd_queue_length Accepted jobs waiting for a worker.\n# TYPE colonyd_queue_length gauge\n"
+    << "colonyd_queue_length " << counts.at(kAccepted) << "\n";
+  o << "# HELP colonyd_workers Worker threads.\n# TYPE colonyd_workers gauge\ncolonyd_workers " << pool_.size() << "\n";
+  o << "# HELP colonyd_workers_busy Workers running a job.\n# TYPE colonyd_workers_busy gauge\ncolonyd_workers_busy "
+    << pool_.busy() << "\n";
+  o << "# HELP colonyd_event_streams Open Server-Sent Events streams.\n# TYPE colonyd_event_streams gauge\n"
+    << "colonyd_event_streams " << streams_.load() << "\n";
+  o << "# HELP colonyd_cell_steps_per_second Cell-steps per second of the running jobs (last progress).\n"
+       "# TYPE colonyd_cell_steps_per_second gauge\ncolonyd_cell_steps_per_second "
+    << pool_.cell_steps_per_second() << "\n";
+  o << "# HELP colonyd_cell_steps_total Cells integrated over steps, all jobs since start-up.\n"
+       "# TYPE colonyd_cell_steps_total counter\ncolonyd_cell_steps_total "
+    << pool_.cell_steps_total() << "\n";
+  o << "# HELP colonyd_http_requests_total HTTP requests answered, by status code.\n"
+       "# TYPE colonyd_http_requests_total counter\n";
+  {
+    std::lock_guard lock(counts_mu_);
+    for (const auto& [code, n] : requests_by_code_) o << "colonyd_http_requests_total{code=\"" << code << "\"} " << n << "\n";
+  }
+  o << "# HELP colonyd_uptime_seconds Seconds since start-up.\n# TYPE colonyd_uptime_seconds gauge\n"
+    << "colonyd_uptime_seconds " << now_seconds() - started_ << "\n";
+  res.status = 200;
+  res.set_content(o.str(), "text/plain; version=0.0.4; charset=utf-8");
+}
+
+void Service::web_asset(const Request& req, Response& res) {
+  const std::string name = req.matches[1];
+  std::string type = "application/octet-stream";
+  auto ends = [&](const char* s) { const std::string e(s); return name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0; };
+  if (ends(".js")) type = "text/javascript; charset=utf-8";
+  else if (ends(".css")) type = "text/css; charset=utf-8";
+  else if (ends(".html")) type = "text/html; charset=utf-8";
+  else if (ends(".svg")) type = "image/svg+xml";
+  if (!serve_file(opt_.web_dir, name, type, req, res))
+    write_problem(res, 404, kProblems + "not-found", "Not Found", "no web asset " + name);
+}
+
+}  // namespace colony::server

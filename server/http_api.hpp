@@ -1,0 +1,101 @@
+// The HTTP face of the daemon: OGC API - Processes 1.0 (Core, JSON, Job list, Dismiss) plus
+// event streams, health and Prometheus metrics. Every route is one entry of a table that also
+// produces the OpenAPI document (/api), so the document cannot list a route that does not
+// exist or miss one that does. Knows nothing of physics: api/ parses and checks run specs.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <httplib.h>
+#include <nlohmann/json.hpp>
+
+#include "server/event_hub.hpp"
+#include "server/job_store.hpp"
+#include "server/worker_pool.hpp"
+
+namespace colony::server {
+
+struct ServiceOptions {
+  std::string data_dir;
+  std::string web_dir;             // the jobs page (index.html, app.js, style.css)
+  std::string token;               // "" = no authentication
+  std::int64_t max_queued = 1000;  // accepted jobs waiting; more answer 429
+  std::size_t max_body_bytes = 1 << 20;
+  int max_streams = 64;            // concurrent event streams; more answer 503
+  double heartbeat_seconds = 5;    // SSE comment when nothing else was sent
+  int metrics_replay = 5000;       // newest samples a late SSE subscriber is sent first
+};
+
+struct Route {
+  std::string method;  // GET, POST, DELETE
+  std::string path;    // OpenAPI form, e.g. /jobs/{jobId}
+  std::string operation_id, summary;
+  std::vector<int> responses;  // the status codes it can answer with
+  httplib::Server::Handler handler;
+};
+
+class Service {
+ public:
+  Service(JobStore& store, EventHub& hub, WorkerPool& pool, ServiceOptions opt, Logger log);
+  // Registers every route, the error, exception and auth handlers, the request logger.
+  void install(httplib::Server& svr);
+  // Draining: new submissions answer 503, /ready answers 503.
+  void set_draining(bool d) { draining_ = d; }
+  const std::vector<Route>& routes() const { return routes_; }
+  nlohmann::json openapi() const;
+  // statusInfo of OGC API - Processes, with our progress_detail and metrics.
+  nlohmann::json status_info(const JobRecord& r) const;
+  int open_streams() const { return streams_.load(); }
+
+ private:
+  void build_routes();
+  void landing(const httplib::Request&, httplib::Response&);
+  void conformance(const httplib::Request&, httplib::Response&);
+  void api_doc(const httplib::Request&, httplib::Response&);
+  void processes(const httplib::Request&, httplib::Response&);
+  void process(const httplib::Request&, httplib::Response&);
+  void execute(const httplib::Request&, httplib::Response&);
+  void jobs(const httplib::Request&, httplib::Response&);
+  void job(const httplib::Request&, httplib::Response&);
+  void dismiss(const httplib::Request&, httplib::Response&);
+  void results(const httplib::Request&, httplib::Response&);
+  void result_file(const httplib::Request&, httplib::Response&);
+  void events(const httplib::Request&, httplib::Response&);
+  void health(const httplib::Request&, httplib::Response&);
+  void ready(const httplib::Request&, httplib::Response&);
+  void prometheus(const httplib::Request&, httplib::Response&);
+  void web_asset(const httplib::Request&, httplib::Response&);
+  // The job named by the path, or a 404 already written.
+  std::optional<JobRecord> find_job(const httplib::Request&, httplib::Response&);
+  void count_request(int status);
+
+  JobStore& store_;
+  EventHub& hub_;
+  WorkerPool& pool_;
+  ServiceOptions opt_;
+  Logger log_;
+  std::vector<Route> routes_;
+  std::atomic<bool> draining_{false};
+  std::atomic<int> streams_{0};
+  std::mutex counts_mu_;
+  std::map<int, std::int64_t> requests_by_code_;
+  double started_ = 0;
+};
+
+// RFC 7807 problem details (the OGC exception schema: type, title, status, detail).
+void write_problem(httplib::Response& res, int status, const std::string& type, const std::string& title,
+                   const std::string& detail, const nlohmann::json& extra = nlohmann::json::object());
+
+// Serves `name` from `dir` if it is a plain file name (no separators, no "..") naming a regular
+// file that is not a symlink, streamed from disk in chunks (Range requests handled by
+// httplib; a range past the end answers 416). False when it does not qualify (nothing written).
+bool serve_file(const std::string& dir, const std::string& name, const std::string& content_type,
+                const httplib::Request& req, httplib::Response& res, const std::string& download_name = "");
+
+}  // namespace colony::server

@@ -1,0 +1,418 @@
+#include "server/job_store.hpp"
+
+#include <chrono>
+#include <ctime>
+#include <random>
+
+#include <sqlite3.h>
+
+namespace colony::server {
+
+using nlohmann::json;
+
+bool is_final_status(const std::string& s) {
+  return s == kSuccessful || s == kFailed || s == kDismissed;
+}
+bool is_known_status(const std::string& s) {
+  return s == kAccepted || s == kRunning || is_final_status(s);
+}
+
+std::string utc_now_rfc3339() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1,
+                tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms));
+  return buf;
+}
+
+namespace {
+
+std::string new_job_id() {
+  // 128 bits from the kernel's CSPRNG (std::random_device reads getrandom / /dev/urandom).
+  std::random_device rd;
+  static const char* hex = "0123456789abcdef";
+  std::string id;
+  for (int w = 0; w < 4; ++w) {
+    std::uint32_t v = rd();
+    for (int k = 0; k < 8; ++k) { id.push_back(hex[v & 15u]); v >>= 4; }
+  }
+  return id;
+}
+
+// A prepared statement with typed binding; finalised on scope exit.
+class Stmt {
+ public:
+  Stmt(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &s_, nullptr) != SQLITE_OK)
+      throw StoreError(std::string("sqlite prepare: ") + sqlite3_errmsg(db) + " in: " + sql);
+  }
+  ~Stmt() { sqlite3_finalize(s_); }
+  Stmt& bind(int i, const std::string& v) { check(sqlite3_bind_text(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT)); return *this; }
+  Stmt& bind(int i, std::int64_t v) { check(sqlite3_bind_int64(s_, i, v)); return *this; }
+  Stmt& bind(int i, double v) { check(sqlite3_bind_double(s_, i, v)); return *this; }
+  Stmt& bind_null(int i) { check(sqlite3_bind_null(s_, i)); return *this; }
+  // true while a row is available
+  bool step() {
+    const int rc = sqlite3_step(s_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw StoreError(std::string("sqlite step: ") + sqlite3_errmsg(db_));
+  }
+  void reset() { sqlite3_reset(s_); sqlite3_clear_bindings(s_); }
+  std::string text(int c) const {
+    const unsigned char* p = sqlite3_column_text(s_, c);
+    return p ? std::string(reinterpret_cast<const char*>(p), sqlite3_column_bytes(s_, c)) : std::string();
+  }
+  std::int64_t integer(int c) const { return sqlite3_column_int64(s_, c); }
+  double real(int c) const { return sqlite3_column_double(s_, c); }
+  bool null(int c) const { return sqlite3_column_type(s_, c) == SQLITE_NULL; }
+
+ private:
+  void check(int rc) {
+    if (rc != SQLITE_OK) throw StoreError(std::string("sqlite bind: ") + sqlite3_errmsg(db_));
+  }
+  sqlite3* db_;
+  sqlite3_stmt* s_ = nullptr;
+};
+
+// BEGIN IMMEDIATE ... COMMIT, rolled back if an exception leaves the scope.
+class Transaction {
+ public:
+  explicit Transaction(sqlite3* db) : db_(db) { run("BEGIN IMMEDIATE"); }
+  ~Transaction() { if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
+  void commit() { run("COMMIT"); done_ = true; }
+
+ private:
+  void run(const char* sql) {
+    char* err = nullptr;
+    if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+      std::string m = err ? err : "?";
+      sqlite3_free(err);
+      throw StoreError(std::string("sqlite ") + sql + ": " + m);
+    }
+  }
+  sqlite3* db_;
+  bool done_ = false;
+};
+
+constexpr const char* kColumns =
+    "seq, id, process, spec_given, spec_resolved, status, message, progress, progress_detail, metrics, "
+    "created, started, finished, updated, result_file, attempts, cancel_requested";
+
+JobRecord read_row(const Stmt& s) {
+  JobRecord r;
+  r.seq = s.integer(0);
+  r.id = s.text(1);
+  r.process = s.text(2);
+  r.spec_given = json::parse(s.text(3));
+  r.spec_resolved = json::parse(s.text(4));
+  r.status = s.text(5);
+  r.message = s.text(6);
+  r.progress = s.real(7);
+  r.progress_detail = s.null(8) ? json() : json::parse(s.text(8));
+  r.metrics = s.null(9) ? json() : json::parse(s.text(9));
+  r.created = s.text(10);
+  r.started = s.text(11);
+  r.finished = s.text(12);
+  r.updated = s.text(13);
+  r.result_file = s.text(14);
+  r.attempts = static_cast<int>(s.integer(15));
+  r.cancel_requested = s.integer(16) != 0;
+  return r;
+}
+
+}  // namespace
+
+JobStore::JobStore(const std::string& path) {
+  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    const std::string m = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    throw StoreError("cannot open job store " + path + ": " + m);
+  }
+  sqlite3_busy_timeout(db_, 5000);
+  // WAL: readers never block the writer. synchronous = FULL: a job answered 201 survives a
+  // power cut, not only a killed process (commits are few: submissions and batched updates).
+  exec("PRAGMA journal_mode = WAL");
+  exec("PRAGMA synchronous = FULL");
+  exec("PRAGMA foreign_keys = ON");
+  exec(
+      "CREATE TABLE IF NOT EXISTS jobs ("
+      " seq INTEGER PRIMARY KEY AUTOINCREMENT,"
+      " id TEXT NOT NULL UNIQUE,"
+      " process TEXT NOT NULL,"
+      " spec_given TEXT NOT NULL,"
+      " spec_resolved TEXT NOT NULL,"
+      " status TEXT NOT NULL,"
+      " message TEXT NOT NULL DEFAULT '',"
+      " progress REAL NOT NULL DEFAULT 0,"
+      " progress_detail TEXT,"
+      " metrics TEXT,"
+      " created TEXT NOT NULL,"
+      " started TEXT NOT NULL DEFAULT '',"
+      " finished TEXT NOT NULL DEFAULT '',"
+      " updated TEXT NOT NULL,"
+      " result_file TEXT NOT NULL DEFAULT '',"
+      " attempts INTEGER NOT NULL DEFAULT 0,"
+      " cancel_requested INTEGER NOT NULL DEFAULT 0)");
+  exec("CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status, seq)");
+  exec(
+      "CREATE TABLE IF NOT EXISTS job_metrics ("
+      " job_seq INTEGER NOT NULL REFERENCES jobs(seq) ON DELETE CASCADE,"
+      " n INTEGER NOT NULL,"
+      " body TEXT NOT NULL,"
+      " PRIMARY KEY (job_seq, n))");
+  exec("PRAGMA user_version = 1");
+}
+
+JobStore::~JobStore() { sqlite3_close(db_); }
+
+void JobStore::exec(const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    std::string m = err ? err : "?";
+    sqlite3_free(err);
+    throw StoreError(std::string("sqlite: ") + m + " in: " + sql);
+  }
+}
+
+JobRecord JobStore::insert(const std::string& process, const json& given, const json& resolved,
+                           std::int64_t max_queued) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  {
+    Stmt q(db_, "SELECT COUNT(*) FROM jobs WHERE status = 'accepted'");
+    q.step();
+    if (q.integer(0) >= max_queued)
+      throw QueueFull(std::to_string(q.integer(0)) + " jobs are queued (--max-queued " + std::to_string(max_queued) + ")");
+  }
+  const std::string id = new_job_id(), now = utc_now_rfc3339();
+  {
+    Stmt s(db_, "INSERT INTO jobs (id, process, spec_given, spec_resolved, status, message, created, updated)"
+                " VALUES (?, ?, ?, ?, 'accepted', 'queued', ?, ?)");
+    s.bind(1, id).bind(2, process).bind(3, given.dump()).bind(4, resolved.dump()).bind(5, now).bind(6, now);
+    s.step();
+  }
+  tx.commit();
+  JobRecord r;
+  r.seq = sqlite3_last_insert_rowid(db_);
+  r.id = id;
+  r.process = process;
+  r.spec_given = given;
+  r.spec_resolved = resolved;
+  r.status = kAccepted;
+  r.message = "queued";
+  r.created = r.updated = now;
+  return r;
+}
+
+std::optional<JobRecord> JobStore::get(const std::string& id) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read_row(s);
+}
+
+std::vector<JobRecord> JobStore::list(const JobFilter& f) {
+  std::lock_guard lock(mu_);
+  std::string sql = std::string("SELECT ") + kColumns + " FROM jobs WHERE 1";
+  auto in = [&](const char* col, std::size_t n) {
+    if (n == 0) return;
+    sql += std::string(" AND ") + col + " IN (";
+    for (std::size_t i = 0; i < n; ++i) sql += i ? ", ?" : "?";
+    sql += ")";
+  };
+  in("status", f.status.size());
+  in("process", f.process.size());
+  if (f.before_seq > 0) sql += " AND seq < ?";
+  sql += " ORDER BY seq DESC LIMIT ?";
+  Stmt s(db_, sql.c_str());
+  int k = 1;
+  for (const auto& v : f.status) s.bind(k++, v);
+  for (const auto& v : f.process) s.bind(k++, v);
+  if (f.before_seq > 0) s.bind(k++, f.before_seq);
+  s.bind(k++, static_cast<std::int64_t>(f.limit));
+  std::vector<JobRecord> out;
+  while (s.step()) out.push_back(read_row(s));
+  return out;
+}
+
+std::optional<JobRecord> JobStore::claim_next() {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  std::optional<JobRecord> r;
+  {
+    Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE status = 'accepted' ORDER BY seq LIMIT 1").c_str());
+    if (!s.step()) return std::nullopt;
+    r = read_row(s);
+  }
+  const std::string now = utc_now_rfc3339();
+  {
+    Stmt u(db_, "UPDATE jobs SET status = 'running', message = 'running', started = ?, updated = ?,"
+                " attempts = attempts + 1 WHERE seq = ?");
+    u.bind(1, now).bind(2, now).bind(3, r->seq);
+    u.step();
+  }
+  tx.commit();
+  r->status = kRunning;
+  r->message = "running";
+  r->started = r->updated = now;
+  ++r->attempts;
+  return r;
+}
+
+void JobStore::set_result_file(const std::string& id, const std::string& path) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, "UPDATE jobs SET result_file = ? WHERE id = ?");
+  s.bind(1, path).bind(2, id);
+  s.step();
+}
+
+void JobStore::set_progress(const std::string& id, double percent, const json& detail) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, "UPDATE jobs SET progress = ?, progress_detail = ?, updated = ? WHERE id = ? AND status = 'running'");
+  s.bind(1, percent).bind(2, detail.dump()).bind(3, utc_now_rfc3339()).bind(4, id);
+  s.step();
+}
+
+void JobStore::append_metrics(const std::string& id, const std::vector<json>& samples) {
+  if (samples.empty()) return;
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  std::int64_t seq = 0, n = 0;
+  {
+    Stmt q(db_, "SELECT seq, (SELECT COALESCE(MAX(n), 0) FROM job_metrics WHERE job_seq = jobs.seq) FROM jobs WHERE id = ?");
+    q.bind(1, id);
+    if (!q.step()) return;
+    seq = q.integer(0);
+    n = q.integer(1);
+  }
+  {
+    Stmt ins(db_, "INSERT INTO job_metrics (job_seq, n, body) VALUES (?, ?, ?)");
+    for (const auto& m : samples) {
+      ins.bind(1, seq).bind(2, ++n).bind(3, m.dump());
+      ins.step();
+      ins.reset();
+    }
+  }
+  {
+    Stmt u(db_, "UPDATE jobs SET metrics = ?, updated = ? WHERE seq = ?");
+    u.bind(1, samples.back().dump()).bind(2, utc_now_rfc3339()).bind(3, seq);
+    u.step();
+  }
+  tx.commit();
+}
+
+std::vector<std::pair<std::int64_t, json>> JobStore::metrics_since(const std::string& id, std::int64_t after,
+                                                                   int limit) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, "SELECT n, body FROM (SELECT n, body FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)"
+              " AND n > ? ORDER BY n DESC LIMIT ?) ORDER BY n");
+  s.bind(1, id).bind(2, after).bind(3, static_cast<std::int64_t>(limit));
+  std::vector<std::pair<std::int64_t, json>> out;
+  while (s.step()) out.emplace_back(s.integer(0), json::parse(s.text(1)));
+  return out;
+}
+
+void JobStore::finish(const std::string& id, const std::string& status, const std::string& message) {
+  std::lock_guard lock(mu_);
+  const std::string now = utc_now_rfc3339();
+  Stmt s(db_, "UPDATE jobs SET status = ?, message = ?, finished = ?, updated = ?,"
+              " progress = CASE WHEN ? = 'successful' THEN 100 ELSE progress END WHERE id = ?");
+  s.bind(1, status).bind(2, message).bind(3, now).bind(4, now).bind(5, status).bind(6, id);
+  s.step();
+}
+
+void JobStore::requeue(const std::string& id, const std::string& message) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  {
+    Stmt d(db_, "DELETE FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)");
+    d.bind(1, id);
+    d.step();
+  }
+  {
+    Stmt s(db_, "UPDATE jobs SET status = 'accepted', message = ?, progress = 0, progress_detail = NULL,"
+                " metrics = NULL, started = '', updated = ? WHERE id = ?");
+    s.bind(1, message).bind(2, utc_now_rfc3339()).bind(3, id);
+    s.step();
+  }
+  tx.commit();
+}
+
+std::optional<JobRecord> JobStore::dismiss(const std::string& id) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  std::optional<JobRecord> r;
+  {
+    Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?").c_str());
+    s.bind(1, id);
+    if (!s.step()) return std::nullopt;
+    r = read_row(s);
+  }
+  const std::string now = utc_now_rfc3339();
+  if (r->status == kRunning) {
+    Stmt u(db_, "UPDATE jobs SET cancel_requested = 1, updated = ? WHERE id = ?");
+    u.bind(1, now).bind(2, id);
+    u.step();
+    r->cancel_requested = true;
+  } else if (r->status != kDismissed) {
+    const std::string msg = r->status == kAccepted ? "dismissed before it started" : "dismissed; results removed";
+    Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = ?, updated = ?,"
+                " finished = CASE WHEN finished = '' THEN ? ELSE finished END WHERE id = ?");
+    u.bind(1, msg).bind(2, now).bind(3, now).bind(4, id);
+    u.step();
+    r->status = kDismissed;
+    r->message = msg;
+  }
+  r->updated = now;
+  tx.commit();
+  return r;
+}
+
+std::vector<std::string> JobStore::recover_interrupted() {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  std::vector<std::string> ids;
+  std::vector<std::pair<std::string, bool>> rows;
+  {
+    Stmt s(db_, "SELECT id, cancel_requested FROM jobs WHERE status = 'running' ORDER BY seq");
+    while (s.step()) rows.emplace_back(s.text(0), s.integer(1) != 0);
+  }
+  const std::string now = utc_now_rfc3339();
+  for (const auto& [id, cancelled] : rows) {
+    if (cancelled) {
+      Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed (the daemon stopped before the cancel took effect)',"
+                  " finished = ?, updated = ? WHERE id = ?");
+      u.bind(1, now).bind(2, now).bind(3, id);
+      u.step();
+    } else {
+      Stmt d(db_, "DELETE FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)");
+      d.bind(1, id);
+      d.step();
+      Stmt u(db_, "UPDATE jobs SET status = 'accepted', message = 're-queued: the daemon stopped while it ran',"
+                  " progress = 0, progress_detail = NULL, metrics = NULL, started = '', updated = ? WHERE id = ?");
+      u.bind(1, now).bind(2, id);
+      u.step();
+      ids.push_back(id);
+    }
+  }
+  tx.commit();
+  return ids;
+}
+
+std::map<std::string, std::int64_t> JobStore::count_by_status() {
+  std::lock_guard lock(mu_);
+  std::map<std::string, std::int64_t> m;
+  for (const char* s : {kAccepted, kRunning, kSuccessful, kFailed, kDismissed}) m[s] = 0;
+  Stmt s(db_, "SELECT status, COUNT(*) FROM jobs GROUP BY status");
+  while (s.step()) m[s.text(0)] = s.integer(1);
+  return m;
+}
+
+}  // namespace colony::server

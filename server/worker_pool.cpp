@@ -1,0 +1,242 @@
+#include "server/worker_pool.hpp"
+
+#include <chrono>
+#include <filesystem>
+
+#include "api/job.hpp"
+
+namespace colony::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+std::string WorkerPool::job_dir(const std::string& data_dir, const std::string& id) {
+  return (fs::path(data_dir) / "jobs" / id).string();
+}
+
+WorkerPool::WorkerPool(JobStore& store, EventHub& hub, WorkerOptions opt, StatusJson status_json, Logger log)
+    : store_(store), hub_(hub), opt_(std::move(opt)), status_json_(std::move(status_json)), log_(std::move(log)) {}
+
+WorkerPool::~WorkerPool() {
+  {
+    std::lock_guard lock(mu_);
+    stopping_ = true;
+    for (auto& [id, r] : running_) { r->requeue = true; r->cancel = true; }
+  }
+  cv_.notify_all();
+  for (auto& t : threads_)
+    if (t.joinable()) t.join();
+}
+
+void WorkerPool::start() {
+  for (int i = 0; i < opt_.workers; ++i) threads_.emplace_back([this, i] { loop(i); });
+}
+
+void WorkerPool::notify() {
+  {
+    std::lock_guard lock(mu_);
+    ++wake_;
+  }
+  cv_.notify_all();
+}
+
+bool WorkerPool::cancel(const std::string& id) {
+  std::lock_guard lock(mu_);
+  auto it = running_.find(id);
+  if (it == running_.end()) return false;
+  it->second->cancel = true;
+  return true;
+}
+
+void WorkerPool::drain(double seconds) {
+  std::unique_lock lock(mu_);
+  stopping_ = true;
+  cv_.notify_all();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  cv_.wait_until(lock, deadline, [&] { return running_.empty(); });
+  for (auto& [id, r] : running_) {
+    r->requeue = true;
+    r->cancel = true;
+  }
+  lock.unlock();
+  cv_.notify_all();
+  for (auto& t : threads_)
+    if (t.joinable()) t.join();
+  threads_.clear();
+}
+
+double WorkerPool::cell_steps_total() const {
+  std::lock_guard lock(mu_);
+  double s = finished_cell_steps_;
+  for (const auto& [id, r] : running_) s += r->cell_steps;
+  return s;
+}
+
+double WorkerPool::cell_steps_per_second() const {
+  std::lock_guard lock(mu_);
+  double s = 0;
+  for (const auto& [id, r] : running_)
+    if (r->wall > 0) s += r->cell_steps / r->wall;
+  return s;
+}
+
+void WorkerPool::loop(int index) {
+  std::uint64_t seen = 0;
+  while (true) {
+    {
+      std::unique_lock lock(mu_);
+      if (stopping_) return;
+    }
+    std::optional<JobRecord> job;
+    try {
+      job = store_.claim_next();
+    } catch (const std::exception& e) {
+      log_("worker " + std::to_string(index) + ": job store error: " + e.what());
+    }
+    if (job) {
+      run_one(*job);
+      continue;
+    }
+    std::unique_lock lock(mu_);
+    // Sleep until a submission (or a timeout, in case a notification raced the claim).
+    cv_.wait_for(lock, std::chrono::seconds(2), [&] { return stopping_ || wake_ != seen; });
+    seen = wake_;
+  }
+}
+
+namespace {
+
+class Reporter : public api::JobReporter {
+ public:
+  Reporter(JobStore& store, EventHub& hub, std::string id, double flush_seconds, std::atomic<bool>& cancel,
+           std::function<void(double, double)> on_rate)
+      : store_(store), hub_(hub), id_(std::move(id)), flush_seconds_(flush_seconds), cancel_(cancel),
+        on_rate_(std::move(on_rate)), last_flush_(now_seconds()) {}
+
+  void progress(const json& p) override {
+    json detail = p;
+    const double percent = 100.0 * p.value("fraction", 0.0);
+    detail["percent"] = percent;
+    hub_.publish(id_, "progress", detail);
+    latest_progress_ = detail;
+    on_rate_(p.value("cell_steps", 0.0), p.value("wall_seconds", 0.0));
+    maybe_flush();
+  }
+  void metrics(const json& m) override {
+    ++n_;
+    hub_.publish(id_, "metrics", m, n_);
+    pending_.push_back(m);
+    maybe_flush();
+  }
+  bool cancel_requested() override { return cancel_.load(std::memory_order_relaxed); }
+
+  void flush() {
+    store_.append_metrics(id_, pending_);
+    pending_.clear();
+    if (!latest_progress_.is_null())
+      store_.set_progress(id_, latest_progress_.value("percent", 0.0), latest_progress_);
+    last_flush_ = now_seconds();
+  }
+
+ private:
+  void maybe_flush() {
+    // Batched: one transaction per flush interval, however small the metrics interval.
+    if (now_seconds() - last_flush_ >= flush_seconds_ || pending_.size() >= 256) flush();
+  }
+  JobStore& store_;
+  EventHub& hub_;
+  std::string id_;
+  double flush_seconds_;
+  std::atomic<bool>& cancel_;
+  std::function<void(double, double)> on_rate_;
+  double last_flush_;
+  std::int64_t n_ = 0;
+  std::vector<json> pending_;
+  json latest_progress_;
+};
+
+}  // namespace
+
+void WorkerPool::run_one(const JobRecord& job) {
+  auto state = std::make_shared<Running>();
+  {
+    std::lock_guard lock(mu_);
+    running_[job.id] = state;
+    if (stopping_) state->requeue = state->cancel = true;  // claimed while the pool was draining
+  }
+  // A DELETE that reached the store after the claim but before the registration above.
+  if (auto now = store_.get(job.id); now && now->cancel_requested) state->cancel = true;
+  ++busy_;
+  log_("job " + job.id + " " + job.process + ": accepted -> running (attempt " + std::to_string(job.attempts) + ")");
+  hub_.publish(job.id, "status", status_json_(job));
+
+  const std::string dir = job_dir(opt_.data_dir, job.id);
+  const std::string result = (fs::path(dir) / "result.h5").string();
+  std::string status, message;
+  double cell_steps = 0;
+  try {
+    fs::create_directories(dir);
+    const api::ResolvedSpec spec = api::resolve_spec(job.spec_given, job.process);
+    Reporter rep(store_, hub_, job.id, opt_.store_flush_seconds, state->cancel, [&](double cs, double wall) {
+      std::lock_guard lock(mu_);
+      state->cell_steps = cs;
+      state->wall = wall;
+    });
+    const api::JobOutcome o = api::run_job(spec, result, rep, opt_.threads_per_job);
+    rep.flush();
+    cell_steps = state->cell_steps;
+    if (o.status == "successful") {
+      status = kSuccessful;
+      message = o.message;
+    } else if (o.status == "unstable") {
+      status = kFailed;
+      message = "unstable: " + o.message + " (the result file keeps the last finite state)";
+    } else {
+      status = state->requeue ? kAccepted : kDismissed;
+      message = state->requeue ? "re-queued: the daemon stopped while it ran"
+                               : "dismissed: " + o.message + "; partial result kept";
+    }
+  } catch (const std::exception& e) {
+    status = kFailed;
+    message = std::string("internal error: ") + e.what();
+  }
+
+  try {
+    if (status == kAccepted) {
+      std::error_code ec;
+      fs::remove(result, ec);
+      store_.requeue(job.id, message);
+    } else {
+      if (fs::exists(result)) store_.set_result_file(job.id, result);
+      if (status == kSuccessful && state->cancel && !state->requeue) {
+        status = kDismissed;
+        message = "dismissed: finished before the cancel took effect; result kept";
+      }
+      store_.finish(job.id, status, message);
+    }
+  } catch (const std::exception& e) {
+    log_("job " + job.id + ": job store error at the end of the run: " + e.what());
+  }
+  log_("job " + job.id + ": running -> " + status + " (" + message + ")");
+  if (auto rec = store_.get(job.id)) {
+    if (status == kAccepted) hub_.publish(job.id, "status", status_json_(*rec));
+    else hub_.close(job.id, status_json_(*rec));
+  }
+  {
+    std::lock_guard lock(mu_);
+    finished_cell_steps_ += cell_steps;
+    running_.erase(job.id);
+  }
+  --busy_;
+  cv_.notify_all();
+}
+
+}  // namespace colony::server
