@@ -1,2 +1,5 @@
 add_executable(bench_growth bench_growth.cpp)
 target_link_libraries(bench_growth PRIVATE colony_api)
+
+add_executable(bench_service bench_service.cpp)
+target_link_libraries(bench_service PRIVATE colony_server)

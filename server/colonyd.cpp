@@ -173,7 +173,9 @@ int main(int argc, char** argv) {
     // plus the ordinary requests, so that streams can never starve /health.
     const std::size_t threads = static_cast<std::size_t>(opt.service.max_streams) + 32;
     svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    svr.set_tcp_nodelay(true);  // headers and body go in two writes: without it, Nagle + delayed ACK add 40 ms
     svr.set_keep_alive_timeout(2);
+    svr.set_keep_alive_max_count(100);
     svr.set_read_timeout(10);
     svr.set_write_timeout(30);
     service.install(svr);

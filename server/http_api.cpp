@@ -461,6 +461,7 @@ void Service::events(const Request& req, Response& res) {
     std::unique_ptr<EventHub::Subscription> sub;
     bool first = true;
     std::int64_t replayed = 0;  // metrics numbers already sent
+    std::chrono::steady_clock::time_point last_beat = std::chrono::steady_clock::now();
   };
   auto st = std::make_shared<State>();
   // Subscribe before reading the store: an event after the read is then in the channel.
@@ -503,7 +504,12 @@ void Service::events(const Request& req, Response& res) {
           }
           out += sse_event(e.type, e.data, e.type == "metrics" ? e.metrics_n : 0);
         }
-        if (out.empty() && !ended) out = ": heartbeat\n\n";
+        // A heartbeat every heartbeat_seconds, busy or idle: proxies and clients can rely on it.
+        const auto now = std::chrono::steady_clock::now();
+        if (!ended && now - st->last_beat >= heartbeat) {
+          out += ": heartbeat\n\n";
+          st->last_beat = now;
+        }
         if (!out.empty() && !sink.write(out.data(), out.size())) return false;
         if (ended) sink.done();
         return true;

@@ -36,3 +36,10 @@ target_compile_definitions(colony_server_tests PRIVATE COLONYD_PATH="$<TARGET_FI
                            COLONY_CLI_PATH="$<TARGET_FILE:colony>")
 gtest_discover_tests(colony_server_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS server TIMEOUT 600 ENVIRONMENT "${COLONY_TEST_ENV}")
+
+add_test(NAME scripts.serve COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_serve.sh ${PROJECT_SOURCE_DIR})
+if(COLONY_SANITIZE)
+  set(COLONY_SETUP_ARGS "--sanitize")
+endif()
+set_tests_properties(scripts.serve PROPERTIES LABELS scripts TIMEOUT 600 RUN_SERIAL TRUE
+                     ENVIRONMENT "COLONY_BUILD_DIR=${CMAKE_BINARY_DIR};COLONY_SETUP_ARGS=${COLONY_SETUP_ARGS}")

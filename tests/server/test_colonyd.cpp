@@ -319,9 +319,17 @@ TEST(Colonyd, SigtermDrainsAndRequeuesWhatDidNotFinish) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
   });
+  // An event stream open on the running job ends when the daemon stops.
+  std::atomic<bool> stream_ended{false};
+  std::thread stream([&] {
+    read_events(d, "/jobs/" + id + "/events", 120);
+    stream_ended = true;
+  });
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   const int rc = d.terminate(60);
   probe.join();
+  stream.join();
+  EXPECT_TRUE(stream_ended.load());
   EXPECT_EQ(rc, 0);
   EXPECT_LT(now_s() - t0, 20.0);
   EXPECT_TRUE(saw_503.load());
@@ -329,7 +337,8 @@ TEST(Colonyd, SigtermDrainsAndRequeuesWhatDidNotFinish) {
   const json s = d.wait_final(id, 180);
   EXPECT_EQ(s["status"], "successful") << s.dump();
   // The probe's submissions before the drain (if any) were accepted and run; none was lost.
-  for (const auto& j : d.get_json("/jobs")["jobs"])
+  const json all = d.get_json("/jobs");
+  for (const auto& j : all["jobs"])
     EXPECT_EQ(d.wait_final(j["jobID"], 120)["status"], "successful");
 }
 
