@@ -4,7 +4,11 @@
 // of the whole growth. The numbers in docs/BENCHMARKS.md come from this program.
 //
 //   bench_growth [--scene radial2d] [--cells 100000] [--at 10000,100000] [--window 300]
-//                [--threads 2] [--spec FILE]
+//                [--threads 2] [--spec FILE] [--save-state PREFIX]
+//   bench_growth --mechanics-state FILE [--window 300] [--repeats 3] [--threads 2]
+// --save-state writes each measured colony (all cells mobile) to PREFIX.<cells>; the second
+// form loads one and times only the mechanics step on it, stage by stage (minutes faster than
+// growing the colony again, for profiling).
 #include <omp.h>
 #include <sys/resource.h>
 
@@ -13,6 +17,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -36,13 +41,64 @@ struct Window {
   bool done = false;
 };
 
+// Colony state for --save-state / --mechanics-state: the cell arrays, raw.
+void save_state(const colony::Cells& c, const std::string& path) {
+  std::ofstream f(path, std::ios::binary);
+  const std::uint64_t n = c.size();
+  f.write(reinterpret_cast<const char*>(&n), sizeof n);
+  for (const auto* v : {&c.x, &c.y, &c.ux, &c.uy, &c.length, &c.mass, &c.div_length})
+    f.write(reinterpret_cast<const char*>(v->data()), static_cast<std::streamsize>(n * sizeof(double)));
+  f.write(reinterpret_cast<const char*>(c.id.data()), static_cast<std::streamsize>(n * sizeof(std::int64_t)));
+}
+
+colony::Cells load_state(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::uint64_t n = 0;
+  f.read(reinterpret_cast<char*>(&n), sizeof n);
+  std::vector<std::vector<double>> v(7, std::vector<double>(n));
+  for (auto& a : v) f.read(reinterpret_cast<char*>(a.data()), static_cast<std::streamsize>(n * sizeof(double)));
+  std::vector<std::int64_t> id(n);
+  f.read(reinterpret_cast<char*>(id.data()), static_cast<std::streamsize>(n * sizeof(std::int64_t)));
+  if (!f) throw std::runtime_error("cannot read state " + path);
+  colony::Cells c;
+  for (std::uint64_t k = 0; k < n; ++k) c.add(v[0][k], v[1][k], v[2][k], v[3][k], v[4][k], v[5][k], v[6][k], id[k]);
+  return c;
+}
+
+int mechanics_only(const std::string& state, int window, int repeats) {
+  const auto resolved = colony::api::resolve_spec(nlohmann::json{{"scene", "radial2d"}});
+  colony::Simulation base(resolved.config);
+  base.mutable_cells() = load_state(state);
+  base.invalidate_neighbours();
+  std::printf("# mechanics step on %s: %zu cells, all mobile, %d steps x %d repeats\n", state.c_str(),
+              base.cells().size(), window, repeats);
+  std::printf("# %12s %10s %10s %10s %10s %8s %10s\n", "cell_steps/s", "list_s", "contacts_s", "integr_s",
+              "pairs/cell", "builds", "max_h_d");
+  for (int r = 0; r < repeats; ++r) {
+    colony::Simulation sim = base;
+    double dt = 0;
+    sim.mechanics_step(dt);
+    const colony::StepProfile q0 = sim.profile();
+    const double m0 = wall();
+    for (int k = 0; k < window; ++k) sim.mechanics_step(dt);
+    const double m1 = wall();
+    const colony::StepProfile q1 = sim.profile();
+    std::printf("  %12.4g %10.3f %10.3f %10.3f %10.2f %8lld %10.4f\n", (q1.cell_steps - q0.cell_steps) / (m1 - m0),
+                q1.neighbours - q0.neighbours, q1.contacts - q0.contacts, q1.integrate - q0.integrate,
+                static_cast<double>(sim.neighbour_list().pairs()) / sim.cells().size(),
+                static_cast<long long>(q1.list_builds - q0.list_builds), sim.contact_stats().max_overlap);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string scene = "radial2d", spec_file;
   long long max_cells = 100000;
   std::vector<std::size_t> at = {10000, 100000};
-  int window = 300, threads = 2;
+  int window = 300, threads = 2, repeats = 3;
+  std::string save_prefix, mech_state;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
@@ -52,6 +108,9 @@ int main(int argc, char** argv) {
     else if (a == "--threads") threads = std::stoi(next());
     else if (a == "--spec") spec_file = next();
     else if (a == "--no-freeze") continue;
+    else if (a == "--save-state") save_prefix = next();
+    else if (a == "--mechanics-state") mech_state = next();
+    else if (a == "--repeats") repeats = std::stoi(next());
     else if (a == "--at") {
       at.clear();
       std::stringstream s(next());
@@ -63,6 +122,7 @@ int main(int argc, char** argv) {
     }
   }
   omp_set_num_threads(threads);
+  if (!mech_state.empty()) return mechanics_only(mech_state, window, repeats);
   nlohmann::json spec = {{"scene", scene}, {"stop", {{"cells", max_cells}, {"time", 1e4}}}};
   bool no_freeze = false;
   for (int i = 1; i < argc; ++i) no_freeze |= std::string(argv[i]) == "--no-freeze";
@@ -106,6 +166,7 @@ int main(int argc, char** argv) {
       {
         colony::Simulation copy = sim;
         for (auto& f : copy.mutable_cells().frozen) f = 0;
+        if (!save_prefix.empty()) save_state(copy.cells(), save_prefix + "." + std::to_string(w.target));
         double dt = 0;
         copy.mechanics_step(dt);  // first step rebuilds the list for the unfrozen cells
         const colony::StepProfile q0 = copy.profile();

@@ -57,7 +57,8 @@ class Simulation {
 
   const RunConfig& config() const { return config_; }
   const Cells& cells() const { return cells_; }
-  Cells& mutable_cells() { return cells_; }  // tests
+  Cells& mutable_cells() { return cells_; }  // tests, benchmarks
+  void invalidate_neighbours() { force_rebuild_ = true; }  // after editing mutable_cells()
   const NutrientField& nutrient() const { return field_; }
   const HertzContacts& contacts() const { return contacts_; }
   const NeighbourList& neighbour_list() const { return list_; }
