@@ -11,7 +11,8 @@ ENV PATH=/opt/colony/build/bin:$PATH \
 VOLUME /data
 EXPOSE 8080
 HEALTHCHECK --interval=30s --timeout=3s CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /health HTTP/1.0\\r\\n\\r\\n' >&3 && grep -q '\"ok\"' <&3"]
-# SIGTERM drains: running jobs get --drain-seconds, the rest are re-queued in /data.
+# SIGTERM drains: running jobs finish (compose caps it with --drain-seconds below its grace
+# period); jobs stopped by the cap are re-queued in /data.
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["scripts/serve"]
 CMD []

@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <atomic>
+#include <chrono>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -37,7 +39,7 @@ struct Options {
   int workers = 0;
   int threads_per_job = 0;
   ServiceOptions service;
-  double drain_seconds = 30;
+  double drain_seconds = -1;  // wait for running jobs to finish
 };
 
 const char* kUsage =
@@ -54,8 +56,9 @@ const char* kUsage =
     "  --max-body-bytes N      largest request body (default 1048576)\n"
     "  --max-streams N         concurrent event streams (default 64)\n"
     "  --heartbeat-seconds S   event-stream heartbeat (default 5)\n"
-    "  --drain-seconds S       on SIGTERM, time running jobs get to finish before they are\n"
-    "                          stopped and re-queued (default 30)\n"
+    "  --drain-seconds S       on SIGTERM/SIGINT, running jobs get S seconds to finish, then\n"
+    "                          are stopped and re-queued (default: as long as they take;\n"
+    "                          a second SIGTERM/SIGINT stops and re-queues them at once)\n"
     "  --web-dir DIR           the jobs page (default: the source tree's web/)\n";
 
 [[noreturn]] void bad(const std::string& msg) {
@@ -193,17 +196,48 @@ int main(int argc, char** argv) {
              " threads, token " + (opt.service.token.empty() ? "off" : "on") + ")");
     if (!opt.port_file.empty()) write_port_file(opt.port_file, port);
 
+    // First SIGTERM/SIGINT: drain. A second one while draining: stop the running jobs now
+    // (they are re-queued). The drain's end wakes this thread with a signal of its own.
+    std::atomic<bool> drained{false};
+    std::mutex drainer_mu;  // the drainer may finish before its std::thread object is assigned
+    std::thread drainer;
     std::thread signals([&] {
-      int sig = 0;
-      sigwait(&sigs, &sig);
-      log_line(std::string("received ") + (sig == SIGTERM ? "SIGTERM" : "SIGINT") + ": draining (new jobs answer 503)");
-      service.set_draining(true);
-      pool.drain(opt.drain_seconds);
-      hub.shutdown();
-      svr.stop();
+      int received = 0;
+      while (!drained) {
+        int sig = 0;
+        sigwait(&sigs, &sig);
+        if (drained) break;
+        if (++received == 1) {
+          log_line(std::string("received ") + (sig == SIGTERM ? "SIGTERM" : "SIGINT") +
+                   ": draining (new jobs answer 503; running jobs " +
+                   (opt.drain_seconds < 0 ? std::string("finish; signal again to stop them now")
+                                          : "get " + std::to_string(opt.drain_seconds) + " s") + ")");
+          service.set_draining(true);
+          std::lock_guard lock(drainer_mu);
+          drainer = std::thread([&] {
+            pool.drain(opt.drain_seconds);
+            hub.shutdown();
+            svr.stop();
+          });
+        } else {
+          log_line("second signal: stopping running jobs now (they are re-queued)");
+          pool.stop_now();
+        }
+      }
     });
     const bool ok = svr.listen_after_bind();
-    if (!ok || !hub.shutting_down()) pthread_kill(signals.native_handle(), SIGTERM);
+    if (!ok && !hub.shutting_down()) {
+      log_line("the HTTP server stopped unexpectedly: draining");
+      pthread_kill(signals.native_handle(), SIGTERM);
+    }
+    // Wait for the drain, then release the signal thread.
+    while (!hub.shutting_down()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    {
+      std::lock_guard lock(drainer_mu);
+      if (drainer.joinable()) drainer.join();
+    }
+    drained = true;
+    pthread_kill(signals.native_handle(), SIGTERM);
     signals.join();
     log_line("colonyd stopped");
     return 0;

@@ -60,8 +60,9 @@ void WorkerPool::drain(double seconds) {
   std::unique_lock lock(mu_);
   stopping_ = true;
   cv_.notify_all();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  cv_.wait_until(lock, deadline, [&] { return running_.empty(); });
+  auto done = [&] { return running_.empty() || stop_now_; };
+  if (seconds < 0) cv_.wait(lock, done);
+  else cv_.wait_until(lock, std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds), done);
   for (auto& [id, r] : running_) {
     r->requeue = true;
     r->cancel = true;
@@ -71,6 +72,14 @@ void WorkerPool::drain(double seconds) {
   for (auto& t : threads_)
     if (t.joinable()) t.join();
   threads_.clear();
+}
+
+void WorkerPool::stop_now() {
+  {
+    std::lock_guard lock(mu_);
+    stop_now_ = true;
+  }
+  cv_.notify_all();
 }
 
 double WorkerPool::cell_steps_total() const {

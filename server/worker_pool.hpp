@@ -40,9 +40,11 @@ class WorkerPool {
   void notify();  // a job was queued
   // Asks the running job to stop (DELETE). False if no worker of this pool runs it.
   bool cancel(const std::string& id);
-  // Stops taking jobs and waits up to `seconds` for the running ones; those still running then
-  // are stopped and put back in the queue (they run again from the start at the next start-up).
+  // Stops taking jobs and waits up to `seconds` (< 0: for as long as they take) for the running
+  // ones; those still running then, or when stop_now() is called, are stopped and put back in
+  // the queue (they run again from the start at the next start-up).
   void drain(double seconds);
+  void stop_now();
   int busy() const { return busy_.load(); }
   int size() const { return opt_.workers; }
   double cell_steps_total() const;
@@ -67,6 +69,7 @@ class WorkerPool {
   mutable std::mutex mu_;
   std::condition_variable cv_;
   bool stopping_ = false;
+  bool stop_now_ = false;
   std::uint64_t wake_ = 0;
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::atomic<int> busy_{0};

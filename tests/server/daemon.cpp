@@ -91,7 +91,13 @@ int Daemon::terminate(double timeout_s) {
   ::kill(pid_, SIGTERM);
   const double until = now_s() + timeout_s;
   int st = 0;
+  bool second = false;
   while (now_s() < until) {
+    // A daemon still draining after a while (a test's job left running): stop its jobs now.
+    if (!second && now_s() > until - timeout_s + 5) {
+      ::kill(pid_, SIGTERM);
+      second = true;
+    }
     if (waitpid(pid_, &st, WNOHANG) == pid_) {
       pid_ = -1;
       return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
@@ -99,6 +105,21 @@ int Daemon::terminate(double timeout_s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   ADD_FAILURE() << "colonyd did not stop within " << timeout_s << " s of SIGTERM";
+  kill9();
+  return -1;
+}
+
+int Daemon::wait_exit(double timeout_s) {
+  const double until = now_s() + timeout_s;
+  int st = 0;
+  while (pid_ > 0 && now_s() < until) {
+    if (waitpid(pid_, &st, WNOHANG) == pid_) {
+      pid_ = -1;
+      return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ADD_FAILURE() << "colonyd did not exit within " << timeout_s << " s";
   kill9();
   return -1;
 }

@@ -26,6 +26,8 @@ class Daemon {
   void start();                  // waits until /health answers
   int terminate(double timeout_s = 60);  // SIGTERM, waits; returns the exit status
   void kill9();                  // SIGKILL, waits
+  int wait_exit(double timeout_s);  // waits for it to exit by itself; its exit status
+  pid_t pid() const { return pid_; }
   bool running() const { return pid_ > 0; }
   int port() const { return port_; }
   const std::string& data_dir() const { return data_dir_; }

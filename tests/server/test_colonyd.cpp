@@ -1,5 +1,6 @@
 // colonyd end to end, over real HTTP on 127.0.0.1: each test starts its own daemon on a free
 // port with its own data dir.
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -20,6 +21,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+
+pid_t d_pid_for_test(const Daemon& d) { return d.pid(); }
 
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -340,6 +343,31 @@ TEST(Colonyd, SigtermDrainsAndRequeuesWhatDidNotFinish) {
   const json all = d.get_json("/jobs");
   for (const auto& j : all["jobs"])
     EXPECT_EQ(d.wait_final(j["jobID"], 120)["status"], "successful");
+}
+
+TEST(Colonyd, SigtermLetsRunningJobsFinishAndASecondSignalStopsThemNow) {
+  // Default drain: a running job finishes before the daemon exits.
+  Daemon d({"--workers", "1"});
+  const std::string id = d.submit("strip2d", long_strip_spec(0.45));
+  d.wait_for(id, [](const json& s) { return s["status"] == "running"; });
+  ASSERT_EQ(::kill(d_pid_for_test(d), SIGTERM), 0);
+  d.wait_exit(60);
+  d.start();
+  EXPECT_EQ(d.get_json("/jobs/" + id)["status"], "successful") << "the drain did not let the job finish";
+  EXPECT_EQ(d.get_json("/jobs/" + id)["attempts"], 1);
+  // A second signal while draining: the long job is stopped at once and re-queued.
+  const std::string longer = d.submit("strip2d", long_strip_spec(5.0));
+  d.wait_for(longer, [](const json& s) { return s["status"] == "running"; });
+  const double t0 = now_s();
+  ::kill(d_pid_for_test(d), SIGTERM);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(d_pid_for_test(d), SIGTERM);
+  d.wait_exit(60);
+  EXPECT_LT(now_s() - t0, 20.0);
+  d.start();
+  const json s = d.get_json("/jobs/" + longer);
+  EXPECT_TRUE(s["status"] == "accepted" || s["status"] == "running") << s.dump();
+  d.del("/jobs/" + longer);
 }
 
 TEST(Colonyd, FiftySubmissionsAndTwentyStreamsWhileHealthStaysResponsive) {
