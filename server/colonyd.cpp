@@ -1,6 +1,9 @@
 // colonyd: the simulation service. OGC API - Processes over HTTP, a SQLite job store, a worker
 // pool, live events. Usage: colonyd --help.
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -130,6 +133,24 @@ void remove_stale_files(const std::string& data_dir, const std::vector<std::stri
   for (const auto& id : requeued) fs::remove(fs::path(WorkerPool::job_dir(data_dir, id)) / "result.h5", ec);
 }
 
+// cpp-httplib 0.11 (the Debian build) listens with a backlog of 5, compiled into the shared
+// library: a burst of 50 connections overflowed it and some clients never got an answer.
+// Linux lets listen() be called again on a listening socket to change its backlog.
+void raise_listen_backlog(int port) {
+  for (int fd = 0; fd < 1024; ++fd) {
+    int accepting = 0;
+    socklen_t len = sizeof accepting;
+    if (getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &accepting, &len) != 0 || !accepting) continue;
+    sockaddr_storage addr{};
+    socklen_t alen = sizeof addr;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &alen) != 0) continue;
+    int p = -1;
+    if (addr.ss_family == AF_INET) p = ntohs(reinterpret_cast<sockaddr_in*>(&addr)->sin_port);
+    else if (addr.ss_family == AF_INET6) p = ntohs(reinterpret_cast<sockaddr_in6*>(&addr)->sin6_port);
+    if (p == port) ::listen(fd, SOMAXCONN);
+  }
+}
+
 void write_port_file(const std::string& path, int port) {
   const std::string tmp = path + ".tmp";
   {
@@ -190,6 +211,7 @@ int main(int argc, char** argv) {
       log_line("cannot listen on " + opt.host + ":" + std::to_string(opt.port));
       return 1;
     }
+    raise_listen_backlog(port);
     pool.start();
     log_line("colonyd listening on http://" + opt.host + ":" + std::to_string(port) + " (data " + opt.data_dir +
              ", " + std::to_string(opt.workers) + " workers x " + std::to_string(opt.threads_per_job) +

@@ -405,7 +405,11 @@ TEST(Colonyd, FiftySubmissionsAndTwentyStreamsWhileHealthStaysResponsive) {
   EXPECT_LT(worst, 2.0) << "/health took " << worst << " s with 20 streams open";
   for (auto& t : streams) t.join();
   EXPECT_EQ(ended_ok.load(), 20);
-  for (const auto& id : ids) EXPECT_EQ(d.wait_final(id)["status"], "successful");
+  for (const auto& id : ids) {
+    if (!id.empty()) {
+      EXPECT_EQ(d.wait_final(id)["status"], "successful");
+    }
+  }
   // Submission order is run order with one... two workers: job k starts no later than job k+2.
   const json m = d.get_json("/jobs?limit=100");
   EXPECT_EQ(m["jobs"].size(), 50u);
