@@ -65,8 +65,10 @@ colony::Cells load_state(const std::string& path) {
   return c;
 }
 
-int mechanics_only(const std::string& state, int window, int repeats) {
-  const auto resolved = colony::api::resolve_spec(nlohmann::json{{"scene", "radial2d"}});
+int mechanics_only(const std::string& state, int window, int repeats, double skin) {
+  nlohmann::json spec = {{"scene", "radial2d"}};
+  if (skin > 0) spec["numerics"] = {{"skin", skin}};
+  const auto resolved = colony::api::resolve_spec(spec);
   colony::Simulation base(resolved.config);
   base.mutable_cells() = load_state(state);
   base.invalidate_neighbours();
@@ -99,6 +101,7 @@ int main(int argc, char** argv) {
   std::vector<std::size_t> at = {10000, 100000};
   int window = 300, threads = 2, repeats = 3;
   std::string save_prefix, mech_state;
+  double skin = 0;  // --mechanics-state only: 0 = the default
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
@@ -111,6 +114,7 @@ int main(int argc, char** argv) {
     else if (a == "--save-state") save_prefix = next();
     else if (a == "--mechanics-state") mech_state = next();
     else if (a == "--repeats") repeats = std::stoi(next());
+    else if (a == "--skin") skin = std::stod(next());
     else if (a == "--at") {
       at.clear();
       std::stringstream s(next());
@@ -122,7 +126,7 @@ int main(int argc, char** argv) {
     }
   }
   omp_set_num_threads(threads);
-  if (!mech_state.empty()) return mechanics_only(mech_state, window, repeats);
+  if (!mech_state.empty()) return mechanics_only(mech_state, window, repeats, skin);
   nlohmann::json spec = {{"scene", scene}, {"stop", {{"cells", max_cells}, {"time", 1e4}}}};
   bool no_freeze = false;
   for (int i = 1; i < argc; ++i) no_freeze |= std::string(argv[i]) == "--no-freeze";

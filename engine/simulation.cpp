@@ -92,19 +92,26 @@ double Simulation::choose_dt() {
   const std::size_t N = cells_.size();
   double vmax = 0, lmax = 0;
   const double d = p.diameter;
-#pragma omp parallel for reduction(max : vmax, lmax) schedule(static) if (N >= kParallelMinItems)
+  const std::uint8_t* __restrict frozen = cells_.frozen.data();
+  const double* __restrict len = cells_.length.data();
+  const double* __restrict fx = contacts_.fx.data();
+  const double* __restrict fy = contacts_.fy.data();
+  const double* __restrict tq = contacts_.torque.data();
+  const double* __restrict stiff = contacts_.stiffness.data();
+  const double zeta = p.zeta;
+  // Both terms are >= 0, so a frozen cell contributes 0 (a select, so that the loop vectorises).
+#pragma omp parallel for simd reduction(max : vmax, lmax) schedule(static) if (N >= kParallelMinItems)
   for (std::size_t i = 0; i < N; ++i) {
-    if (cells_.frozen[i]) continue;
-    const double l = cells_.length[i];
-    const double mob = 1.0 / (p.zeta * l);
-    const double fx = contacts_.fx[i], fy = contacts_.fy[i];
-    const double v = std::sqrt(fx * fx + fy * fy) * mob;
-    const double w = 12.0 * std::fabs(contacts_.torque[i]) * mob / (l * l);
-    vmax = std::max(vmax, v + w * 0.5 * (l - d));
+    const double l = len[i];
+    const double mob = 1.0 / (zeta * l);
+    const double v = std::sqrt(fx[i] * fx[i] + fy[i] * fy[i]) * mob;
+    const double w = 12.0 * std::fabs(tq[i]) * mob / (l * l);
     // Estimate of the largest rate of the linearised contact dynamics: 2 sum(k) / (zeta l) is
     // the graph-Laplacian bound for translation (exact for the alternating mode of a chain);
     // rotation at the contact adds up to the same again. docs/MODEL_NOTES.md.
-    lmax = std::max(lmax, kStabilityRateFactor * contacts_.stiffness[i] * mob);
+    const bool fr = frozen[i] != 0;
+    vmax = std::max(vmax, fr ? 0.0 : v + w * 0.5 * (l - d));
+    lmax = std::max(lmax, fr ? 0.0 : kStabilityRateFactor * stiff[i] * mob);
   }
   const double by_disp = vmax > 0 ? n.max_displacement / vmax : n.dt_max;
   const double by_stab = lmax > 0 ? n.stability_safety * 2.0 / lmax : n.dt_max;
@@ -157,34 +164,47 @@ bool Simulation::mechanics_step(double& dt) {
     if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     const std::size_t N = cells_.size();
     const double zeta = p.zeta;
-    bool finite = true;
+    int bad = 0;
     int woke = 0;
     std::int64_t mobile = 0;
     double dmax = 0;
     const double wake = config_.numerics.wake_overlap;
-#pragma omp parallel for reduction(&& : finite) reduction(+ : woke, mobile) reduction(max : dmax) schedule(static) if (N >= kParallelMinItems)
+    // Branch-free (selects) so that it vectorises: frozen cells keep their pose bit for bit.
+    double* __restrict x = cells_.x.data();
+    double* __restrict y = cells_.y.data();
+    double* __restrict ux = cells_.ux.data();
+    double* __restrict uy = cells_.uy.data();
+    std::uint8_t* __restrict frozen = cells_.frozen.data();
+    const double* __restrict len = cells_.length.data();
+    const double* __restrict fx = contacts_.fx.data();
+    const double* __restrict fy = contacts_.fy.data();
+    const double* __restrict tq = contacts_.torque.data();
+    const double* __restrict hov = contacts_.max_overlap.data();
+    const double* __restrict hfrozen = cells_.frozen_overlap.data();
+#pragma omp parallel for simd reduction(| : bad) reduction(+ : woke, mobile) reduction(max : dmax) schedule(static) if (N >= kParallelMinItems)
     for (std::size_t i = 0; i < N; ++i) {
-      if (cells_.frozen[i]) {
-        // Pushed clearly harder than when it was frozen: it takes part again from the next step.
-        if (contacts_.max_overlap[i] > cells_.frozen_overlap[i] + wake) { cells_.frozen[i] = 0; ++woke; }
-        continue;
-      }
-      ++mobile;
-      const double l = cells_.length[i];
+      const bool fr = frozen[i] != 0;
+      // Pushed clearly harder than when it was frozen: it takes part again from the next step.
+      const bool wakes = fr && hov[i] > hfrozen[i] + wake;
+      woke += wakes ? 1 : 0;
+      frozen[i] = (fr && !wakes) ? 1 : 0;
+      mobile += fr ? 0 : 1;
+      const double l = len[i];
       const double mob = dt / (zeta * l);
-      const double ddx = contacts_.fx[i] * mob, ddy = contacts_.fy[i] * mob;
-      cells_.x[i] += ddx;
-      cells_.y[i] += ddy;
-      const double dth = 12.0 * contacts_.torque[i] * mob / (l * l);
-      dmax = std::max(dmax, list_.drift_bound(cells_, i));
+      const double nx = x[i] + fx[i] * mob, ny = y[i] + fy[i] * mob;
+      const double dth = 12.0 * tq[i] * mob / (l * l);
       // Rotate the axis by dth (first order) and renormalise.
-      const double ux = cells_.ux[i] - dth * cells_.uy[i];
-      const double uy = cells_.uy[i] + dth * cells_.ux[i];
-      const double inv = 1.0 / std::sqrt(ux * ux + uy * uy);
-      cells_.ux[i] = ux * inv;
-      cells_.uy[i] = uy * inv;
-      finite = finite && std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv);
+      const double ax = ux[i] - dth * uy[i];
+      const double ay = uy[i] + dth * ux[i];
+      const double inv = 1.0 / std::sqrt(ax * ax + ay * ay);
+      x[i] = fr ? x[i] : nx;
+      y[i] = fr ? y[i] : ny;
+      ux[i] = fr ? ux[i] : ax * inv;
+      uy[i] = fr ? uy[i] : ay * inv;
+      dmax = std::max(dmax, fr ? 0.0 : list_.drift_bound(cells_, i));
+      bad |= (!fr && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv))) ? 1 : 0;
     }
+    const bool finite = bad == 0;
     profile_.cell_steps += static_cast<double>(mobile);
     max_drift_ = dmax;  // a fresh bound for every mobile cell
     if (woke > 0) {

@@ -4,6 +4,8 @@
 #include <numbers>
 #include <random>
 
+#include <omp.h>
+
 #include "engine/cells.hpp"
 #include "engine/contact_forces.hpp"
 #include "engine/geometry.hpp"
@@ -53,6 +55,66 @@ TEST(HertzContacts, ForcesSumToZeroAndTorquesBalance) {
   EXPECT_LT(std::fabs(fx), 1e-12 * scale);
   EXPECT_LT(std::fabs(fy), 1e-12 * scale);
   EXPECT_LT(std::fabs(tau), 1e-10 * scale * 22);
+}
+
+// The chunked evaluation against the obvious one: every pair of rods, summed directly. A
+// periodic box of 6000 rods gives ~20 chunks, pairs across the wrap, and two threads.
+TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
+  const double box = 120, period = box;
+  Cells c = random_packing(6000, box, 11);
+  NeighbourList nl;
+  nl.build(c, period, kD, 0.3);
+  ASSERT_GT(nl.pairs(), 16000u);
+  omp_set_num_threads(2);
+  HertzContacts two;
+  two.compute(c, nl, period, kE, kD, Wall{});
+  omp_set_num_threads(1);
+  HertzContacts one;
+  one.compute(c, nl, period, kE, kD, Wall{});
+  omp_set_num_threads(2);
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    ASSERT_EQ(one.fx[i], two.fx[i]) << i;
+    ASSERT_EQ(one.fy[i], two.fy[i]) << i;
+    ASSERT_EQ(one.torque[i], two.torque[i]) << i;
+    ASSERT_EQ(one.stiffness[i], two.stiffness[i]) << i;
+    ASSERT_EQ(one.max_overlap[i], two.max_overlap[i]) << i;
+  }
+  // Reference: the listed pairs, each as the list orients it (the near-parallel blend of
+  // closest_points_on_segments depends on which rod is first), summed directly in list order.
+  const std::size_t n = c.size();
+  std::vector<double> fx(n, 0), fy(n, 0), tq(n, 0), k(n, 0), hm(n, 0);
+  const double esd = kE * std::sqrt(kD);
+  for (std::size_t q = 0; q < nl.pairs(); ++q) {
+      const std::size_t i = nl.first()[q], j = nl.second()[q];
+      double dx = c.x[i] - c.x[j];
+      dx -= period * std::nearbyint(dx / period);
+      const double dy = c.y[i] - c.y[j];
+      const auto p = closest_points_on_segments(dx, dy, c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD), c.ux[j], c.uy[j],
+                                                0.5 * (c.length[j] - kD));
+      const double dist = std::hypot(p.dx, p.dy);
+      const double h = kD - dist;
+      if (h <= 0) continue;
+      const bool crossed = dist < 1e-12;  // the kernel's rule: push along j's perpendicular
+      const double f = esd * std::pow(h, 1.5), nx = crossed ? -c.uy[j] : p.dx / dist,
+                   ny = crossed ? c.ux[j] : p.dy / dist;
+      fx[i] += f * nx; fy[i] += f * ny; fx[j] -= f * nx; fy[j] -= f * ny;
+      tq[i] += p.s * (c.ux[i] * f * ny - c.uy[i] * f * nx);
+      tq[j] -= p.t * (c.ux[j] * f * ny - c.uy[j] * f * nx);
+      k[i] += 1.5 * esd * std::sqrt(h); k[j] += 1.5 * esd * std::sqrt(h);
+      hm[i] = std::max(hm[i], h / kD); hm[j] = std::max(hm[j], h / kD);
+  }
+  double scale = 0;
+  for (std::size_t i = 0; i < n; ++i) scale = std::max(scale, std::hypot(fx[i], fy[i]));
+  int touching = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    touching += k[i] > 0;
+    EXPECT_NEAR(two.fx[i], fx[i], 1e-10 * scale) << i;
+    EXPECT_NEAR(two.fy[i], fy[i], 1e-10 * scale) << i;
+    EXPECT_NEAR(two.torque[i], tq[i], 1e-10 * scale * 4) << i;
+    EXPECT_NEAR(two.stiffness[i], k[i], 1e-10 * (k[i] + 1)) << i;
+    EXPECT_NEAR(two.max_overlap[i], hm[i], 1e-12) << i;
+  }
+  EXPECT_GT(touching, 2000);
 }
 
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
