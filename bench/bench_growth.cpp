@@ -170,9 +170,10 @@ int main(int argc, char** argv) {
       {
         colony::Simulation copy = sim;
         for (auto& f : copy.mutable_cells().frozen) f = 0;
+        copy.invalidate_neighbours();  // pairs between formerly frozen cells are not listed
         if (!save_prefix.empty()) save_state(copy.cells(), save_prefix + "." + std::to_string(w.target));
         double dt = 0;
-        copy.mechanics_step(dt);  // first step rebuilds the list for the unfrozen cells
+        copy.mechanics_step(dt);  // rebuilds the list (not timed)
         const colony::StepProfile q0 = copy.profile();
         const double m0 = wall();
         for (int k = 0; k < window; ++k) copy.mechanics_step(dt);
