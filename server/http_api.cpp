@@ -253,23 +253,24 @@ void Service::processes(const Request&, Response& res) {
   write_json(res, 200, {{"processes", list}, {"links", json::array({{{"href", "/processes"}, {"rel", "self"}, {"type", "application/json"}}})}});
 }
 
+namespace {
+// The process named by the path, or false with a 404 no-such-process written.
+bool require_process(const std::string& id, httplib::Response& res) {
+  if (known_process(id)) return true;
+  write_problem(res, 404, kOgcExceptions + "no-such-process", "No such process",
+                "there is no process \"" + id + "\" (GET /processes lists them)");
+  return false;
+}
+}  // namespace
+
 void Service::process(const Request& req, Response& res) {
   const std::string id = req.matches[1];
-  if (!known_process(id)) {
-    write_problem(res, 404, kOgcExceptions + "no-such-process", "No such process",
-                  "there is no process \"" + id + "\" (GET /processes lists them)");
-    return;
-  }
-  write_json(res, 200, api::process_description(id));
+  if (require_process(id, res)) write_json(res, 200, api::process_description(id));
 }
 
 void Service::execute(const Request& req, Response& res) {
   const std::string pid = req.matches[1];
-  if (!known_process(pid)) {
-    write_problem(res, 404, kOgcExceptions + "no-such-process", "No such process",
-                  "there is no process \"" + pid + "\" (GET /processes lists them)");
-    return;
-  }
+  if (!require_process(pid, res)) return;
   if (draining_) {
     res.set_header("Retry-After", "30");
     write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is shutting down; submit again after it restarts");
