@@ -52,13 +52,6 @@ bool wants_html(const Request& req) {
   return h != std::string::npos && (j == std::string::npos || h < j);
 }
 
-std::string sse_event(const std::string& type, const json& data, std::int64_t id = 0) {
-  std::string s = "event: " + type + "\n";
-  if (id > 0) s += "id: " + std::to_string(id) + "\n";
-  s += "data: " + data.dump() + "\n\n";
-  return s;
-}
-
 thread_local double t_request_start = 0;
 
 }  // namespace
@@ -444,81 +437,6 @@ void Service::result_file(const Request& req, Response& res) {
   if (r->result_file.empty() ||
       !serve_file(WorkerPool::job_dir(opt_.data_dir, r->id), name, "application/x-hdf5", req, res, "colony-" + r->id + ".h5"))
     write_problem(res, 404, kProblems + "no-such-result", "No such result", "job " + r->id + " has no " + name);
-}
-
-void Service::events(const Request& req, Response& res) {
-  auto r = find_job(req, res);
-  if (!r) return;
-  if (streams_.fetch_add(1) >= opt_.max_streams) {
-    --streams_;
-    res.set_header("Retry-After", "5");
-    write_problem(res, 503, kProblems + "too-many-streams", "Service Unavailable",
-                  "already " + std::to_string(opt_.max_streams) + " event streams open (--max-streams)");
-    return;
-  }
-  std::int64_t after = 0;
-  if (req.has_header("Last-Event-ID")) after = std::atoll(req.get_header_value("Last-Event-ID").c_str());
-  struct State {
-    std::unique_ptr<EventHub::Subscription> sub;
-    bool first = true;
-    std::int64_t replayed = 0;  // metrics numbers already sent
-    std::chrono::steady_clock::time_point last_beat = std::chrono::steady_clock::now();
-  };
-  auto st = std::make_shared<State>();
-  // Subscribe before reading the store: an event after the read is then in the channel.
-  st->sub = std::make_unique<EventHub::Subscription>(hub_, r->id);
-  st->replayed = after;
-  const std::string id = r->id;
-  const auto heartbeat = std::chrono::milliseconds(static_cast<long>(1000 * opt_.heartbeat_seconds));
-  res.set_header("Cache-Control", "no-cache");
-  res.set_header("X-Accel-Buffering", "no");
-  res.set_chunked_content_provider(
-      "text/event-stream",
-      [this, st, id, heartbeat](std::size_t, httplib::DataSink& sink) {
-        if (st->first) {
-          st->first = false;
-          auto now = store_.get(id);
-          if (!now) { sink.done(); return true; }
-          // The current state first: a finished job's stream is its history, then its final status.
-          const bool final = is_final_status(now->status);
-          std::string out = "retry: 3000\n\n";
-          if (!final) out += sse_event("status", status_info(*now));
-          for (const auto& [n, m] : store_.metrics_since(id, st->replayed, opt_.metrics_replay)) {
-            out += sse_event("metrics", m, n);
-            st->replayed = n;
-          }
-          if (!now->progress_detail.is_null()) out += sse_event("progress", now->progress_detail);
-          if (final) out += sse_event("status", status_info(*now));
-          if (!sink.write(out.data(), out.size())) return false;
-          if (final) sink.done();
-          return true;
-        }
-        bool ended = false;
-        const auto evs = st->sub->wait(heartbeat, ended);
-        std::string out;
-        for (const Event& e : evs) {
-          if (e.type == "metrics") {
-            if (e.metrics_n <= st->replayed) continue;  // already sent from the store
-            st->replayed = e.metrics_n;
-          } else if (e.seq <= st->sub->start_seq()) {
-            continue;  // a status or progress older than the state sent first
-          }
-          out += sse_event(e.type, e.data, e.type == "metrics" ? e.metrics_n : 0);
-        }
-        // A heartbeat every heartbeat_seconds, busy or idle: proxies and clients can rely on it.
-        const auto now = std::chrono::steady_clock::now();
-        if (!ended && now - st->last_beat >= heartbeat) {
-          out += ": heartbeat\n\n";
-          st->last_beat = now;
-        }
-        if (!out.empty() && !sink.write(out.data(), out.size())) return false;
-        if (ended) sink.done();
-        return true;
-      },
-      [this, st](bool) {
-        st->sub.reset();
-        --streams_;
-      });
 }
 
 void Service::health(const Request&, Response& res) {
