@@ -144,16 +144,35 @@ void Service::install(httplib::Server& svr) {
   svr.set_pre_routing_handler([this](const Request& req, Response& res) {
     t_request_start = now_seconds();
     if (opt_.token.empty() || req.path == "/health") return httplib::Server::HandlerResponse::Unhandled;
+    // The token as a bearer header (API clients), ?access_token= (RFC 6750; a browser's first
+    // visit) or the cookie that visit sets (the page's own assets and event streams).
     const std::string auth = req.get_header_value("Authorization");
+    std::string cookie;
+    {
+      const std::string all = req.get_header_value("Cookie");
+      const std::string key = "colonyd_token=";
+      auto p = all.find(key);
+      while (p != std::string::npos && p > 0 && all[p - 1] != ' ' && all[p - 1] != ';') p = all.find(key, p + 1);
+      if (p != std::string::npos) {
+        const auto end = all.find(';', p);
+        const auto from = p + key.size();
+        cookie = all.substr(from, end == std::string::npos ? std::string::npos : end - from);
+      }
+    }
+    const bool by_query = req.has_param("access_token");
     const std::string given = auth.rfind("Bearer ", 0) == 0 ? auth.substr(7)
-                              : req.has_param("access_token") ? req.get_param_value("access_token") : "";
+                              : by_query ? req.get_param_value("access_token") : cookie;
     // Constant-time comparison: the time taken does not tell how much of a guess was right.
     unsigned diff = given.size() != opt_.token.size();
     for (std::size_t i = 0; i < given.size(); ++i) diff |= static_cast<unsigned>(given[i] ^ opt_.token[i % opt_.token.size()]);
-    if (diff == 0) return httplib::Server::HandlerResponse::Unhandled;
+    if (diff == 0) {
+      if (by_query && cookie != given)
+        res.set_header("Set-Cookie", "colonyd_token=" + given + "; Path=/; HttpOnly; SameSite=Strict");
+      return httplib::Server::HandlerResponse::Unhandled;
+    }
     res.set_header("WWW-Authenticate", "Bearer realm=\"colonyd\"");
     write_problem(res, 401, kProblems + "unauthorized", "Unauthorized",
-                  given.empty() ? "this server needs a bearer token (Authorization: Bearer TOKEN, or ?access_token=TOKEN)"
+                  given.empty() ? "this server needs a token (Authorization: Bearer TOKEN; in a browser, open /?access_token=TOKEN once)"
                                 : "the bearer token is not valid");
     return httplib::Server::HandlerResponse::Handled;
   });

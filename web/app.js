@@ -4,7 +4,9 @@
 "use strict";
 
 const params = new URLSearchParams(location.search);
-const token = params.get("token") || "";
+// With colonyd --token, open the page once as /?access_token=TOKEN: the server sets a cookie
+// that its assets and event streams carry; API calls send the token as a bearer header too.
+const token = params.get("access_token") || "";
 const POLL_MS = 1000;
 const MAX_STREAMS = 6;          // open event streams per page (the server caps them too)
 const FINAL = new Set(["successful", "failed", "dismissed"]);

@@ -269,6 +269,17 @@ TEST(Colonyd, TokenRequiredWhenSet) {
   EXPECT_EQ(d.get("/jobs", {{"Authorization", "Bearer s3cret-token"}})->status, 200);
   EXPECT_EQ(d.get("/jobs?access_token=s3cret-token")->status, 200);
   EXPECT_EQ(d.get_json("/jobs?access_token=s3cret-token")["jobs"].size(), 0u);
+  // A browser: the first visit carries ?access_token=, the answer sets a cookie, and the
+  // page's assets and event streams pass with that cookie alone.
+  auto page = d.get("/?access_token=s3cret-token", {{"Accept", "text/html"}});
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  const std::string set_cookie = page->get_header_value("Set-Cookie");
+  EXPECT_EQ(set_cookie.rfind("colonyd_token=s3cret-token;", 0), 0u) << set_cookie;
+  EXPECT_NE(set_cookie.find("HttpOnly"), std::string::npos);
+  EXPECT_EQ(d.get("/web/app.js", {{"Cookie", "colonyd_token=s3cret-token"}})->status, 200);
+  EXPECT_EQ(d.get("/web/app.js")->status, 401);
+  EXPECT_EQ(d.get("/web/app.js", {{"Cookie", "other=1; colonyd_token=nope"}})->status, 401);
   EXPECT_EQ(d.log().find("s3cret-token"), std::string::npos) << "the token was written to the log";
 }
 
