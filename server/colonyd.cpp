@@ -220,7 +220,7 @@ int main(int argc, char** argv) {
 
     // First SIGTERM/SIGINT: drain. A second one while draining: stop the running jobs now
     // (they are re-queued). The drain's end wakes this thread with a signal of its own.
-    std::atomic<bool> drained{false};
+    std::atomic<bool> drained{false}, listen_returned{false};
     std::mutex drainer_mu;  // the drainer may finish before its std::thread object is assigned
     std::thread drainer;
     std::thread signals([&] {
@@ -239,7 +239,12 @@ int main(int argc, char** argv) {
           drainer = std::thread([&] {
             pool.drain(opt.drain_seconds);
             hub.shutdown();
-            svr.stop();
+            // stop() does nothing until listen_after_bind has started: a signal right after
+            // start-up must still end the server.
+            while (!listen_returned) {
+              svr.stop();
+              std::this_thread::sleep_for(std::chrono::milliseconds(20));
+            }
           });
         } else {
           log_line("second signal: stopping running jobs now (they are re-queued)");
@@ -248,6 +253,7 @@ int main(int argc, char** argv) {
       }
     });
     const bool ok = svr.listen_after_bind();
+    listen_returned = true;
     if (!ok && !hub.shutting_down()) {
       log_line("the HTTP server stopped unexpectedly: draining");
       pthread_kill(signals.native_handle(), SIGTERM);

@@ -32,7 +32,9 @@ class EventHub {
     bool closed = false;       // the job reached a final status
     int subscribers = 0;
   };
-  static constexpr std::size_t kBuffer = 512;
+  // Larger than what a job publishes between two store flushes (<= 256 metrics, 0.5 s), so a
+  // new subscriber finds every sample either in the store or here.
+  static constexpr std::size_t kBuffer = 4096;
 
   void publish(const std::string& job, const std::string& type, const nlohmann::json& data,
                std::int64_t metrics_n = 0);

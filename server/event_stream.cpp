@@ -54,6 +54,7 @@ void Service::events(const Request& req, Response& res) {
   res.set_chunked_content_provider(
       "text/event-stream",
       [this, st, id, heartbeat](std::size_t, httplib::DataSink& sink) {
+       try {
         if (st->first) {
           st->first = false;
           auto now = store_.get(id);
@@ -93,6 +94,11 @@ void Service::events(const Request& req, Response& res) {
         if (!out.empty() && !sink.write(out.data(), out.size())) return false;
         if (ended) sink.done();
         return true;
+       } catch (const std::exception& e) {
+        // Outside httplib's handler try: an exception here would end the process.
+        log_(std::string("event stream of job ") + id + ": " + e.what());
+        return false;
+       }
       },
       [this, st](bool) {
         st->sub.reset();

@@ -47,11 +47,16 @@ bool serve_file(const std::string& dir, const std::string& name, const std::stri
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) return false;
   const auto size = static_cast<std::size_t>(st.st_size);
   res.set_header("Accept-Ranges", "bytes");
-  // httplib (0.11) serves the ranges it parsed but does not reject those past the end.
-  for (const auto& [first, last] : req.ranges) {
+  // httplib (0.11) serves the ranges it parsed but neither rejects those past the end nor
+  // clamps an end past the last byte: do both here (on the request it will read them from).
+  auto& ranges = const_cast<httplib::Request&>(req).ranges;
+  for (auto& [first, last] : ranges)
+    if (size > 0 && last >= static_cast<ssize_t>(size)) last = static_cast<ssize_t>(size) - 1;
+  for (const auto& [first, last] : ranges) {
     const bool suffix = first < 0;  // "bytes=-N": the last N bytes
     if ((!suffix && static_cast<std::size_t>(first) >= size) || (suffix && (last <= 0 || size == 0)) ||
         (!suffix && last >= 0 && last < first)) {
+      ranges.clear();  // the problem body goes out whole
       res.set_header("Content-Range", "bytes */" + std::to_string(size));
       write_problem(res, 416, "urn:colony:problem:range-not-satisfiable", "Range Not Satisfiable",
                     "the file has " + std::to_string(size) + " bytes");

@@ -28,7 +28,7 @@ double now_seconds() {
 
 void write_json(Response& res, int status, const json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
 bool valid_job_id(const std::string& s) {
@@ -61,7 +61,9 @@ void write_problem(Response& res, int status, const std::string& type, const std
   json p = {{"type", type}, {"title", title}, {"status", status}, {"detail", detail}};
   for (const auto& [k, v] : extra.items()) p[k] = v;
   res.status = status;
-  res.set_content(p.dump(), "application/problem+json");
+  // replace: a path or value with invalid UTF-8 must not make dump() throw (outside a handler,
+  // in httplib's error path, that would terminate the process).
+  res.set_content(p.dump(-1, ' ', false, json::error_handler_t::replace), "application/problem+json");
 }
 
 Service::Service(JobStore& store, EventHub& hub, WorkerPool& pool, ServiceOptions opt, Logger log)
@@ -394,8 +396,10 @@ void Service::job(const Request& req, Response& res) {
 void Service::dismiss(const Request& req, Response& res) {
   auto r = find_job(req, res);
   if (!r) return;
-  const std::string before = r->status;
-  r = store_.dismiss(r->id);
+  // Act on the status the store saw inside its transaction, not on the one read above: a
+  // worker may have claimed (or finished) the job in between.
+  std::string before;
+  r = store_.dismiss(r->id, &before);
   if (!r) { find_job(req, res); return; }
   if (before == kRunning) {
     pool_.cancel(r->id);

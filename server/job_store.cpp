@@ -345,7 +345,7 @@ void JobStore::requeue(const std::string& id, const std::string& message) {
   tx.commit();
 }
 
-std::optional<JobRecord> JobStore::dismiss(const std::string& id) {
+std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* previous) {
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   std::optional<JobRecord> r;
@@ -355,6 +355,7 @@ std::optional<JobRecord> JobStore::dismiss(const std::string& id) {
     if (!s.step()) return std::nullopt;
     r = read_row(s);
   }
+  if (previous) *previous = r->status;
   const std::string now = utc_now_rfc3339();
   if (r->status == kRunning) {
     Stmt u(db_, "UPDATE jobs SET cancel_requested = 1, updated = ? WHERE id = ?");

@@ -83,8 +83,9 @@ class JobStore {
   // running -> accepted (at shutdown, or after a crash): progress and metrics cleared.
   void requeue(const std::string& id, const std::string& message);
   // DELETE: accepted -> dismissed at once; running -> cancel_requested (the worker finishes it);
-  // final -> dismissed (the caller removes its files). Returns the record after the change.
-  std::optional<JobRecord> dismiss(const std::string& id);
+  // final -> dismissed (the caller removes its files). Returns the record after the change;
+  // `previous`, when given, receives the status the change was made from.
+  std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr);
   // At start-up: jobs left running by a daemon that died are queued again (or dismissed if a
   // cancel had been asked). Returns their ids.
   std::vector<std::string> recover_interrupted();

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include "api/job.hpp"
 
@@ -181,11 +182,15 @@ void WorkerPool::run_one(const JobRecord& job) {
     running_[job.id] = state;
     if (stopping_) state->requeue = state->cancel = true;  // claimed while the pool was draining
   }
-  // A DELETE that reached the store after the claim but before the registration above.
-  if (auto now = store_.get(job.id); now && now->cancel_requested) state->cancel = true;
   ++busy_;
-  log_("job " + job.id + " " + job.process + ": accepted -> running (attempt " + std::to_string(job.attempts) + ")");
-  hub_.publish(job.id, "status", status_json_(job));
+  try {
+    // A DELETE that reached the store after the claim but before the registration above.
+    if (auto now = store_.get(job.id); now && now->cancel_requested) state->cancel = true;
+    log_("job " + job.id + " " + job.process + ": accepted -> running (attempt " + std::to_string(job.attempts) + ")");
+    hub_.publish(job.id, "status", status_json_(job));
+  } catch (const std::exception& e) {
+    log_("job " + job.id + ": job store error at start: " + e.what());
+  }
 
   const std::string dir = job_dir(opt_.data_dir, job.id);
   const std::string result = (fs::path(dir) / "result.h5").string();
@@ -218,26 +223,45 @@ void WorkerPool::run_one(const JobRecord& job) {
     message = std::string("internal error: ") + e.what();
   }
 
-  try {
-    if (status == kAccepted) {
-      std::error_code ec;
-      fs::remove(result, ec);
-      store_.requeue(job.id, message);
-    } else {
-      if (fs::exists(result)) store_.set_result_file(job.id, result);
-      if (status == kSuccessful && state->cancel && !state->requeue) {
-        status = kDismissed;
-        message = "dismissed: finished before the cancel took effect; result kept";
+  // Recorded in the store, retried: a job must not stay "running" because of one failed write
+  // (if every attempt fails, the next start-up re-queues it).
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    try {
+      if (status == kAccepted) {
+        // Stopped by the drain: re-queued, unless its owner had asked for it to be dismissed.
+        const auto now = store_.get(job.id);
+        if (now && now->cancel_requested) {
+          status = kDismissed;
+          message = "dismissed: cancelled while the daemon stopped; partial result kept";
+        }
       }
-      store_.finish(job.id, status, message);
+      if (status == kAccepted) {
+        std::error_code ec;
+        fs::remove(result, ec);
+        store_.requeue(job.id, message);
+      } else {
+        if (fs::exists(result)) store_.set_result_file(job.id, result);
+        if (status == kSuccessful && state->cancel && !state->requeue) {
+          status = kDismissed;
+          message = "dismissed: finished before the cancel took effect; result kept";
+        }
+        store_.finish(job.id, status, message);
+      }
+      break;
+    } catch (const std::exception& e) {
+      log_("job " + job.id + ": job store error at the end of the run (attempt " + std::to_string(attempt + 1) +
+           "): " + e.what());
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
-  } catch (const std::exception& e) {
-    log_("job " + job.id + ": job store error at the end of the run: " + e.what());
   }
   log_("job " + job.id + ": running -> " + status + " (" + message + ")");
-  if (auto rec = store_.get(job.id)) {
-    if (status == kAccepted) hub_.publish(job.id, "status", status_json_(*rec));
-    else hub_.close(job.id, status_json_(*rec));
+  try {
+    if (auto rec = store_.get(job.id)) {
+      if (status == kAccepted) hub_.publish(job.id, "status", status_json_(*rec));
+      else hub_.close(job.id, status_json_(*rec));
+    }
+  } catch (const std::exception& e) {
+    log_("job " + job.id + ": job store error: " + e.what());
   }
   {
     std::lock_guard lock(mu_);

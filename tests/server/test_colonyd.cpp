@@ -102,6 +102,12 @@ TEST(Colonyd, SubmitPollDownloadOpen) {
   auto past = d.get("/jobs/" + id + "/results/result.h5", {{"Range", "bytes=" + std::to_string(body.size()) + "-"}});
   ASSERT_TRUE(past);
   EXPECT_EQ(past->status, 416);
+  EXPECT_EQ(past->get_header_value("Content-Range"), "bytes */" + std::to_string(body.size()));
+  // An end past the last byte is clamped to it (RFC 9110), not promised and then cut short.
+  auto over = d.get("/jobs/" + id + "/results/result.h5", {{"Range", "bytes=10-999999999"}});
+  ASSERT_TRUE(over);
+  EXPECT_EQ(over->status, 206);
+  EXPECT_EQ(over->body, body.substr(10));
 
   // Job list with filters.
   const json list = d.get_json("/jobs?status=successful&processID=strip2d");
@@ -231,6 +237,10 @@ TEST(Colonyd, BadInputIsAClearErrorAndNothingIsQueued) {
   expect_problem(d.get("/jobs?limit=0"), 400, "limit");
   expect_problem(d.get("/jobs?colour=red"), 400, "colour");
   expect_problem(d.get("/no/such/route"), 404);
+  // Bytes that are not UTF-8 in the path end up in the problem's detail: still an answer.
+  expect_problem(d.get("/%FF%FE"), 404);
+  expect_problem(d.get("/jobs/%FF"), 404);
+  EXPECT_EQ(d.get("/health")->status, 200) << "the daemon did not survive a non-UTF-8 path";
   EXPECT_EQ(d.get_json("/jobs")["jobs"].size(), 0u) << "a bad request queued a job";
 
   // Results of an unfinished job: 404 result-not-ready (the OGC exception type).
