@@ -3,9 +3,7 @@
 #include <map>
 #include <stdexcept>
 
-#include <omp.h>
-
-#include "engine/run.hpp"
+#include "api/runner.hpp"
 
 namespace colony::api {
 
@@ -59,12 +57,10 @@ class Bridge : public RunObserver {
 
 JobOutcome run_job(const ResolvedSpec& spec, const std::string& output_path, JobReporter& reporter,
                    int threads) {
-  // omp_set_num_threads sets the calling thread's own setting: each worker thread keeps its own.
-  if (threads > 0) omp_set_num_threads(threads);
+  // run_to_file's omp_set_num_threads sets the calling thread's own setting: each worker
+  // thread keeps its own.
   Bridge bridge(reporter);
-  Simulation sim(spec.config);
-  ResultWriter writer(output_path);
-  const RunOutcome o = run_simulation(sim, &writer, &bridge);
+  const RunOutcome o = run_to_file(spec, output_path, &bridge, threads);
   JobOutcome out;
   out.status = status_name(o.status);
   out.message = o.message;

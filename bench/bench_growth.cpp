@@ -41,6 +41,23 @@ struct Window {
   bool done = false;
 };
 
+// The mechanics step alone, `window` steps after one untimed step (which rebuilds the list).
+struct MechanicsTiming {
+  double rate;  // mobile cell-steps per second
+  colony::StepProfile before, after;
+};
+MechanicsTiming time_mechanics(colony::Simulation& sim, int window) {
+  double dt = 0;
+  sim.mechanics_step(dt);
+  MechanicsTiming t{0, sim.profile(), {}};
+  const double m0 = wall();
+  for (int k = 0; k < window; ++k) sim.mechanics_step(dt);
+  const double m1 = wall();
+  t.after = sim.profile();
+  t.rate = (t.after.cell_steps - t.before.cell_steps) / (m1 - m0);
+  return t;
+}
+
 // Colony state for --save-state / --mechanics-state: the cell arrays, raw.
 void save_state(const colony::Cells& c, const std::string& path) {
   std::ofstream f(path, std::ios::binary);
@@ -78,14 +95,9 @@ int mechanics_only(const std::string& state, int window, int repeats, double ski
               "pairs/cell", "builds", "max_h_d");
   for (int r = 0; r < repeats; ++r) {
     colony::Simulation sim = base;
-    double dt = 0;
-    sim.mechanics_step(dt);
-    const colony::StepProfile q0 = sim.profile();
-    const double m0 = wall();
-    for (int k = 0; k < window; ++k) sim.mechanics_step(dt);
-    const double m1 = wall();
-    const colony::StepProfile q1 = sim.profile();
-    std::printf("  %12.4g %10.3f %10.3f %10.3f %10.2f %8lld %10.4f\n", (q1.cell_steps - q0.cell_steps) / (m1 - m0),
+    const MechanicsTiming t = time_mechanics(sim, window);
+    const colony::StepProfile &q0 = t.before, &q1 = t.after;
+    std::printf("  %12.4g %10.3f %10.3f %10.3f %10.2f %8lld %10.4f\n", t.rate,
                 q1.neighbours - q0.neighbours, q1.contacts - q0.contacts, q1.integrate - q0.integrate,
                 static_cast<double>(sim.neighbour_list().pairs()) / sim.cells().size(),
                 static_cast<long long>(q1.list_builds - q0.list_builds), sim.contact_stats().max_overlap);
@@ -172,16 +184,10 @@ int main(int argc, char** argv) {
         for (auto& f : copy.mutable_cells().frozen) f = 0;
         copy.invalidate_neighbours();  // pairs between formerly frozen cells are not listed
         if (!save_prefix.empty()) save_state(copy.cells(), save_prefix + "." + std::to_string(w.target));
-        double dt = 0;
-        copy.mechanics_step(dt);  // rebuilds the list (not timed)
-        const colony::StepProfile q0 = copy.profile();
-        const double m0 = wall();
-        for (int k = 0; k < window; ++k) copy.mechanics_step(dt);
-        const double m1 = wall();
-        const colony::StepProfile q1 = copy.profile();
+        const MechanicsTiming t = time_mechanics(copy, window);
         const colony::ContactStats full = copy.contacts().overlap_stats();
-        mech_all.push_back({copy.cells().size(), (q1.cell_steps - q0.cell_steps) / (m1 - m0),
-                            static_cast<double>(q1.list_builds - q0.list_builds), copy.contact_stats().max_overlap,
+        mech_all.push_back({copy.cells().size(), t.rate,
+                            static_cast<double>(t.after.list_builds - t.before.list_builds), copy.contact_stats().max_overlap,
                             static_cast<double>(copy.neighbour_list().pairs()) / copy.cells().size(),
                             2.0 * full.contacts / copy.cells().size(), full.mean_overlap()});
       }

@@ -69,11 +69,7 @@ void Daemon::start() {
   while (now_s() < until) {
     std::ifstream f(port_file_);
     if (f >> port_ && port_ > 0) break;
-    int st = 0;
-    if (waitpid(pid_, &st, WNOHANG) == pid_) {
-      pid_ = -1;
-      FAIL() << "colonyd exited at start-up:\n" << log();
-    }
+    if (int status = 0; reaped(status)) FAIL() << "colonyd exited at start-up (" << status << "):\n" << log();
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_GT(port_, 0) << "colonyd did not write its port:\n" << log();
@@ -86,36 +82,30 @@ void Daemon::start() {
   FAIL() << "colonyd /health never answered:\n" << log();
 }
 
+bool Daemon::reaped(int& status) {
+  int st = 0;
+  if (pid_ <= 0 || waitpid(pid_, &st, WNOHANG) != pid_) return false;
+  pid_ = -1;
+  status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return true;
+}
+
 int Daemon::terminate(double timeout_s) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, SIGTERM);
-  const double until = now_s() + timeout_s;
-  int st = 0;
-  bool second = false;
-  while (now_s() < until) {
-    // A daemon still draining after a while (a test's job left running): stop its jobs now.
-    if (!second && now_s() > until - timeout_s + 5) {
-      ::kill(pid_, SIGTERM);
-      second = true;
-    }
-    if (waitpid(pid_, &st, WNOHANG) == pid_) {
-      pid_ = -1;
-      return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  ADD_FAILURE() << "colonyd did not stop within " << timeout_s << " s of SIGTERM";
-  kill9();
-  return -1;
+  // A daemon still draining after a while (a test's job left running): stop its jobs now.
+  return wait_exit(timeout_s, 5.0);
 }
 
-int Daemon::wait_exit(double timeout_s) {
-  const double until = now_s() + timeout_s;
-  int st = 0;
-  while (pid_ > 0 && now_s() < until) {
-    if (waitpid(pid_, &st, WNOHANG) == pid_) {
-      pid_ = -1;
-      return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+int Daemon::wait_exit(double timeout_s, double second_signal_after_s) {
+  const double start = now_s(), until = start + timeout_s;
+  bool second = second_signal_after_s < 0;
+  int status = -1;
+  while (now_s() < until) {
+    if (reaped(status)) return status;
+    if (!second && now_s() > start + second_signal_after_s) {
+      ::kill(pid_, SIGTERM);
+      second = true;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

@@ -26,7 +26,9 @@ class Daemon {
   void start();                  // waits until /health answers
   int terminate(double timeout_s = 60);  // SIGTERM, waits; returns the exit status
   void kill9();                  // SIGKILL, waits
-  int wait_exit(double timeout_s);  // waits for it to exit by itself; its exit status
+  // Waits for it to exit (sending one more SIGTERM after `second_signal_after_s`, if >= 0);
+  // its exit status.
+  int wait_exit(double timeout_s, double second_signal_after_s = -1);
   pid_t pid() const { return pid_; }
   bool running() const { return pid_ > 0; }
   int port() const { return port_; }
@@ -47,6 +49,7 @@ class Daemon {
   nlohmann::json wait_final(const std::string& id, double timeout_s = 120) const;
 
  private:
+  bool reaped(int& status);  // it has exited (status set)
   std::vector<std::string> args_;
   std::string data_dir_, log_path_, port_file_;
   bool own_dir_ = false;

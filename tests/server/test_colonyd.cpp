@@ -22,8 +22,6 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-pid_t d_pid_for_test(const Daemon& d) { return d.pid(); }
-
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -371,7 +369,7 @@ TEST(Colonyd, SigtermLetsRunningJobsFinishAndASecondSignalStopsThemNow) {
   Daemon d({"--workers", "1"});
   const std::string id = d.submit("strip2d", long_strip_spec(0.45));
   d.wait_for(id, [](const json& s) { return s["status"] == "running"; });
-  ASSERT_EQ(::kill(d_pid_for_test(d), SIGTERM), 0);
+  ASSERT_EQ(::kill(d.pid(), SIGTERM), 0);
   d.wait_exit(60);
   d.start();
   EXPECT_EQ(d.get_json("/jobs/" + id)["status"], "successful") << "the drain did not let the job finish";
@@ -380,9 +378,9 @@ TEST(Colonyd, SigtermLetsRunningJobsFinishAndASecondSignalStopsThemNow) {
   const std::string longer = d.submit("strip2d", long_strip_spec(5.0));
   d.wait_for(longer, [](const json& s) { return s["status"] == "running"; });
   const double t0 = now_s();
-  ::kill(d_pid_for_test(d), SIGTERM);
+  ::kill(d.pid(), SIGTERM);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  ::kill(d_pid_for_test(d), SIGTERM);
+  ::kill(d.pid(), SIGTERM);
   d.wait_exit(60);
   EXPECT_LT(now_s() - t0, 20.0);
   d.start();
