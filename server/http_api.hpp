@@ -51,7 +51,6 @@ class Service {
   nlohmann::json openapi() const;
   // statusInfo of OGC API - Processes, with our progress_detail and metrics.
   nlohmann::json status_info(const JobRecord& r) const;
-  int open_streams() const { return streams_.load(); }
 
  private:
   void build_routes();
