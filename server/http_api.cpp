@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -55,6 +54,16 @@ bool wants_html(const Request& req) {
 thread_local double t_request_start = 0;
 
 }  // namespace
+
+std::vector<std::string> path_parameters(const std::string& path) {
+  std::vector<std::string> names;
+  for (std::size_t open = path.find('{'); open != std::string::npos; open = path.find('{', open + 1)) {
+    const std::size_t close = path.find('}', open);
+    if (close == std::string::npos) break;
+    names.push_back(path.substr(open + 1, close - open - 1));
+  }
+  return names;
+}
 
 void write_problem(Response& res, int status, const std::string& type, const std::string& title,
                    const std::string& detail, const json& extra) {
@@ -128,7 +137,11 @@ void Service::install(httplib::Server& svr) {
   for (const Route& r : routes_) {
     // {name} -> one path segment. httplib matches the decoded path, so an encoded slash is a
     // slash here and can never be part of a segment.
-    const std::string pattern = std::regex_replace(r.path, std::regex(R"(\{[A-Za-z]+\})"), "([^/]+)");
+    std::string pattern = r.path;
+    for (const auto& name : path_parameters(r.path)) {
+      const std::string placeholder = "{" + name + "}";
+      pattern.replace(pattern.find(placeholder), placeholder.size(), "([^/]+)");
+    }
     auto h = r.handler;
     auto wrapped = [this, h](const Request& q, Response& s) {
       try {

@@ -32,6 +32,9 @@ struct ServiceOptions {
   int metrics_replay = 5000;       // newest samples a late SSE subscriber is sent first
 };
 
+// The {name} segments of an OpenAPI path, in order.
+std::vector<std::string> path_parameters(const std::string& path);
+
 struct Route {
   std::string method;  // GET, POST, DELETE
   std::string path;    // OpenAPI form, e.g. /jobs/{jobId}

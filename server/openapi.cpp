@@ -1,7 +1,5 @@
 // The OpenAPI 3.0 document, built from the route table (server/http_api.cpp) so that it lists
 // exactly the routes the server has.
-#include <regex>
-
 #include "api/job.hpp"
 #include "api/run_spec.hpp"
 #include "server/http_api.hpp"
@@ -113,12 +111,8 @@ json Service::openapi() const {
   for (const Route& r : routes_) {
     json op = {{"operationId", r.operation_id}, {"summary", r.summary}, {"responses", json::object()}};
     json params = json::array();
-    std::smatch m;
-    std::string rest = r.path;
-    while (std::regex_search(rest, m, std::regex(R"(\{([A-Za-z]+)\})"))) {
-      params.push_back({{"name", m[1].str()}, {"in", "path"}, {"required", true}, {"schema", {{"type", "string"}}}});
-      rest = m.suffix();
-    }
+    for (const auto& name : path_parameters(r.path))
+      params.push_back({{"name", name}, {"in", "path"}, {"required", true}, {"schema", {{"type", "string"}}}});
     if (r.operation_id == "getJobs") {
       params.push_back({{"name", "status"}, {"in", "query"}, {"schema", {{"type", "array"}, {"items", {{"type", "string"}}}}}, {"explode", true}});
       params.push_back({{"name", "processID"}, {"in", "query"}, {"schema", {{"type", "array"}, {"items", {{"type", "string"}}}}}, {"explode", true}});
