@@ -22,7 +22,9 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
     if (c.frozen[i]) { c_[i] = 0; demand_[i] = 0; continue; }
     stencils_[i] = field.stencil(c.x[i], c.y[i]);
     c_[i] = field.sample(stencils_[i]);
-    demand_[i] = p.k * p.monod(c_[i]) * c.mass[i] * dt;
+    // Exact for c held over the interval: m grows by m (exp(phi f dt) - 1), which takes
+    // (k / phi) times that of nutrient; forward Euler (phi f m dt) was 5% short at phi dt = 0.1.
+    demand_[i] = (p.k / p.phi) * c.mass[i] * std::expm1(p.phi * p.monod(c_[i]) * dt);
   }
   field.take_uptake(stencils_, demand_, granted_);
   const double yield = p.phi / p.k;  // biomass per unit nutrient

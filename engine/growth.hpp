@@ -1,7 +1,8 @@
 // Growth, nutrient uptake and division of cells.
 //
 // Growth is dm/dt = phi f(c) m and uptake k f(c) m (Monod f). Per step each mobile cell asks the
-// nutrient grid for k f(c_i) m_i dt and grows by (phi / k) times what it was granted, so the
+// nutrient grid for (k / phi) m_i (exp(phi f(c_i) dt) - 1), exact for c held over the step, and
+// grows by (phi / k) times what it was granted, so the
 // biomass made equals (phi / k) x nutrient used to rounding, even when a grid cell runs dry.
 #pragma once
 
