@@ -15,6 +15,8 @@ add_library(colony_engine
   run.cpp
   scene.cpp
   simulation.cpp
+  stiff.cpp
+  stiff_step.cpp
   strip_scene.cpp
   vertical_scene.cpp)
 target_include_directories(colony_engine PUBLIC ${PROJECT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})

@@ -38,6 +38,8 @@ const char* integrator_name(IntegratorKind k) {
     case IntegratorKind::ExplicitEuler: return "explicit_euler";
     case IntegratorKind::AdaptiveEuler: return "adaptive_euler";
     case IntegratorKind::ImplicitEuler: return "implicit_euler";
+    case IntegratorKind::Rkc2: return "rkc2";
+    case IntegratorKind::Ros2: return "ros2";
   }
   return "?";
 }

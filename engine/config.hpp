@@ -21,6 +21,8 @@ enum class IntegratorKind {
   ExplicitEuler,  // fixed dt: the field's reference method
   AdaptiveEuler,  // explicit Euler, dt bounded by displacement and a stability estimate
   ImplicitEuler,  // backward Euler, Newton on the banded Jacobian (agents1d: tridiagonal)
+  Rkc2,           // Runge-Kutta-Chebyshev, 2nd order, stages from the stiffness, error-controlled
+  Ros2,           // Rosenbrock-W, 2nd order, L-stable, matrix-free CG, error-controlled
 };
 
 struct PhysicsParams {
@@ -45,6 +47,10 @@ struct PhysicsParams {
   // vertical2d: only cells whose centre is below this height (um) take nutrient from the agar
   // (infinity: every cell, whatever its height).
   double uptake_height = HUGE_VAL;
+  // Below this sine of the angle between two rods the contact point blends from the clamped
+  // closest points towards the midpoint of their overlapping interval (engine/geometry.hpp). It
+  // sets the rotational stiffness of near-parallel loaded pairs, ~ F a / angle: docs/NUMERICS.md.
+  double parallel_blend_sine = 0.01;
 
   double monod(double c) const { return c / (c_half + c); }
   double l_max() const { return aspect_ratio * diameter; }
@@ -78,6 +84,12 @@ struct Numerics {
   double domain_margin = 50;
   double initial_length = 20;     // 1D scenes: colony length at t = 0, um
   double newton_tolerance = 1e-10; // implicit solves: relative size of the last Newton update
+  // rkc2, ros2: the step is chosen so that the estimated local error, RMS over mobile cells of
+  // |error of the centre| + (half-length) x |error of the angle|, stays below `tolerance` (um).
+  double tolerance = 0.03;
+  int max_stages = 400;           // rkc2: a step needing more stages is shortened
+  double cg_tolerance = 1e-3;     // ros2: relative residual of the linear solves
+  int cg_max_iterations = 300;    // ros2: a solve needing more fails the attempt (step shortened)
 };
 
 struct StopCondition {

@@ -18,9 +18,19 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
                                     const Adhesion& adhesion) {
   const std::size_t n = c.size();
   const std::size_t np = list.pairs();
-  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); pk_.resize(np);
+  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); pk_.resize(np); pr_.resize(np);
   ph_.resize(np);
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
+  rotational_stiffness.resize(n);
+  const bool keep = keep_jacobian;
+  if (keep) {
+    pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np);
+    wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
+  }
+  double* __restrict jnx = keep ? pair_nx.data() : nullptr;
+  double* __restrict jny = keep ? pair_ny.data() : nullptr;
+  double* __restrict jli = keep ? pair_lever_i.data() : nullptr;
+  double* __restrict jlj = keep ? pair_lever_j.data() : nullptr;
 
   const std::uint32_t* __restrict pi = list.first().data();
   const std::uint32_t* __restrict pj = list.second().data();
@@ -34,12 +44,16 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   double* __restrict ot = pt_.data();  // torque on first (2p) and on second (2p + 1)
   double* __restrict ok = pk_.data();
   double* __restrict oh = ph_.data();
+  double* __restrict orot = pr_.data();
+
   const double esd = E * std::sqrt(diameter);
   const double inv_period = period_x > 0 ? 1.0 / period_x : 0.0;
   const double half_d = 0.5 * diameter;
   const double inv_d = 1.0 / diameter;
   const double adh = adhesion.range > 0 ? adhesion.cell : 0.0;
   const double adh_reach = diameter + adhesion.range;
+  const double blend = parallel_blend_sin2;
+  const double inv_blend_sine = 1.0 / std::sqrt(blend);
 
   double hmax = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : hmax) if (np >= kParallelMinItems)
@@ -49,7 +63,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     dx -= period_x * std::nearbyint(dx * inv_period);
     const double dy = y[i] - y[j];
     const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
-    const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj);
+    const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj, blend);
     const double dist2 = sp.dx * sp.dx + sp.dy * sp.dy;
     const double dist = std::sqrt(dist2);
     // Crossed axes (dist = 0) have no defined normal: push along j's perpendicular instead.
@@ -68,6 +82,15 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
     ok[p] = 1.5 * esd * sh;
     oh[p] = h * inv_d;
+    // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
+    // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
+    const double cb = ux[i] * ux[j] + uy[i] * uy[j];
+    orot[p] = 1.0 - cb * cb < blend ? std::fabs(mag) * (ai + aj) * inv_blend_sine : 0.0;
+    if (keep) {
+      jnx[p] = nx; jny[p] = ny;
+      jli[p] = sp.s * (ux[i] * ny - uy[i] * nx);
+      jlj[p] = sp.t * (ux[j] * ny - uy[j] * nx);
+    }
     hmax = std::max(hmax, h * inv_d);
   }
 
@@ -80,11 +103,12 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     double* __restrict gfy = fy.data();
     double* __restrict gt = torque.data();
     double* __restrict gk = stiffness.data();
+    double* __restrict gr = rotational_stiffness.data();
     double* __restrict gh = max_overlap.data();
     const std::size_t nb = list.cell_start().size() - 1;  // cells known at the build
 #pragma omp parallel for schedule(static) if (np >= kParallelMinItems)
     for (std::size_t c = 0; c < n; ++c) {
-      double sx = 0, sy = 0, st = 0, sk = 0, sh = 0;
+      double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
       if (c < nb) {
         for (std::uint32_t e = start[c]; e < start[c + 1]; ++e) {
           const std::uint32_t q = entry[e], p = q >> 1;
@@ -93,15 +117,16 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
           sy += sign * ofy[p];
           st += ot[q];
           sk += ok[p];
+          sr += orot[p];
           sh = std::max(sh, oh[p]);
         }
       }
-      gfx[c] = sx; gfy[c] = sy; gt[c] = st; gk[c] = sk; gh[c] = sh;
+      gfx[c] = sx; gfy[c] = sy; gt[c] = st; gk[c] = sk; gh[c] = sh; gr[c] = sr;
     }
     for (std::size_t p = list.built_pairs(); p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]);
-      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]);
+      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
+      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
     }
   }
 
@@ -121,6 +146,9 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       fy[k] += f;
       torque[k] += s * ux[k] * f;
       stiffness[k] += 1.5 * esd * sh;
+      // The lowest point flips end over |u_y| < 0.01: rotational stiffness ~ |f| a / 0.01.
+      rotational_stiffness[k] += std::fabs(uy[k]) < 0.01 ? std::fabs(f) * a * 100.0 : 0.0;
+      if (keep) { wall_k[k] = 1.5 * esd * sh; wall_lever[k] = s * ux[k]; }
     }
   }
 

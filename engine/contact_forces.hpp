@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/cells.hpp"
+#include "engine/geometry.hpp"
 #include "engine/neighbour_list.hpp"
 
 namespace colony {
@@ -47,10 +48,27 @@ class HertzContacts {
   ContactStats overlap_stats() const;
 
   std::vector<double> fx, fy, torque, stiffness;
+  // Per cell, an estimate of d(torque)/d(angle) from the blends of the contact model (near-
+  // parallel pairs, a near-horizontal rod on the wall), Pa um^3: the stiffest mode of a loaded
+  // dense packing, which sum(dF/dh) does not see.
+  std::vector<double> rotational_stiffness;
   std::vector<double> max_overlap;  // per cell, largest h/d over its listed pairs
 
+  // With keep_jacobian set, compute() also keeps what the Gauss-Newton contact Hessian needs
+  // (engine/stiff.hpp): per pair the unit normal n (from second to first), the lever arms
+  // lever_i = s (u_i x n) and lever_j = t (u_j x n), and k = dF/dh (pair_stiffness()); per cell
+  // the wall's k and lever (s u_x). The generalised force of pair p is F (n, lever_i) on its
+  // first cell and -F (n, lever_j) on its second.
+  bool keep_jacobian = false;
+  // sin^2 of the near-parallel blend angle (engine/geometry.hpp). The list is built with the
+  // default, which is conservative: a wider blend only lengthens the computed distance.
+  double parallel_blend_sin2 = kParallelBlendSin2;
+  std::vector<double> pair_nx, pair_ny, pair_lever_i, pair_lever_j;
+  std::vector<double> wall_k, wall_lever;
+  const std::vector<double>& pair_stiffness() const { return pk_; }
+
  private:
-  std::vector<double> pfx_, pfy_, pt_, pk_, ph_;
+  std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
 };
 
 }  // namespace colony

@@ -28,8 +28,11 @@ inline double clamp_sym(double v, double a) { return std::min(std::max(v, -a), a
 // Segment i: centre (0,0) + offset (dx, dy) = r_i - r_j; axis (uix, uiy), half-length ai.
 // Segment j: centre at the origin, axis (ujx, ujy), half-length aj. Axes are unit vectors.
 // Inline and branch-free so that the pair loop vectorises.
+// blend_sin2: sin^2 of the angle below which the blend starts (a contact-model parameter,
+// params.parallel_blend_sine squared; the default is kParallelBlendSin2).
 inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, double uiy,
-                                              double ai, double ujx, double ujy, double aj) {
+                                              double ai, double ujx, double ujy, double aj,
+                                              double blend_sin2 = kParallelBlendSin2) {
   const double b = uix * ujx + uiy * ujy;   // cos(angle)
   const double e = uix * dx + uiy * dy;     // u_i . (r_i - r_j)
   const double f = ujx * dx + ujy * dy;     // u_j . (r_i - r_j)
@@ -41,7 +44,7 @@ inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, 
   const double lo = std::max(-ai, -e - reach);
   const double hi = std::min(ai, -e + reach);
   const double s_par = 0.5 * (lo + hi);
-  const double w = std::min(denom * (1.0 / kParallelBlendSin2), 1.0);
+  const double w = std::min(denom * (1.0 / blend_sin2), 1.0);
   double s = clamp_sym(w * s_gen + (1.0 - w) * s_par, ai);
   const double t = clamp_sym(f + b * s, aj);
   s = clamp_sym(b * t - e, ai);

@@ -25,6 +25,18 @@ Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_s
   for (double m : cells_.mass) biomass_initial_ += m;
   front_ = scene_->measure_front(cells_);
   last_dt_ = config_.numerics.dt;
+  contacts_.keep_jacobian = config_.numerics.integrator == IntegratorKind::Ros2;
+  const double sb = config_.physics.parallel_blend_sine;
+  contacts_.parallel_blend_sin2 = sb * sb;
+}
+
+void Simulation::set_numerics(const Numerics& n) {
+  config_.numerics = n;
+  contacts_.keep_jacobian = n.integrator == IntegratorKind::Ros2;
+  forces_current_ = false;
+  force_rebuild_ = true;  // the skin may have changed
+  next_dt_ = 0;
+  drift_rate_ = 0;
 }
 
 Adhesion Simulation::adhesion() const {
@@ -60,6 +72,7 @@ void Simulation::rebuild_neighbours() {
     for (double& x : cells_.x) x -= period * std::floor(x / period);
   }
   list_.build(cells_, period, p.diameter, config_.numerics.skin, bin, adhesion().range);
+  forces_current_ = false;  // reordered
   max_drift_ = 0;
   frozen_since_build_ = 0;
   ++profile_.list_builds;
@@ -79,6 +92,7 @@ double Simulation::choose_dt() {
   const double* __restrict fy = contacts_.fy.data();
   const double* __restrict tq = contacts_.torque.data();
   const double* __restrict stiff = contacts_.stiffness.data();
+  const double* __restrict rot = contacts_.rotational_stiffness.data();
   const double zeta = p.zeta;
   // Both terms are >= 0, so a frozen cell contributes 0 (a select, so that the loop vectorises).
 #pragma omp parallel for simd reduction(max : vmax, lmax) schedule(static) if (N >= kParallelMinItems)
@@ -89,10 +103,14 @@ double Simulation::choose_dt() {
     const double w = 12.0 * std::fabs(tq[i]) * mob / (l * l);
     // Estimate of the largest rate of the linearised contact dynamics: 2 sum(k) / (zeta l) is
     // the graph-Laplacian bound for translation (exact for the alternating mode of a chain);
-    // rotation at the contact adds up to the same again. docs/MODEL_NOTES.md.
+    // rotation at the contact adds up to the same again. docs/MODEL_NOTES.md. And the rotation
+    // of loaded near-parallel pairs, stiff through the contact model's blend: 12 k_rot / (zeta
+    // l^3); without it the step sat past that mode's limit and the front ran 2.5% fast
+    // (docs/NUMERICS.md).
     const bool fr = frozen[i] != 0;
     vmax = std::max(vmax, fr ? 0.0 : v + w * 0.5 * (l - d));
-    lmax = std::max(lmax, fr ? 0.0 : kStabilityRateFactor * stiff[i] * mob);
+    const double rate = std::max(kStabilityRateFactor * stiff[i] * mob, 12.0 * rot[i] * mob / (l * l));
+    lmax = std::max(lmax, fr ? 0.0 : rate);
   }
   const double by_disp = vmax > 0 ? n.max_displacement / vmax : n.dt_max;
   const double by_stab = lmax > 0 ? n.stability_safety * 2.0 / lmax : n.dt_max;
@@ -129,14 +147,19 @@ bool Simulation::mechanics_step(double& dt) {
   }
   if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
-  {
+  if (!forces_current_) {
     StageTimer timer{profile_.contacts};
     stats_ = contacts_.compute(cells_, list_, period, p.E, p.diameter, scene_->wall(), adhesion());
+    ++profile_.force_evals;
   }
+  forces_current_ = false;
   if (!(stats_.max_overlap <= config_.numerics.max_overlap))
     return fail(format("max overlap h/d = %.4g exceeds numerics.max_overlap = %.4g at t = %.6g h (step %lld)",
                     stats_.max_overlap, config_.numerics.max_overlap, time_,
                     static_cast<long long>(steps_)));
+
+  const IntegratorKind kind = config_.numerics.integrator;
+  if (kind == IntegratorKind::Rkc2 || kind == IntegratorKind::Ros2) return stiff_step(dt);
 
   {
     StageTimer timer{profile_.integrate};
@@ -202,6 +225,7 @@ bool Simulation::mechanics_step(double& dt) {
 
 void Simulation::nutrient_update() {
   StageTimer timer{profile_.nutrient};
+  forces_current_ = false;  // freezing changes which cells move
   const double interval = time_ - last_nutrient_time_;
   field_.diffuse(interval);
   last_nutrient_time_ = time_;
@@ -241,6 +265,7 @@ void Simulation::freeze_still_cells(double interval) {
 
 void Simulation::grow(double dt) {
   const PhysicsParams& p = config_.physics;
+  forces_current_ = false;
   {
     StageTimer timer{profile_.growth};
     const double t_up = wall_seconds();
@@ -316,7 +341,13 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"integrate_seconds", pr.integrate},
           {"growth_seconds", pr.growth},
           {"nutrient_seconds", pr.nutrient},
-          {"list_builds", static_cast<double>(pr.list_builds)}};
+          {"list_builds", static_cast<double>(pr.list_builds)},
+          {"force_evaluations", static_cast<double>(pr.force_evals)},
+          {"rejected_steps", static_cast<double>(pr.rejected)},
+          {"retried_steps", static_cast<double>(pr.retries)},
+          {"rkc_stages", static_cast<double>(pr.stages)},
+          {"cg_iterations", static_cast<double>(pr.cg_iterations)},
+          {"wakes", static_cast<double>(pr.wakes)}};
 }
 
 }  // namespace colony

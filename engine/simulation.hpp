@@ -24,6 +24,7 @@
 #include "engine/neighbour_list.hpp"
 #include "engine/nutrient_field.hpp"
 #include "engine/scene.hpp"
+#include "engine/stiff.hpp"
 
 namespace colony {
 
@@ -37,6 +38,13 @@ struct StepProfile {
   // adaptive_euler: steps whose dt was set by dt_max, by max_displacement, by the stability bound
   std::int64_t dt_by_max = 0, dt_by_displacement = 0, dt_by_stability = 0;
   std::int64_t wakes = 0;  // frozen cells woken by a harder push
+  // rkc2, ros2
+  std::int64_t force_evals = 0;   // contact force evaluations (every method: one per step)
+  std::int64_t rejected = 0;      // attempts rejected by the error test
+  std::int64_t retries = 0;       // attempts redone for a list rebuild, a failed solve or an overlap
+  std::int64_t stages = 0;        // rkc2: stages over accepted and rejected attempts
+  std::int64_t cg_iterations = 0; // ros2
+  double last_error = 0;          // error estimate / tolerance of the last accepted step
 };
 
 class Simulation final : public Model {
@@ -54,9 +62,11 @@ class Simulation final : public Model {
   Metrics measure() override;  // front, speed, overlaps, ... now
 
   const RunConfig& config() const override { return config_; }
+  // Continue with other numerics (benchmarks, tests: the same colony under another method).
+  void set_numerics(const Numerics& n);
   const Cells& cells() const { return cells_; }
-  Cells& mutable_cells() { return cells_; }  // tests, benchmarks
-  void invalidate_neighbours() { force_rebuild_ = true; }  // after editing mutable_cells()
+  Cells& mutable_cells() { forces_current_ = false; return cells_; }  // tests, benchmarks
+  void invalidate_neighbours() { force_rebuild_ = true; forces_current_ = false; }  // after editing mutable_cells()
   const NutrientField& nutrient() const { return field_; }
   const HertzContacts& contacts() const { return contacts_; }
   const NeighbourList& neighbour_list() const { return list_; }
@@ -85,7 +95,35 @@ class Simulation final : public Model {
   double choose_dt();
   void freeze_still_cells(double interval);
   void grow(double dt);
+  // The stiff-stable steps (engine/stiff_step.cpp): from the forces of the step start in
+  // contacts_, advance by an error-controlled dt.
+  bool stiff_step(double& dt);
+  enum class Attempt { Done, ListInvalid, Failed };
+  Attempt rkc2_attempt(double dt, double& err);
+  Attempt ros2_attempt(double dt, double& err);
+  void save_start();    // pose, forces and mask of the step start (after start_forces())
+  void start_forces();  // contact forces at the current pose, every non-frozen cell mobile
+  void restore_start();
+  // Sets the mobile cells to start + Y; returns false when some cell drifted past skin / 2.
+  bool set_pose(const Eigen::VectorXd& Y);
+  bool evaluate(Eigen::VectorXd& f);  // generalised forces at the current pose; false on overlap
+  double error_norm(const Eigen::VectorXd& e) const;
+  double spectral_radius() const;
 
+  // stiff-step state
+  std::vector<double> x0_, y0_, ux0_, uy0_;
+  std::vector<std::uint8_t> fixed_;  // frozen at the step start
+  Eigen::VectorXd f0_, z_;           // start forces, friction diagonal
+  Eigen::VectorXd ya_, yb_, yc_, fa_, ka_, kb_, rhs_;
+  ContactOperator op_;
+  std::vector<RkcCoefficients> rkc_;  // by stage count
+  std::size_t mobile_count_ = 0;
+  // The contact forces in contacts_ are those of the current pose (a stiff step ended with an
+  // evaluation there and nothing changed since): the next step need not recompute them.
+  bool forces_current_ = false;
+  double drift_rate_ = 0;  // growth of the largest drift bound over the last step, um/h
+  double rho_ = 0;  // spectral radius estimate at the step start, 1/h
+  double next_dt_ = 0;
   RunConfig config_;
   std::shared_ptr<const Scene> scene_;  // immutable: copies of a Simulation share it
   Cells cells_;

@@ -107,10 +107,13 @@ std::string run_file(const RunConfig& cfg, int threads, const std::string& name)
 }
 
 TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
-  const std::string scene = GetParam();
+  // "scene" or "scene/integrator"
+  const std::string param = GetParam();
+  const std::string scene = param.substr(0, param.find('/'));
   json patch = scene == "strip2d" ? json{{"stop", {{"time", 0.15}}}}
                                   : json{{"stop", {{"time", 1.0}, {"cells", 400}}}};
   if (scene.find("1d") != std::string::npos) patch = {{"stop", {{"time", 0.5}}}, {"params", {{"beta", 0.7}}}};
+  if (param.find('/') != std::string::npos) patch["numerics"] = {{"integrator", param.substr(param.find('/') + 1)}};
   const auto cfg = config_for(scene, patch);
   const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
   EXPECT_EQ(test::compare_h5(a, b), "");
@@ -125,6 +128,13 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d", "vertical2d", "agents1d"));
+INSTANTIATE_TEST_SUITE_P(StiffMethods, Determinism,
+                         ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2"),
+                         [](const auto& info) {
+                           std::string s = info.param;
+                           for (char& ch : s) if (ch == '/') ch = '_';
+                           return s;
+                         });
 
 TEST(Run, StopsAtCellCountAndReportsProgress) {
   struct Counter : RunObserver {

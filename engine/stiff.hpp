@@ -1,0 +1,82 @@
+// The pieces of the stiff-stable mechanics integrators (docs/NUMERICS.md):
+//
+//   rkc2   Runge-Kutta-Chebyshev, second order, damped (Sommeijer, Shampine & Verwer 1998):
+//          an explicit method whose real stability interval grows as ~0.65 s^2 with the number
+//          of stages s, so a step dt costs ~sqrt(dt lambda_max / 0.65) force evaluations instead
+//          of dt lambda_max / 2. Embedded error estimate of the same paper.
+//   ros2   Rosenbrock-W, second order, L-stable (Verwer, Spee, Blom & Hundsdorfer 1999), with
+//          gamma = 1 + 1/sqrt(2): two linear solves (Z + gamma dt K) k = r per step, K the
+//          Gauss-Newton contact Hessian sum_p k_p g_p g_p^T (k_p = dF/dh, g_p the gradient of
+//          the contact distance in the generalised coordinates x, y, theta of both rods), Z the
+//          friction (zeta l, zeta l, zeta l^3 / 12). The method stays second order for any K
+//          (a W-method), so K is assembled once per step from the start geometry, matrix-free.
+//          Solved by conjugate gradients with a 3x3 block-Jacobi preconditioner.
+//
+// The generalised coordinates of a step are displacements from the pose at its start:
+// (dx, dy, theta) per cell, axis u = (u0 + theta u0_perp) / sqrt(1 + theta^2), the same
+// first-order rotation explicit Euler uses.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "engine/cells.hpp"
+#include "engine/contact_forces.hpp"
+#include "engine/neighbour_list.hpp"
+
+namespace colony {
+
+// RKC2 with s stages: Y_1 = mut_1 dt F_0; Y_j = mu_j Y_(j-1) + nu_j Y_(j-2) + mut_j dt F(Y_(j-1))
+// + gt_j dt F_0 (displacements from Y_0 = 0, so the (1 - mu - nu) Y_0 term vanishes).
+struct RkcCoefficients {
+  int stages = 0;
+  std::vector<double> mu, nu, mut, gt;  // index j = 1..s (index 0 unused)
+  double stability_bound = 0;           // the real interval [-bound, 0] is stable
+};
+RkcCoefficients rkc2_coefficients(int s);
+// Fewest stages (>= 2) whose stability interval covers dt * rho, rho the spectral radius.
+int rkc2_stages(double dt_rho);
+
+// The SPD matrix A = Z + c K (c = gamma dt) on the 3 n generalised coordinates, K the
+// Gauss-Newton contact Hessian from HertzContacts' per-pair data (compute() with keep_jacobian).
+// K leaves out the geometric terms, among them the rotational stiffness of the contact model's
+// blends (tried on the diagonal: it made the filtered error estimate blind to rotation errors,
+// docs/NUMERICS.md). Frozen cells' rows are the identity (their displacement is held at 0). capture() copies the
+// pair stiffnesses (a later compute() overwrites them); the normals and levers are read from
+// `contacts` in place, so compute() must run with keep_jacobian off while the operator is used.
+class ContactOperator {
+ public:
+  // k_floor: the least stiffness given to every listed pair, touching or not (Pa um). A
+  // linearly implicit step sees only the contacts in K: with k = 0 for a pair that is about to
+  // touch, a pushed cell moves into its neighbour unresisted within the step. The W-method stays
+  // second order for any K; a floor only makes it more damped where pairs are near.
+  void capture(const Cells& cells, const NeighbourList& list, const HertzContacts& contacts, double zeta,
+               double k_floor = 0);
+  void set_scale(double c);  // c = gamma dt; builds the block-Jacobi preconditioner
+  void apply(const Eigen::VectorXd& v, Eigen::VectorXd& out);
+  void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
+  const Eigen::VectorXd& friction() const { return z_; }  // Z, 3 n
+
+ private:
+  const NeighbourList* list_ = nullptr;
+  const HertzContacts* contacts_ = nullptr;
+  std::vector<std::uint8_t> frozen_;
+  double c_ = 0;
+  Eigen::VectorXd z_;          // friction diagonal
+  std::vector<double> kblk_;   // per cell, sum_p k_p g_i g_i^T (6 entries, symmetric)
+  std::vector<double> binv_;   // per cell, the inverse of Z_i + c kblk_i
+  std::vector<double> k_;      // per pair dF/dh at capture
+  std::vector<double> w_;      // per pair scratch
+};
+
+struct CgResult {
+  int iterations = 0;
+  double residual = 0;  // final ||r|| / ||b||
+  bool converged = false;
+};
+// Preconditioned conjugate gradients for A x = b from x = 0; stops at ||r|| <= rtol ||b||.
+CgResult conjugate_gradients(ContactOperator& A, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                             double rtol, int max_iterations);
+
+}  // namespace colony

@@ -1,0 +1,299 @@
+// The error-controlled stiff-stable mechanics steps of Simulation: rkc2 and ros2
+// (engine/stiff.hpp for the methods, docs/NUMERICS.md for how they compare).
+//
+// A step starts from the forces of the start pose (computed by mechanics_step) and tries a
+// dt; the attempt is redone when
+//   - a stage pose drifted past skin / 2 of the neighbour list (pairs may be missing): the
+//     list is rebuilt at the start pose and the same dt tried again (halved if the list was
+//     already fresh);
+//   - a stage overlap passed numerics.max_overlap, a stage was non-finite, or a linear solve
+//     did not converge: dt / 4;
+//   - the error estimate exceeded the tolerance: the usual controller, dt x 0.9 err^(-1/(q+1)).
+// A step that cannot be made larger than 1e-12 h ends the run Unstable with the reason.
+#include "engine/parallel.hpp"
+#include "engine/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "engine/support.hpp"
+
+namespace colony {
+
+namespace {
+constexpr double kStabilityRateFactor = 4.0;  // as in Simulation::choose_dt
+constexpr double kGamma = 1.0 + 0.70710678118654752440;  // ros2
+constexpr double kMinDt = 1e-12;                             // h
+constexpr double kNearContactOverlap = 0.01;                 // ros2: h/d of the stiffness floor
+constexpr double kFilterTolerance = 1e-2;                    // ros2: CG residual of the error filter
+
+struct Timer {
+  double& acc;
+  double t0 = wall_seconds();
+  ~Timer() { acc += wall_seconds() - t0; }
+};
+}  // namespace
+
+void Simulation::save_start() {
+  const std::size_t n = cells_.size();
+  x0_ = cells_.x; y0_ = cells_.y; ux0_ = cells_.ux; uy0_ = cells_.uy;
+  fixed_ = cells_.frozen;
+  if (config_.numerics.integrator == IntegratorKind::Ros2) {
+    const PhysicsParams& p = config_.physics;
+    // A floor at the stiffness of a contact at overlap kNearContactOverlap d (stiff.hpp).
+    const double k_floor = 1.5 * p.E * std::sqrt(p.diameter) * std::sqrt(kNearContactOverlap * p.diameter);
+    op_.capture(cells_, list_, contacts_, p.zeta, k_floor);
+  }
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
+  f0_.resize(m); z_.resize(m);
+  mobile_count_ = 0;
+  const double zeta = config_.physics.zeta;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool fr = fixed_[i] != 0;
+    mobile_count_ += fr ? 0 : 1;
+    const double l = cells_.length[i];
+    f0_[3 * i] = fr ? 0.0 : contacts_.fx[i];
+    f0_[3 * i + 1] = fr ? 0.0 : contacts_.fy[i];
+    f0_[3 * i + 2] = fr ? 0.0 : contacts_.torque[i];
+    z_[3 * i] = z_[3 * i + 1] = zeta * l;
+    z_[3 * i + 2] = zeta * l * l * l / 12.0;
+  }
+  rho_ = spectral_radius();
+}
+
+void Simulation::start_forces() {
+  fixed_ = cells_.frozen;
+  evaluate(fa_);
+}
+
+void Simulation::restore_start() {
+  cells_.x = x0_; cells_.y = y0_; cells_.ux = ux0_; cells_.uy = uy0_;
+}
+
+bool Simulation::set_pose(const Eigen::VectorXd& Y) {
+  const std::size_t n = cells_.size();
+  const double half_skin = 0.5 * config_.numerics.skin;
+  double dmax = 0;
+  int bad = 0;
+  const double* __restrict yy = Y.data();
+  const std::uint8_t* __restrict fixed = fixed_.data();
+#pragma omp parallel for schedule(static) reduction(max : dmax) reduction(| : bad) if (n >= kParallelMinItems)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (fixed[i]) continue;
+    const double th = yy[3 * i + 2];
+    const double inv = 1.0 / std::sqrt(1.0 + th * th);
+    cells_.x[i] = x0_[i] + yy[3 * i];
+    cells_.y[i] = y0_[i] + yy[3 * i + 1];
+    cells_.ux[i] = (ux0_[i] - th * uy0_[i]) * inv;
+    cells_.uy[i] = (uy0_[i] + th * ux0_[i]) * inv;
+    dmax = std::max(dmax, list_.drift_bound(cells_, i));
+    bad |= std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv) ? 0 : 1;
+  }
+  max_drift_ = dmax;
+  return bad == 0 && dmax <= half_skin;
+}
+
+bool Simulation::evaluate(Eigen::VectorXd& f) {
+  const PhysicsParams& p = config_.physics;
+  {
+    Timer t{profile_.contacts};
+    stats_ = contacts_.compute(cells_, list_, scene_->period_x(), p.E, p.diameter, scene_->wall(), adhesion());
+  }
+  ++profile_.force_evals;
+  const std::size_t n = cells_.size();
+  f.resize(3 * static_cast<Eigen::Index>(n));
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool fr = fixed_[i] != 0;
+    f[3 * i] = fr ? 0.0 : contacts_.fx[i];
+    f[3 * i + 1] = fr ? 0.0 : contacts_.fy[i];
+    f[3 * i + 2] = fr ? 0.0 : contacts_.torque[i];
+  }
+  return stats_.max_overlap <= config_.numerics.max_overlap && f.allFinite();
+}
+
+double Simulation::error_norm(const Eigen::VectorXd& e) const {
+  if (mobile_count_ == 0) return 0;
+  const double d = config_.physics.diameter;
+  const double* ee = e.data();
+  const double s = fixed_block_sum(cells_.size(), [&](std::size_t i) {
+    const double a = 0.5 * (cells_.length[i] - d);
+    const double r = std::sqrt(ee[3 * i] * ee[3 * i] + ee[3 * i + 1] * ee[3 * i + 1]) + a * std::fabs(ee[3 * i + 2]);
+    return r * r;
+  });
+  return std::sqrt(s / static_cast<double>(mobile_count_)) / config_.numerics.tolerance;
+}
+
+double Simulation::spectral_radius() const {
+  // The estimate adaptive_euler uses (4 sum(dF/dh) / (zeta l), an overestimate: docs/MODEL_NOTES.md),
+  // and the rotational stiffness of the contact model's blends, 12 k_rot / (zeta l^3).
+  double lmax = 0;
+  const double zeta = config_.physics.zeta;
+  for (std::size_t i = 0; i < cells_.size(); ++i)
+    if (!fixed_[i]) {
+      const double l = cells_.length[i];
+      const double trans = kStabilityRateFactor * contacts_.stiffness[i] / (zeta * l);
+      const double rot = 12.0 * contacts_.rotational_stiffness[i] / (zeta * l * l * l);
+      lmax = std::max(lmax, std::max(trans, rot));
+    }
+  return lmax;
+}
+
+Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
+  const Numerics& nu = config_.numerics;
+  const double rho = rho_ / nu.stability_safety;
+  int s = rkc2_stages(dt * rho);
+  if (s > nu.max_stages) return Attempt::Failed;  // the caller shortens dt
+  if (static_cast<int>(rkc_.size()) <= s) rkc_.resize(s + 1);
+  if (rkc_[s].stages != s) rkc_[s] = rkc2_coefficients(s);
+  const RkcCoefficients& c = rkc_[s];
+  profile_.stages += s;
+  // Velocities F = Z^-1 f. ya_ = Y_(j-2), yb_ = Y_(j-1), yc_ = Y_j.
+  const Eigen::VectorXd F0 = f0_.cwiseQuotient(z_);
+  ya_.setZero(F0.size());
+  yb_ = (c.mut[1] * dt) * F0;
+  for (int j = 2; j <= s; ++j) {
+    if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
+    if (!evaluate(fa_)) return Attempt::Failed;
+    yc_ = c.mu[j] * yb_ + c.nu[j] * ya_ + (c.mut[j] * dt) * fa_.cwiseQuotient(z_) + (c.gt[j] * dt) * F0;
+    std::swap(ya_, yb_);
+    std::swap(yb_, yc_);
+  }
+  if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
+  if (!evaluate(fa_)) return Attempt::Failed;
+  // Sommeijer et al. (1998) Eq. (2.9): est = (12 (y_n - y_n+1) + 6 dt (F_n + F_n+1)) / 15.
+  const Eigen::VectorXd est = (-12.0 * yb_ + (6.0 * dt) * (F0 + fa_.cwiseQuotient(z_))) / 15.0;
+  err = error_norm(est);
+  return Attempt::Done;
+}
+
+Simulation::Attempt Simulation::ros2_attempt(double dt, double& err) {
+  const Numerics& nu = config_.numerics;
+  const double c = kGamma * dt;
+  op_.set_scale(c);
+  contacts_.keep_jacobian = false;  // the operator reads the start normals in place
+  struct Restore {
+    HertzContacts& h;
+    ~Restore() { h.keep_jacobian = true; }
+  } restore{contacts_};
+  // (Z + gamma dt K) k1 = f(y_n)
+  CgResult r = conjugate_gradients(op_, f0_, ka_, nu.cg_tolerance, nu.cg_max_iterations);
+  profile_.cg_iterations += r.iterations;
+  if (!r.converged) return Attempt::Failed;
+  ya_ = dt * ka_;
+  if (!set_pose(ya_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
+  if (!evaluate(fa_)) return Attempt::Failed;
+  // (Z + gamma dt K) k2 = f(y_n + dt k1) - 2 Z k1
+  rhs_ = fa_ - 2.0 * z_.cwiseProduct(ka_);
+  for (std::size_t i = 0; i < fixed_.size(); ++i)
+    if (fixed_[i]) rhs_.segment<3>(3 * static_cast<Eigen::Index>(i)).setZero();
+  r = conjugate_gradients(op_, rhs_, kb_, nu.cg_tolerance, nu.cg_max_iterations);
+  profile_.cg_iterations += r.iterations;
+  if (!r.converged) return Attempt::Failed;
+  yb_ = (1.5 * dt) * ka_ + (0.5 * dt) * kb_;
+  if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
+  // The end pose is evaluated (with the Jacobian data: the next step starts from it unless
+  // growth changes the cells) so that an overlap past max_overlap rejects this step.
+  contacts_.keep_jacobian = true;
+  if (!evaluate(fa_)) return Attempt::Failed;
+  // Embedded first-order solution y_n + dt k1: est = dt (k1 + k2) / 2. Its stiff part is
+  // large even where the solution is right (the embedded method is not L-stable: a transient
+  // that ros2 damps in one step, a newborn pair pushing apart, leaves 0.4 of itself in the
+  // estimate). Filtered as in Hairer & Wanner's RADAU5 (IV.8): est <- (Z + gamma dt K)^-1 Z est,
+  // which keeps the smooth part and damps the stiff one; a loose solve is enough for a norm.
+  rhs_ = z_.cwiseProduct((0.5 * dt) * (ka_ + kb_));
+  r = conjugate_gradients(op_, rhs_, yc_, kFilterTolerance, nu.cg_max_iterations);
+  profile_.cg_iterations += r.iterations;
+  err = error_norm(yc_);
+  return Attempt::Done;
+}
+
+bool Simulation::stiff_step(double& dt_out) {
+  const Numerics& nu = config_.numerics;
+  const bool ros = nu.integrator == IntegratorKind::Ros2;
+  // Frozen cells pushed clearly harder than when they froze take part again; their pairs with
+  // other frozen cells are not listed, so the list is rebuilt before they move.
+  int woke = 0;
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    if (cells_.frozen[i] && contacts_.max_overlap[i] > cells_.frozen_overlap[i] + nu.wake_overlap) {
+      cells_.frozen[i] = 0;
+      ++woke;
+    }
+  }
+  if (woke > 0) {
+    profile_.wakes += woke;
+    rebuild_neighbours();
+    start_forces();
+  }
+  if (next_dt_ <= 0) next_dt_ = nu.dt;
+  const double stop = config_.stop.time;
+  const double order = ros ? 1.0 : 2.0;  // of the error estimate's leading term, minus one
+  double dt = std::min(next_dt_, nu.dt_max);
+  // Rebuild first when the drift of the last step says this one would pass skin / 2: cheaper
+  // than an attempt thrown away.
+  bool fresh = woke > 0;
+  if (!fresh && max_drift_ + 1.2 * drift_rate_ * dt > 0.5 * nu.skin) {
+    rebuild_neighbours();
+    start_forces();
+    fresh = true;
+  }
+  const double drift_start = max_drift_;
+  save_start();
+  const char* last_reason = "";
+  // integrate_seconds: the step's own work, without its force evaluations and list builds
+  // (counted in contact_seconds and neighbour_seconds).
+  struct OwnTime {
+    StepProfile& p;
+    double t0 = wall_seconds(), c0 = p.contacts, n0 = p.neighbours;
+    ~OwnTime() { p.integrate += (wall_seconds() - t0) - (p.contacts - c0) - (p.neighbours - n0); }
+  } own{profile_};
+  for (int attempt = 0;; ++attempt) {
+    if (time_ < stop && time_ + dt > stop) dt = stop - time_;
+    double err = 0;
+    const Attempt a = ros ? ros2_attempt(dt, err) : rkc2_attempt(dt, err);
+    if (a == Attempt::Done && err <= 1.0) {
+      profile_.last_error = err;
+      const double grow = err > 0 ? 0.9 * std::pow(err, -1.0 / (order + 1.0)) : 5.0;
+      next_dt_ = std::min(nu.dt_max, dt * std::clamp(grow, 0.2, 5.0));
+      dt_out = dt;
+      forces_current_ = true;  // the last evaluation was at the accepted pose
+      drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;
+      profile_.cell_steps += static_cast<double>(mobile_count_);
+      return true;
+    }
+    restore_start();
+    if (ros && !(a == Attempt::ListInvalid && !fresh)) {
+      // The attempt's evaluations overwrote the start normals the operator reads.
+      start_forces();
+      save_start();
+    }
+    if (a == Attempt::ListInvalid && !fresh) {
+      rebuild_neighbours();  // may reorder and drop cells: start again from the new order
+      fresh = true;
+      start_forces();
+      save_start();
+      ++profile_.retries;
+      last_reason = "a stage drifted past half the neighbour-list skin";
+      continue;
+    }
+    if (a == Attempt::Done) {
+      ++profile_.rejected;
+      dt *= std::clamp(0.9 * std::pow(err, -1.0 / (order + 1.0)), 0.2, 0.9);
+      last_reason = "the error estimate exceeded numerics.tolerance";
+    } else {
+      ++profile_.retries;
+      dt *= a == Attempt::ListInvalid ? 0.5 : 0.25;
+      last_reason = a == Attempt::ListInvalid ? "a stage drifted past half the neighbour-list skin"
+                    : ros ? "a stage overlap passed numerics.max_overlap, or a linear solve did not converge"
+                          : "a stage overlap passed numerics.max_overlap, or rkc2 needed more than numerics.max_stages";
+    }
+    if (dt < kMinDt || attempt > 60) {
+      start_forces();  // forces consistent with the restored start pose, for measurements
+      return fail(format("%s cannot meet numerics.tolerance = %.3g um at t = %.6g h (step %lld): the step fell to %.3g h "
+                         "after %d attempts; last: %s",
+                         integrator_name(nu.integrator), nu.tolerance, time_, static_cast<long long>(steps_), dt,
+                         attempt + 1, last_reason));
+    }
+  }
+}
+
+}  // namespace colony
