@@ -39,6 +39,11 @@ double speed_estimate(const json& r) {
   return std::sqrt(E * phi * f0 / zeta) * std::pow(std::max(1.0 - beta, 0.05), 0.75);
 }
 
+bool stiff_integrator(const json& r) {
+  const std::string integ = r["numerics"].value("integrator", "");
+  return integ == "rkc2" || integ == "ros2";
+}
+
 FieldDef number(std::string section, std::string name, std::string unit, std::string desc,
                 std::optional<double> lo, bool lo_excl, std::optional<double> hi, json def) {
   FieldDef f;
@@ -104,6 +109,9 @@ std::vector<FieldDef> make_fields() {
     w.scenes = {"strip2d"};
     v.push_back(w);
   }
+  v.push_back(only(number("params", "parallel_blend_sine", "", "Contact model: below this sine of the angle between two rods the contact point blends from the clamped closest points "
+                          "towards the midpoint of their overlapping interval (continuous torque through parallel). It sets the rotational stiffness of "
+                          "loaded near-parallel pairs, ~ F a / angle, the stiffest mode of a dense packing: docs/NUMERICS.md.", 0.0, true, 0.5, 0.01), kAgents2D));
   const std::vector<std::string> vert = {"vertical2d"};
   v.push_back(only(number("params", "cell_adhesion", "Pa um^2", "vertical2d: constant attraction between two cells whose surfaces are closer than adhesion_range (or overlap).", 0.0, false, 1e8, 500), vert));
   v.push_back(only(number("params", "substrate_adhesion", "Pa um^2", "vertical2d: constant pull of a cell's lowest point onto the agar surface within adhesion_range of it.", 0.0, false, 1e8, 2000), vert));
@@ -118,27 +126,50 @@ std::vector<FieldDef> make_fields() {
   {
     FieldDef f;
     f.section = "numerics"; f.name = "integrator"; f.type = FieldType::String;
-    f.choices = {"explicit_euler", "adaptive_euler", "implicit_euler"};
+    f.choices = {"explicit_euler", "adaptive_euler", "implicit_euler", "rkc2", "ros2"};
     f.description = "explicit_euler: fixed dt (the reference method of the field). adaptive_euler (2D agent scenes): "
                     "explicit Euler with dt bounded by max_displacement and by stability_safety x 2 / lambda_max. "
-                    "implicit_euler (agents1d): backward Euler, Newton on the chain's tridiagonal Jacobian.";
-    f.default_rule = "implicit_euler for agents1d, adaptive_euler otherwise";
-    f.derived_default = [](const json& r) { return json(r.at("scene") == "agents1d" ? "implicit_euler" : "adaptive_euler"); };
+                    "implicit_euler (agents1d): backward Euler, Newton on the chain's tridiagonal Jacobian. "
+                    "rkc2 (2D agent scenes): second-order Runge-Kutta-Chebyshev, as many stages as the contact stiffness "
+                    "needs for the step, dt set by numerics.tolerance. ros2 (2D agent scenes): second-order L-stable "
+                    "Rosenbrock-W with the Gauss-Newton contact Hessian, conjugate gradients, dt set by numerics.tolerance "
+                    "(docs/NUMERICS.md).";
+    f.default_rule = "implicit_euler for agents1d, rkc2 for strip2d and radial2d (measured: docs/NUMERICS.md), adaptive_euler for vertical2d";
+    f.derived_default = [](const json& r) {
+      const std::string sc = r.at("scene");
+      return json(sc == "agents1d" ? "implicit_euler" : sc == "vertical2d" ? "adaptive_euler" : "rkc2");
+    };
     f.scenes = kAgents;
     v.push_back(f);
   }
-  v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler and implicit_euler (first step of adaptive_euler); the continuum scenes' step.", 0.0, true, 1.0, json()),
+  v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler and implicit_euler (first step of adaptive_euler, rkc2 and ros2); the continuum scenes' step.", 0.0, true, 1.0, json()),
                       "0.01 zeta / E (BiofilmDES's step) for explicit and adaptive Euler; 0.001 / phi for implicit_euler and the continuum scenes",
                       [](const json& r) {
                         const std::string sc = r.at("scene");
                         const bool implicit = sc.rfind("continuum1d", 0) == 0 || r["numerics"].value("integrator", "") == "implicit_euler";
                         return implicit ? 0.001 / num(r, "params", "phi") : 0.01 * num(r, "params", "zeta") / num(r, "params", "E");
                       }));
-  v.push_back(only(derived(number("numerics", "dt_max", "h", "adaptive_euler: largest step.", 0.0, true, 1.0, json()),
-                           "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }), kAgents2D));
+  v.push_back(only(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured whose strip2d front speed (beta = 0.5) and roughness (beta = 2) agree with explicit Euler at 2.5e-6 h within their seed-to-seed error (0.1 kept the speed but lost 45% of the roughness at beta = 2: docs/NUMERICS.md).", 0.0, true, 1.0, 0.03), kAgents2D));
+  {
+    FieldDef f = only(number("numerics", "max_stages", "", "rkc2: most stages per step (a step needing more is shortened).", 2.0, false, 10000.0, 400), kAgents2D);
+    f.type = FieldType::Integer;
+    v.push_back(f);
+  }
+  v.push_back(only(number("numerics", "cg_tolerance", "", "ros2: relative residual at which the conjugate-gradient solves stop.", 0.0, true, 0.1, 1e-3), kAgents2D));
+  {
+    FieldDef f = only(number("numerics", "cg_max_iterations", "", "ros2: a linear solve needing more iterations fails the attempt (the step is shortened).", 1.0, false, 100000.0, 300), kAgents2D);
+    f.type = FieldType::Integer;
+    v.push_back(f);
+  }
+  v.push_back(only(derived(number("numerics", "dt_max", "h", "adaptive_euler, rkc2, ros2: largest step.", 0.0, true, 1.0, json()),
+                           "0.02 / phi for rkc2 and ros2, 0.002 / phi for adaptive_euler", [](const json& r) {
+                             return (stiff_integrator(r) ? 0.02 : 0.002) / num(r, "params", "phi");
+                           }), kAgents2D));
   v.push_back(only(number("numerics", "max_displacement", "um", "adaptive_euler: largest distance any cell tip moves in one step.", 0.0, true, 1.0, 0.05), kAgents2D));
   v.push_back(only(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_est, lambda_est = 4 sum(dF/dh) / (zeta l) over each cell's contacts (explicit Euler blew up between 2x and 4x the safety-1 step in radial2d at 2e4 cells: docs/MODEL_NOTES.md).", 0.0, true, 4.0, 1.2), kAgents2D));
-  v.push_back(only(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2.", 0.0, true, 5.0, 0.3), kAgents2D));
+  v.push_back(only(derived(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2 (rkc2 and ros2 also redo a step whose stages drift past it).", 0.0, true, 5.0, json()),
+                           "1.0 for rkc2 and ros2 (their steps are ~30x longer), 0.3 otherwise",
+                           [](const json& r) { return stiff_integrator(r) ? 1.0 : 0.3; }), kAgents2D));
   v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
   v.push_back(only(derived(number("numerics", "growth_dt", "h", "Interval between growth updates (uptake, growth, division) over the mechanics steps taken meanwhile: "
                              "growth needs phi dt << 1, the contact mechanics far smaller steps.", 0.0, true, 1.0, json()),
@@ -279,6 +310,8 @@ void check_value(const FieldDef& f, const json& v) {
 IntegratorKind integrator_kind(const std::string& s) {
   if (s == "explicit_euler") return IntegratorKind::ExplicitEuler;
   if (s == "implicit_euler") return IntegratorKind::ImplicitEuler;
+  if (s == "rkc2") return IntegratorKind::Rkc2;
+  if (s == "ros2") return IntegratorKind::Ros2;
   return IntegratorKind::AdaptiveEuler;
 }
 
@@ -303,7 +336,7 @@ RunConfig to_config(const json& r) {
   get(p, "division_noise", ph.division_noise); get(p, "division_angle_noise", ph.division_angle_noise);
   get(p, "width", ph.width);
   get(p, "cell_adhesion", ph.cell_adhesion); get(p, "substrate_adhesion", ph.substrate_adhesion);
-  get(p, "adhesion_range", ph.adhesion_range);
+  get(p, "adhesion_range", ph.adhesion_range); get(p, "parallel_blend_sine", ph.parallel_blend_sine);
   if (p.contains("uptake_height") && !p.at("uptake_height").is_null()) ph.uptake_height = p.at("uptake_height").get<double>();
   ph.rho0 = kRho0;
   const json& n = r.at("numerics");
@@ -317,6 +350,8 @@ RunConfig to_config(const json& r) {
   get(n, "freeze_speed", nu.freeze_speed); get(n, "wake_overlap", nu.wake_overlap);
   get(n, "domain_length", nu.domain_length); get(n, "domain_margin", nu.domain_margin);
   get(n, "initial_length", nu.initial_length); get(n, "newton_tolerance", nu.newton_tolerance);
+  get(n, "tolerance", nu.tolerance); get(n, "max_stages", nu.max_stages);
+  get(n, "cg_tolerance", nu.cg_tolerance); get(n, "cg_max_iterations", nu.cg_max_iterations);
   const json& s = r.at("stop");
   c.stop.time = s.at("time");
   get(s, "cells", c.stop.cells);
@@ -347,8 +382,8 @@ void check_cross_fields(const json& r) {
     const std::string integ = r["numerics"]["integrator"];
     if (integ == "implicit_euler" && scene != "agents1d")
       throw SpecError("numerics.integrator", "implicit_euler is available for agents1d only (this spec is " + scene + ")");
-    if (integ == "adaptive_euler" && scene == "agents1d")
-      throw SpecError("numerics.integrator", "agents1d offers explicit_euler and implicit_euler (got adaptive_euler)");
+    if ((integ == "adaptive_euler" || integ == "rkc2" || integ == "ros2") && scene == "agents1d")
+      throw SpecError("numerics.integrator", "agents1d offers explicit_euler and implicit_euler (got " + integ + ")");
   }
   if (is_one_d(scene)) {
     const double L = num(r, "numerics", "domain_length"), h = num(r, "numerics", "grid_spacing");
@@ -475,6 +510,21 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
       {"rho0", kRho0},
       {"penetration_depth", std::sqrt(D / (num(r, "params", "k") * kRho0))},
   };
+  {
+    // Is the nutrient quasi-static? It relaxes across the depletion layer (the penetration
+    // depth lambda = sqrt(D / (k rho0))) in lambda^2 / D = 1 / (k rho0), while the colony grows
+    // in 1 / (phi f(c0)): their ratio is f(c0) / beta. Below 0.1 a steady solve per growth
+    // step would do; the engine time-steps the field in every case (implicit, unconditionally
+    // stable, one solve per nutrient_dt), so the ratio and the choice are reported here.
+    const double c0 = num(r, "params", "c0"), ch = num(r, "params", "c_half");
+    const double ratio = (c0 / (ch + c0)) * num(r, "params", "phi") / (num(r, "params", "k") * kRho0);
+    r["derived"]["nutrient_relaxation_ratio"] = ratio;
+    r["derived"]["nutrient_model"] = "time_stepped";
+    r["derived"]["nutrient_model_reason"] =
+        ratio < 0.1 ? "quasi-static would hold (relaxation ratio f(c0)/beta < 0.1), but the implicit time-stepped solve is used: "
+                      "a steady solve is not implemented (docs/NUMERICS.md)"
+                    : "the nutrient relaxes no faster than the colony grows (f(c0)/beta >= 0.1): it must be time-stepped";
+  }
   if (r["params"].contains("E")) {
     const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");
     r["derived"]["front_speed_estimate"] = speed_estimate(r);

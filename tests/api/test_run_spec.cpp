@@ -63,7 +63,17 @@ TEST(RunSpec, NotAnObject) { expect_error(json::array({1, 2}), "", "must be a JS
 TEST(RunSpec, UnknownFields) {
   expect_error({{"sene", "strip2d"}}, "sene", "unknown field");
   expect_error({{"params", {{"Ee", 1}}}}, "params.Ee", "unknown field");
-  expect_error({{"numerics", {{"tolerance", 1}}}}, "numerics.tolerance", "unknown field");
+  expect_error({{"numerics", {{"tolerence", 1e-3}}}}, "numerics.tolerence", "unknown field");
+}
+
+TEST(RunSpec, StiffIntegratorsAndTheirTolerance) {
+  const auto r = api::resolve_spec({{"scene", "radial2d"}, {"numerics", {{"integrator", "ros2"}, {"tolerance", 0.01}}}});
+  EXPECT_EQ(r.config.numerics.integrator, IntegratorKind::Ros2);
+  EXPECT_DOUBLE_EQ(r.config.numerics.tolerance, 0.01);
+  expect_error({{"numerics", {{"integrator", "rkc2"}, {"tolerance", 0}}}}, "numerics.tolerance", "must be > 0");
+  expect_error({{"numerics", {{"integrator", "ros2"}, {"cg_max_iterations", 0.5}}}}, "numerics.cg_max_iterations", "must be an integer");
+  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc2"}}}}, "numerics.integrator", "agents1d offers");
+  expect_error({{"numerics", {{"integrator", "rk4"}}}}, "numerics.integrator", "rkc2");
 }
 
 TEST(RunSpec, WrongTypes) {
