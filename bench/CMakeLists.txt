@@ -3,3 +3,6 @@ target_link_libraries(bench_growth PRIVATE colony_api)
 
 add_executable(bench_service bench_service.cpp)
 target_link_libraries(bench_service PRIVATE colony_server)
+
+add_executable(bench_numerics bench_numerics.cpp)
+target_link_libraries(bench_numerics PRIVATE colony_api colony_chart)

@@ -1,5 +1,9 @@
 # The reproduction of the paper (docs/VALIDATION.md): scripts/validate runs it in full, CI runs
 # the reduced version (label validation).
 find_package(ZLIB REQUIRED)
-add_executable(colony-validate validate.cpp chart.cpp h5read.cpp)
-target_link_libraries(colony-validate PRIVATE colony_api ZLIB::ZLIB)
+# Charts (SVG) and pictures (PNG): also used by bench/.
+add_library(colony_chart STATIC chart.cpp)
+target_include_directories(colony_chart PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(colony_chart PUBLIC ZLIB::ZLIB)
+add_executable(colony-validate validate.cpp h5read.cpp)
+target_link_libraries(colony-validate PRIVATE colony_api colony_chart)
