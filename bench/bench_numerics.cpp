@@ -334,15 +334,20 @@ FrontResult front_run(const json& numerics, std::uint64_t seed, double width, do
 void front(const std::string& out, int seeds, double width, double time, bool blend_study) {
   std::vector<Method> methods = {
       {"adaptive_euler", "adaptive_euler", {{"integrator", "adaptive_euler"}}},
-      {"adaptive_euler (freeze off)", "adaptive_euler freeze off", {{"integrator", "adaptive_euler"}, {"freeze", false}}},
+
       {"explicit_euler dt 1e-5", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 1e-5}}},
       {"explicit_euler dt 5e-6", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 5e-6}}},
       {"explicit_euler dt 2.5e-6", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 2.5e-6}}},
   };
-  for (const char* m : {"rkc2", "ros2"})
-    for (double tol : {1e-1, 3e-2, 1e-2})
-      methods.push_back({std::string(m) + " tol " + std::to_string(tol).substr(0, 5), m,
-                         {{"integrator", m}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
+  for (double tol : {1e-1, 3e-2, 1e-2})
+    methods.push_back({"rkc2 tol " + std::to_string(tol).substr(0, 5), "rkc2",
+                       {{"integrator", "rkc2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
+  // Freezing side by side, with the default method.
+  methods.push_back({"rkc2 tol 0.030 (freeze off)", "rkc2 freeze off",
+                     {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}, {"freeze", false}}});
+  for (double tol : {1e-1, 3e-2})
+    methods.push_back({"ros2 tol " + std::to_string(tol).substr(0, 5), "ros2",
+                       {{"integrator", "ros2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
   if (blend_study) {
     // The contact model's near-parallel blend widened to sin = 0.1 (5.7 degrees) (a model change: its own
     // reference is adaptive_euler with the same blend).

@@ -296,3 +296,22 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
 
 }  // namespace
 }  // namespace colony
+
+namespace colony {
+namespace {
+
+TEST(StiffMechanics, ATolerancePastReachEndsTheRunWithTheReason) {
+  for (const char* m : {"rkc2", "ros2"}) {
+    // Below rounding: no step, however short, meets it (a merely tiny tolerance is met by a tiny step).
+    auto sim = from_strip({{"integrator", m}, {"tolerance", 1e-30}});
+    EXPECT_FALSE(sim->advance_to(sim->time() + 0.01)) << m;
+    EXPECT_EQ(sim->status(), RunStatus::Unstable) << m;
+    EXPECT_NE(sim->message().find(std::string(m) + " cannot meet numerics.tolerance = 1e-30 um"), std::string::npos)
+        << sim->message();
+    EXPECT_NE(sim->message().find("the error estimate exceeded numerics.tolerance"), std::string::npos) << sim->message();
+    for (double x : sim->cells().x) ASSERT_TRUE(std::isfinite(x));
+  }
+}
+
+}  // namespace
+}  // namespace colony
