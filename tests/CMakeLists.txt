@@ -52,4 +52,10 @@ set_tests_properties(scripts.serve PROPERTIES LABELS scripts TIMEOUT 600 RUN_SER
 add_test(NAME validation.quick
          COMMAND colony-validate --quick --fresh --jobs 2 --out ${CMAKE_BINARY_DIR}/validation-quick
                  --work ${CMAKE_BINARY_DIR}/validation-quick/runs)
-set_tests_properties(validation.quick PROPERTIES LABELS validation TIMEOUT 900 ENVIRONMENT "${COLONY_TEST_ENV}")
+# Under the sanitizers the same runs take ~5x longer (386 s of single-thread run time at -O3).
+if(COLONY_SANITIZE)
+  set(COLONY_VALIDATION_TIMEOUT 5400)
+else()
+  set(COLONY_VALIDATION_TIMEOUT 900)
+endif()
+set_tests_properties(validation.quick PROPERTIES LABELS validation TIMEOUT ${COLONY_VALIDATION_TIMEOUT} ENVIRONMENT "${COLONY_TEST_ENV}")
