@@ -10,9 +10,7 @@
 // form loads one and times only the mechanics step on it, stage by stage (minutes faster than
 // growing the colony again, for profiling).
 #include <omp.h>
-#include <sys/resource.h>
 
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -22,18 +20,14 @@
 #include <vector>
 
 #include "api/run_spec.hpp"
+#include "bench/peak_memory.hpp"
 #include "engine/simulation.hpp"
+#include "engine/support.hpp"
 
 namespace {
 
-double wall() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-double peak_rss_mib() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return u.ru_maxrss / 1024.0;
-}
+using colony::bench::peak_rss_mib;
+double wall() { return colony::wall_seconds(); }
 double mechanics_seconds(const colony::StepProfile& p) { return p.neighbours + p.contacts + p.integrate; }
 
 struct Window {
@@ -210,9 +204,16 @@ int main(int argc, char** argv) {
               "(uptake %.2f, division %.2f), nutrient %.2f\n",
               p.neighbours, static_cast<long long>(p.list_builds), static_cast<long long>(p.drift_checks), p.contacts, p.integrate, p.growth,
               p.uptake, p.division, p.nutrient);
-  std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld; %lld wakes\n",
-              static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
-              static_cast<long long>(p.dt_by_stability), static_cast<long long>(p.wakes));
+  const colony::IntegratorKind kind = sim.config().numerics.integrator;
+  if (kind == colony::IntegratorKind::Rkc2 || kind == colony::IntegratorKind::Ros2)
+    std::printf("# error-controlled steps: %lld force evaluations, %lld rkc2 stages, %lld CG iterations, %lld rejected, "
+                "%lld redone (list drift, overlap, solve); %lld wakes\n",
+                static_cast<long long>(p.force_evals), static_cast<long long>(p.stages), static_cast<long long>(p.cg_iterations),
+                static_cast<long long>(p.rejected), static_cast<long long>(p.retries), static_cast<long long>(p.wakes));
+  else
+    std::printf("# dt set by: dt_max %lld steps, max_displacement %lld, stability %lld; %lld wakes\n",
+                static_cast<long long>(p.dt_by_max), static_cast<long long>(p.dt_by_displacement),
+                static_cast<long long>(p.dt_by_stability), static_cast<long long>(p.wakes));
   for (const auto& m : mech_all)
     std::printf("# mechanics step, all %zu cells mobile: %.4g cell-steps/s (%d steps, %.0f list builds; "
                 "%.2f listed pairs and %.2f contacts per cell, overlap mean %.3f max %.3f d)\n",

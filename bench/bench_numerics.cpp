@@ -12,10 +12,8 @@
 //       bars, per method and per freezing setting
 // Each writes DIR/<name>.csv and SVG charts, and prints a markdown table.
 #include <omp.h>
-#include <sys/resource.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -27,8 +25,10 @@
 #include <vector>
 
 #include "api/run_spec.hpp"
+#include "bench/peak_memory.hpp"
 #include "engine/measurements.hpp"
 #include "engine/simulation.hpp"
+#include "engine/support.hpp"
 #include "validation/chart.hpp"
 
 namespace {
@@ -40,14 +40,8 @@ using nlohmann::json;
 using colony::validation::Chart;
 using colony::validation::Series;
 
-double wall() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-double peak_rss_mib() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return u.ru_maxrss / 1024.0;
-}
+using colony::bench::peak_rss_mib;
+double wall() { return colony::wall_seconds(); }
 
 colony::RunConfig resolve(const json& spec) { return colony::api::resolve_spec(spec).config; }
 

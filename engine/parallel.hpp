@@ -4,16 +4,13 @@
 // is deterministic for any thread count.
 #pragma once
 
-#include <cstddef>
-
-namespace colony {
-inline constexpr std::size_t kParallelMinItems = 4096;
-}
-
 #include <algorithm>
+#include <cstddef>
 #include <vector>
 
 namespace colony {
+inline constexpr std::size_t kParallelMinItems = 4096;
+
 // Sum of f(i) over i in [0, n), added in fixed blocks of 2048 and then block by block: the
 // same bits for any thread count.
 template <class F>

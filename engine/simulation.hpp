@@ -44,7 +44,6 @@ struct StepProfile {
   std::int64_t retries = 0;       // attempts redone for a list rebuild, a failed solve or an overlap
   std::int64_t stages = 0;        // rkc2: stages over accepted and rejected attempts
   std::int64_t cg_iterations = 0; // ros2
-  double last_error = 0;          // error estimate / tolerance of the last accepted step
 };
 
 class Simulation final : public Model {

@@ -183,9 +183,8 @@ Simulation::Attempt Simulation::ros2_attempt(double dt, double& err) {
   if (!set_pose(ya_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
   if (!evaluate(fa_)) return Attempt::Failed;
   // (Z + gamma dt K) k2 = f(y_n + dt k1) - 2 Z k1
+  // (Zero on frozen rows: fa_ is masked there and k1 solved to zero.)
   rhs_ = fa_ - 2.0 * z_.cwiseProduct(ka_);
-  for (std::size_t i = 0; i < fixed_.size(); ++i)
-    if (fixed_[i]) rhs_.segment<3>(3 * static_cast<Eigen::Index>(i)).setZero();
   r = conjugate_gradients(op_, rhs_, kb_, nu.cg_tolerance, nu.cg_max_iterations);
   profile_.cg_iterations += r.iterations;
   if (!r.converged) return Attempt::Failed;
@@ -251,7 +250,6 @@ bool Simulation::stiff_step(double& dt_out) {
     double err = 0;
     const Attempt a = ros ? ros2_attempt(dt, err) : rkc2_attempt(dt, err);
     if (a == Attempt::Done && err <= 1.0) {
-      profile_.last_error = err;
       const double grow = err > 0 ? 0.9 * std::pow(err, -1.0 / (order + 1.0)) : 5.0;
       next_dt_ = std::min(nu.dt_max, dt * std::clamp(grow, 0.2, 5.0));
       dt_out = dt;
