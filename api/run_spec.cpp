@@ -31,6 +31,15 @@ double num(const json& r, const char* section, const char* name) {
 // Front speed estimate from the paper's scaling argument (Eq. 9) with mu rho0 = zeta / d:
 // v ~ sqrt(E phi f(c0) d / zeta) (1 - beta)^(3/4), floored for beta >= 1. Used only to size
 // the nutrient window and the frozen region; the resolved spec records it.
+// How fast the nutrient relaxes against how fast the colony grows: it relaxes across the
+// depletion layer (the penetration depth lambda = sqrt(D / (k rho0))) in lambda^2 / D = 1 / (k rho0),
+// the colony grows in 1 / (phi f(c0)): their ratio is f(c0) / beta (c0 = 1).
+double relaxation_ratio(const json& r) {
+  const double c0 = num(r, "params", "c0"), ch = num(r, "params", "c_half");
+  return (c0 / (ch + c0)) * num(r, "params", "phi") / (num(r, "params", "k") * kRho0);
+}
+constexpr double kQuasiStaticRatio = 0.1;
+
 double speed_estimate(const json& r) {
   const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");
   const double phi = num(r, "params", "phi"), c0 = num(r, "params", "c0");
@@ -174,8 +183,24 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(derived(number("numerics", "growth_dt", "h", "Interval between growth updates (uptake, growth, division) over the mechanics steps taken meanwhile: "
                              "growth needs phi dt << 1, the contact mechanics far smaller steps.", 0.0, true, 1.0, json()),
                       "0.0005 / phi", [](const json& r) { return 0.0005 / num(r, "params", "phi"); }), kAgents2D));
-  v.push_back(only(derived(number("numerics", "nutrient_dt", "h", "Interval between implicit nutrient diffusion solves (uptake is taken every step).", 0.0, true, 1.0, json()),
+  v.push_back(only(derived(number("numerics", "nutrient_dt", "h", "Interval between nutrient solves, implicit diffusion or quasi-static (uptake is taken every growth step).", 0.0, true, 1.0, json()),
                       "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }), kAgents2D));
+  {
+    FieldDef f;
+    f.section = "numerics"; f.name = "nutrient_model"; f.type = FieldType::String;
+    f.choices = {"time_stepped", "quasi_static"};
+    f.description = "strip2d: time_stepped solves dc/dt = D lap c - k f(c) rho implicitly every nutrient_dt; quasi_static "
+                    "replaces c every nutrient_dt by the steady state in the frame of the front (moving at its measured speed), "
+                    "Newton-Krylov. Quasi-static holds when the field relaxes much faster than the colony grows, both across "
+                    "the depletion layer (derived.nutrient_relaxation_ratio = f(c0) / beta) and over the nutrient_ahead gap to "
+                    "the c0 boundary (derived.nutrient_supply_ratio = phi f(c0) nutrient_ahead^2 / D): both < 0.1. Where it "
+                    "holds it agrees with time_stepped (biomass rate within 0.2% at beta = 10, D = 1e4), but costs 8x more: the "
+                    "implicit time step is O(cells of the grid) and unconditionally stable (docs/NUMERICS.md).";
+    f.default_rule = "time_stepped: the cheaper of the two wherever both hold (measured; derived.nutrient_model_reason)";
+    f.derived_default = [](const json&) { return json("time_stepped"); };
+    f.scenes = {"strip2d"};
+    v.push_back(f);
+  }
   v.push_back(only(derived(number("numerics", "nutrient_ahead", "um", "Distance from the front's leading point to the c = c0 boundary.", 1.0, false, 1e5, json()),
                       "clamp(5 D / v_est, 10 um, 200 um), v_est the speed estimate in derived: ahead of the front c "
                       "relaxes to c0 over D / v",
@@ -345,6 +370,7 @@ RunConfig to_config(const json& r) {
   get(n, "dt", nu.dt); get(n, "dt_max", nu.dt_max); get(n, "max_displacement", nu.max_displacement);
   get(n, "stability_safety", nu.stability_safety); get(n, "skin", nu.skin);
   get(n, "growth_dt", nu.growth_dt); get(n, "grid_spacing", nu.grid_spacing); get(n, "nutrient_dt", nu.nutrient_dt);
+  if (n.contains("nutrient_model")) nu.quasi_static_nutrient = n.at("nutrient_model") == "quasi_static";
   get(n, "nutrient_ahead", nu.nutrient_ahead); get(n, "freeze_depth", nu.freeze_depth);
   get(n, "max_overlap", nu.max_overlap); get(n, "freeze", nu.freeze); get(n, "freeze_growth", nu.freeze_growth);
   get(n, "freeze_speed", nu.freeze_speed); get(n, "wake_overlap", nu.wake_overlap);
@@ -510,20 +536,39 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
       {"rho0", kRho0},
       {"penetration_depth", std::sqrt(D / (num(r, "params", "k") * kRho0))},
   };
-  {
-    // Is the nutrient quasi-static? It relaxes across the depletion layer (the penetration
-    // depth lambda = sqrt(D / (k rho0))) in lambda^2 / D = 1 / (k rho0), while the colony grows
-    // in 1 / (phi f(c0)): their ratio is f(c0) / beta. Below 0.1 a steady solve per growth
-    // step would do; the engine time-steps the field in every case (implicit, unconditionally
-    // stable, one solve per nutrient_dt), so the ratio and the choice are reported here.
-    const double c0 = num(r, "params", "c0"), ch = num(r, "params", "c_half");
-    const double ratio = (c0 / (ch + c0)) * num(r, "params", "phi") / (num(r, "params", "k") * kRho0);
+  if (scene == "strip2d" || scene == "radial2d" || scene == "vertical2d") {
+    // Is the nutrient quasi-static? It must relax faster than the colony grows across the
+    // depletion layer (relaxation_ratio) and over the gap to the c0 boundary, which diffusion
+    // crosses in nutrient_ahead^2 / D. The model used, and why.
+    const double ratio = relaxation_ratio(r);
+    const double c0 = num(r, "params", "c0");
+    const double supply = num(r, "params", "phi") * c0 / (num(r, "params", "c_half") + c0) *
+                          std::pow(num(r, "numerics", "nutrient_ahead"), 2) / num(r, "params", "D");
+    const bool fast = ratio < kQuasiStaticRatio && supply < kQuasiStaticRatio;
     r["derived"]["nutrient_relaxation_ratio"] = ratio;
-    r["derived"]["nutrient_model"] = "time_stepped";
-    r["derived"]["nutrient_model_reason"] =
-        ratio < 0.1 ? "quasi-static would hold (relaxation ratio f(c0)/beta < 0.1), but the implicit time-stepped solve is used: "
-                      "a steady solve is not implemented (docs/NUMERICS.md)"
-                    : "the nutrient relaxes no faster than the colony grows (f(c0)/beta >= 0.1): it must be time-stepped";
+    r["derived"]["nutrient_supply_ratio"] = supply;
+    std::string model = "time_stepped", why;
+    if (scene == "strip2d") {
+      model = r["numerics"]["nutrient_model"];
+      const bool asked = given.contains("numerics") && given["numerics"].contains("nutrient_model");
+      if (model == "quasi_static")
+        why = fast ? "quasi-static as asked; it holds (relaxation and supply ratios < 0.1): the steady state in the front's "
+                     "frame is solved every nutrient_dt"
+                   : "quasi-static as asked, though it does not hold (relaxation or supply ratio >= 0.1): the field lags the "
+                     "colony, expect an error (docs/NUMERICS.md measured +25% biomass rate at supply ratio 9)";
+      else if (fast)
+        why = std::string("time-stepped") + (asked ? " as asked" : "") +
+              ": quasi-static holds (relaxation and supply ratios < 0.1) and would agree, but the implicit time step is "
+              "cheaper (measured: 8.7 s against 68 s per run at the same biomass rate, docs/NUMERICS.md)";
+      else
+        why = "time-stepped: the nutrient does not relax much faster than the colony grows (relaxation or supply ratio "
+              ">= 0.1), so it must be time-stepped";
+    } else {
+      why = std::string("time-stepped: ") + (fast ? "quasi-static would hold (relaxation and supply ratios < 0.1), but " : "") +
+            "the quasi-static solve is implemented for strip2d (its front's frame) only";
+    }
+    r["derived"]["nutrient_model"] = model;
+    r["derived"]["nutrient_model_reason"] = why;
   }
   if (r["params"].contains("E")) {
     const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");

@@ -66,6 +66,9 @@ struct Numerics {
   double skin = 0.3;              // um, neighbour-list skin
   double grid_spacing = 1;        // um, nutrient grid
   double nutrient_dt = 2e-4;      // h, interval between implicit diffusion solves
+  // strip2d: the nutrient is the steady state in the front's frame (NutrientField::solve_steady),
+  // solved every nutrient_dt, instead of being time-stepped.
+  bool quasi_static_nutrient = false;
   double growth_dt = 5e-5;        // h, interval between growth (uptake, growth, division) updates
   double nutrient_ahead = 25;     // um, Dirichlet c = c0 boundary kept this far ahead of the front
   double freeze_depth = 80;       // um, strip2d: cells this far behind the front are frozen

@@ -1,6 +1,7 @@
 #include "engine/parallel.hpp"
 #include "engine/nutrient_field.hpp"
 
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -47,6 +48,16 @@ void NutrientField::init_agar(double x_lo, int nx, int ny, double spacing, doubl
 void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vector<double>& demand,
                                 std::vector<double>& granted) {
   const std::size_t n = st.size();
+  if (quasi_static_) {
+    granted.resize(n);
+    double sum = 0;  // in cell order: the same sum for any thread count
+    for (std::size_t i = 0; i < n; ++i) {
+      granted[i] = std::max(0.0, demand[i]);
+      sum += granted[i];
+    }
+    supplied_ += sum;
+    return;
+  }
   const double area = h_ * h_, inv_area = 1.0 / area;
   if (demand_.size() != c_.size()) demand_.assign(c_.size(), 0.0);
   // 1. Total demand per grid cell (serial: fixed order), remembering which cells were asked.
@@ -217,6 +228,217 @@ void NutrientField::sweep_y(double r) {
     for (int ix = 0; ix < m; ++ix) inflow += 2 * r * (c0_ - bot[ix]);
   }
   supplied_ += inflow * area;
+}
+
+namespace {
+// Dot products in a plain loop, in index order: the same sums for any thread count (and no
+// Eigen reduction, whose AVX-512 path trips GCC 12's -Wmaybe-uninitialized).
+double dot(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  double s = 0;
+  for (Eigen::Index i = 0; i < a.size(); ++i) s += a[i] * b[i];
+  return s;
+}
+
+double max_abs(const Eigen::VectorXd& a) {
+  double m = 0;
+  for (Eigen::Index i = 0; i < a.size(); ++i) m = std::max(m, std::fabs(a[i]));
+  return m;
+}
+
+struct LinearSolve {
+  int iterations = 0;
+  bool converged = false;
+};
+
+// The preconditioner: the matrix restricted to each grid column (its y couplings and its
+// diagonal, x couplings dropped), solved exactly by the Thomas algorithm. The strip's field
+// varies mostly along y, so this captures the long, slow modes an incomplete LU handles
+// poorly, at O(N) per application.
+class ColumnPreconditioner {
+ public:
+  ColumnPreconditioner(const Eigen::SparseMatrix<double, Eigen::RowMajor>& J, int nx, int ny) : nx_(nx), ny_(ny) {
+    const Eigen::Index N = J.rows();
+    lower_.assign(N, 0.0); upper_.assign(N, 0.0); inv_.assign(N, 0.0); cp_.assign(N, 0.0);
+    std::vector<double> diag(N, 0.0);
+    for (Eigen::Index k = 0; k < N; ++k)
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(J, k); it; ++it) {
+        if (it.col() == k) diag[k] = it.value();
+        else if (it.col() == k - nx && nx > 0 && k >= nx) lower_[k] = it.value();
+        else if (it.col() == k + nx) upper_[k] = it.value();
+      }
+    for (int i = 0; i < nx; ++i) {  // factor each column: inv = 1 / pivot, cp = upper / pivot
+      double prev_cp = 0;
+      for (int j = 0; j < ny; ++j) {
+        const std::size_t k = static_cast<std::size_t>(j) * nx + i;
+        const double pivot = diag[k] - (j > 0 ? lower_[k] * prev_cp : 0.0);
+        inv_[k] = 1.0 / pivot;
+        cp_[k] = upper_[k] * inv_[k];
+        prev_cp = cp_[k];
+      }
+    }
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const {
+    Eigen::VectorXd x(b.size());
+    for (int i = 0; i < nx_; ++i) {
+      for (int j = 0; j < ny_; ++j) {
+        const std::size_t k = static_cast<std::size_t>(j) * nx_ + i;
+        x[k] = (b[k] - (j > 0 ? lower_[k] * x[k - nx_] : 0.0)) * inv_[k];
+      }
+      for (int j = ny_ - 2; j >= 0; --j) {
+        const std::size_t k = static_cast<std::size_t>(j) * nx_ + i;
+        x[k] -= cp_[k] * x[k + nx_];
+      }
+    }
+    return x;
+  }
+
+ private:
+  int nx_, ny_;
+  std::vector<double> lower_, upper_, inv_, cp_;
+};
+
+// Right-preconditioned BiCGSTAB (van der Vorst 1992) for J x = -r from x = 0, to
+// |J x + r| <= rtol |r|.
+template <class Matrix, class Preconditioner>
+LinearSolve bicgstab(const Matrix& J, const Preconditioner& M, const Eigen::VectorXd& r, Eigen::VectorXd& x, double rtol,
+                     int max_iterations) {
+  LinearSolve out;
+  const Eigen::Index n = r.size();
+  x.setZero(n);
+  Eigen::VectorXd res = -r, r0 = res, p = Eigen::VectorXd::Zero(n), v = Eigen::VectorXd::Zero(n), y, z, s, t;
+  const double target = rtol * rtol * dot(r, r);
+  if (dot(r, r) == 0) { out.converged = true; return out; }
+  double rho = 1, alpha = 1, omega = 1;
+  for (int it = 1; it <= max_iterations; ++it) {
+    const double rho_new = dot(r0, res);
+    if (rho_new == 0 || omega == 0) break;
+    const double beta = (rho_new / rho) * (alpha / omega);
+    rho = rho_new;
+    p = res + beta * (p - omega * v);
+    y = M.solve(p);
+    v = J * y;
+    const double r0v = dot(r0, v);
+    if (r0v == 0) break;
+    alpha = rho / r0v;
+    s = res - alpha * v;
+    x += alpha * y;
+    out.iterations = it;
+    if (dot(s, s) <= target) { out.converged = true; break; }
+    z = M.solve(s);
+    t = J * z;
+    const double tt = dot(t, t);
+    omega = tt > 0 ? dot(t, s) / tt : 0.0;
+    x += omega * z;
+    res = s - omega * t;
+    if (dot(res, res) <= target) { out.converged = true; break; }
+  }
+  for (Eigen::Index i = 0; i < n && out.converged; ++i) out.converged = std::isfinite(x[i]);
+  return out;
+}
+}  // namespace
+
+NutrientField::SteadySolve NutrientField::solve_steady(const std::vector<Stencil>& st, const std::vector<double>& rate,
+                                                       double c_half, double speed, double tolerance) {
+  if (geometry_ != Geometry::Strip) throw std::logic_error("solve_steady on a box or agar field");
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  using Triplet = Eigen::Triplet<double>;
+  const int nx = nx_, ny = ny_;
+  const Eigen::Index N = static_cast<Eigen::Index>(nx) * ny;
+  const double D = D_, h = h_, v = std::max(0.0, speed);
+  // Face value between rows j and j + 1: alpha c_j + (1 - alpha) c_(j+1) (the flow runs to -y).
+  const double alpha = v * h <= 2 * D ? 0.5 : 0.0;
+  // The residual, per node (c um^2 / h): R = A c - b + U(c), with A the diffusion and
+  // advection of the node's finite volume (times h^2), b the c0 terms of the top face.
+  std::vector<Triplet> lin;
+  lin.reserve(static_cast<std::size_t>(5 * N));
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(N);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::Index k = static_cast<Eigen::Index>(j) * nx + i;
+      double diag = 2 * D;  // the two x faces (periodic)
+      lin.emplace_back(k, static_cast<Eigen::Index>(j) * nx + (i + nx - 1) % nx, -D);
+      lin.emplace_back(k, static_cast<Eigen::Index>(j) * nx + (i + 1) % nx, -D);
+      if (j + 1 < ny) {  // top face: diffusion, and h v c_f flowing in
+        diag += D - h * v * alpha;
+        lin.emplace_back(k, k + nx, -D - h * v * (1 - alpha));
+      } else {  // the c0 face at h / 2
+        diag += 2 * D;
+        b[k] += 2 * D * c0_ + h * v * c0_;
+      }
+      if (j > 0) {  // bottom face: diffusion, and h v c_f flowing out
+        diag += D + h * v * (1 - alpha);
+        lin.emplace_back(k, k - nx, -D + h * v * alpha);
+      } else {  // no diffusive flux; the advected nutrient leaves with the node's value
+        diag += h * v;
+      }
+      lin.emplace_back(k, k, diag);
+    }
+  SpMat A(N, N);
+  A.setFromTriplets(lin.begin(), lin.end());
+
+  Eigen::Map<Eigen::VectorXd> c(c_.data(), N);
+  const double before = total();
+  const std::size_t n = st.size();
+  std::vector<double> ci(n), fprime(n);
+  auto uptake = [&](Eigen::VectorXd& U) {  // U(c) on the nodes; c_i and f'(c_i) per cell
+    U.setZero(N);
+    for (std::size_t q = 0; q < n; ++q) {
+      if (rate[q] <= 0) continue;
+      // f(max(c, 0)): monotone in c, so the steady problem has one solution, which may dip a
+      // rounding-sized amount below zero inside an eating colony (the uptake couplings are
+      // not an M-matrix); clamping c itself in the iteration would keep Newton from it.
+      const double raw = sample(st[q]);
+      const double cq = std::max(0.0, raw);
+      ci[q] = cq;
+      fprime[q] = raw > 0 ? c_half / ((c_half + cq) * (c_half + cq)) : 0.0;
+      const double u = rate[q] * cq / (c_half + cq);
+      for (int a = 0; a < 4; ++a)
+        if (st[q].node[a] >= 0) U[st[q].node[a]] += st[q].w[a] * u;
+    }
+  };
+  SteadySolve out;
+  Eigen::VectorXd U, R, delta;
+  std::vector<Triplet> jac;
+  for (int it = 0; it < 50; ++it) {
+    uptake(U);
+    R = A * c - b + U;
+    jac = lin;
+    for (std::size_t q = 0; q < n; ++q) {
+      if (rate[q] <= 0) continue;
+      const double g = rate[q] * fprime[q];
+      for (int a = 0; a < 4; ++a) {
+        const std::int32_t ka = st[q].node[a];
+        if (ka < 0) continue;
+        for (int e = 0; e < 4; ++e)
+          if (st[q].node[e] >= 0) jac.emplace_back(ka, st[q].node[e], g * st[q].w[a] * st[q].w[e]);
+      }
+    }
+    SpMat J(N, N);
+    J.setFromTriplets(jac.begin(), jac.end());
+    const ColumnPreconditioner M(J, nx, ny);
+    const LinearSolve ls = bicgstab(J, M, R, delta, 1e-8, 2000);
+    out.linear_iterations += ls.iterations;
+    if (!ls.converged) break;
+    // Damped: the step is halved until the residual's largest entry falls (the full Newton step
+    // from above a concave uptake overshoots, and can cycle about f's kink at c = 0).
+    const double r_now = max_abs(R);
+    double step = 1.0;
+    const Eigen::VectorXd start = c;
+    for (int half = 0; half < 30; ++half, step *= 0.5) {
+      c = start + step * delta;
+      uptake(U);
+      R = A * c - b + U;
+      if (max_abs(R) < r_now || r_now == 0) break;
+    }
+    const double change = step * max_abs(delta);
+    out.newton_iterations = it + 1;
+    out.last_update = change / c0_;
+    if (out.last_update <= tolerance) { out.converged = true; break; }
+  }
+  for (Eigen::Index k = 0; k < N; ++k) c[k] = std::max(0.0, c[k]);  // those dips, ~1e-12 c0
+  supplied_ += total() - before;
+  quasi_static_ = true;
+  return out;
 }
 
 void NutrientField::move_strip(int add, int drop) {

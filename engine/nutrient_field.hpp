@@ -49,10 +49,34 @@ class NutrientField {
   // demand[i]: nutrient that cell i asks for this step (c um^2). granted[i]: what it gets. Where
   // the demand on a grid cell would exceed its content, every request on it is scaled down
   // (so c >= 0 always); the reservoir grants everything.
+  // Quasi-static fields (after solve_steady) grant every demand without touching the grid: the
+  // steady state is the one in which the boundary supplies what the cells take, continuously
+  // (taking it from the grid between solves would starve the cells of that supply).
   void take_uptake(const std::vector<Stencil>& stencils, const std::vector<double>& demand,
                    std::vector<double>& granted);
 
   void diffuse(double dt);
+
+  // Quasi-static (strip only): replaces c by the steady state, in the frame of a front moving
+  // at `speed` (um/h) along +y, of
+  //   D lap c + v dc/dy = sum_i w_i rate_i f(c_i) / h^2,   f(c) = c / (c_half + c),
+  // the field a rigidly translating front carries with it (lab frame: dc/dt = -v dc/dy). The
+  // same finite volumes as diffuse(): periodic in x, c0 at the top face; the bottom face lets
+  // the advected nutrient out (it is what move_strip drops behind the front). Advection is
+  // central while the cell Peclet number v h / D <= 2 (second order, still an M-matrix),
+  // upwind beyond. rate_i = k m_i for a cell that eats, 0 otherwise; the uptake is the same
+  // bilinear stencil that interpolates c_i. Newton with the exact Jacobian, each linear solve
+  // by BiCGSTAB preconditioned with the exact solve of each grid column, warm-started from
+  // the current field; stops when the largest update is below tolerance x c0. Whatever the solve
+  // changes in the grid is counted as supplied: the quasi-static field has no budget of its own.
+  struct SteadySolve {
+    int newton_iterations = 0;
+    int linear_iterations = 0;
+    double last_update = 0;  // largest |delta c| / c0 of the last Newton update
+    bool converged = false;
+  };
+  SteadySolve solve_steady(const std::vector<Stencil>& stencils, const std::vector<double>& rate, double c_half,
+                           double speed, double tolerance);
 
   // Strip: adds `add` rows of c0 at the top and drops `drop` rows at the bottom.
   void move_strip(int add, int drop);
@@ -87,6 +111,7 @@ class NutrientField {
   int nx_ = 0, ny_ = 0;
   double h_ = 1, x_lo_ = 0, y_lo_ = 0, c0_ = 1, D_ = 1;
   double uptake_height_ = HUGE_VAL;  // agar only
+  bool quasi_static_ = false;        // set by solve_steady
   std::vector<double> c_, demand_, reservoir_part_;
   std::vector<std::int32_t> touched_;
   double initial_ = 0, supplied_ = 0, removed_ = 0;

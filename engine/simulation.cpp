@@ -11,6 +11,10 @@ namespace colony {
 
 namespace {
 constexpr double kStabilityRateFactor = 4.0;
+// quasi-static nutrient: the front speed that sets its frame is fitted over this many 1 / phi
+// (0.05 h at phi = 10 / h); each solve stops when Newton changes c by less than this x c0.
+constexpr double kFrameWindowGrowths = 0.5;
+constexpr double kSteadyTolerance = 1e-6;
 
 struct StageTimer {
   double& acc;
@@ -227,14 +231,41 @@ void Simulation::nutrient_update() {
   StageTimer timer{profile_.nutrient};
   forces_current_ = false;  // freezing changes which cells move
   const double interval = time_ - last_nutrient_time_;
-  field_.diffuse(interval);
+  if (config_.numerics.quasi_static_nutrient) {
+    if (!steady_nutrient()) return;
+  } else {
+    field_.diffuse(interval);
+  }
   last_nutrient_time_ = time_;
   front_ = scene_->measure_front(cells_);
+  if (config_.numerics.quasi_static_nutrient)  // the frame of the next solve
+    frame_speed_ = std::max(0.0, frame_fit_.add(time_, front_.mean, kFrameWindowGrowths / config_.physics.phi));
   scene_->follow_front(field_, front_);
   pending_drops_ = scene_->freeze_behind(cells_, front_, drop_);
   if (config_.numerics.freeze) freeze_still_cells(interval);
   // Dropping renumbers cells: do it with the next list build, or force one once it pays.
   if (pending_drops_ > std::max<std::size_t>(64, cells_.size() / 20)) force_rebuild_ = true;
+}
+
+bool Simulation::steady_nutrient() {
+  const PhysicsParams& p = config_.physics;
+  const std::size_t n = cells_.size();
+  steady_stencils_.resize(n);
+  steady_rate_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool eats = !cells_.frozen[i];
+    if (eats) steady_stencils_[i] = field_.stencil(cells_.x[i], cells_.y[i]);
+    steady_rate_[i] = eats ? p.k * cells_.mass[i] : 0.0;
+  }
+  const NutrientField::SteadySolve r =
+      field_.solve_steady(steady_stencils_, steady_rate_, p.c_half, frame_speed_, kSteadyTolerance);
+  profile_.steady_newton += r.newton_iterations;
+  profile_.steady_linear += r.linear_iterations;
+  if (!r.converged)
+    return fail(format("the quasi-static nutrient solve did not converge at t = %.6g h (step %lld): the last of %d Newton "
+                       "updates changed c by %.3g c0 (numerics.nutrient_model = \"time_stepped\" always works)",
+                       time_, static_cast<long long>(steps_), r.newton_iterations, r.last_update));
+  return true;
 }
 
 void Simulation::freeze_still_cells(double interval) {
@@ -347,6 +378,8 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"retried_steps", static_cast<double>(pr.retries)},
           {"rkc_stages", static_cast<double>(pr.stages)},
           {"cg_iterations", static_cast<double>(pr.cg_iterations)},
+          {"steady_newton_iterations", static_cast<double>(pr.steady_newton)},
+          {"steady_linear_iterations", static_cast<double>(pr.steady_linear)},
           {"wakes", static_cast<double>(pr.wakes)}};
 }
 

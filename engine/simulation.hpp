@@ -44,6 +44,8 @@ struct StepProfile {
   std::int64_t retries = 0;       // attempts redone for a list rebuild, a failed solve or an overlap
   std::int64_t stages = 0;        // rkc2: stages over accepted and rejected attempts
   std::int64_t cg_iterations = 0; // ros2
+  // quasi-static nutrient: Newton iterations and linear-solver iterations over all solves
+  std::int64_t steady_newton = 0, steady_linear = 0;
 };
 
 class Simulation final : public Model {
@@ -91,6 +93,7 @@ class Simulation final : public Model {
   void rebuild_neighbours();
   Adhesion adhesion() const;
   void nutrient_update();
+  bool steady_nutrient();  // the quasi-static solve (strip2d); false when it did not converge
   double choose_dt();
   void freeze_still_cells(double interval);
   void grow(double dt);
@@ -144,6 +147,11 @@ class Simulation final : public Model {
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um
   bool force_rebuild_ = true;
   TrailingSpeed speed_;
+  // quasi-static nutrient: the front's speed over the last frame_window h sets its frame
+  TrailingSpeed frame_fit_;
+  double frame_speed_ = 0;
+  std::vector<NutrientField::Stencil> steady_stencils_;
+  std::vector<double> steady_rate_;
   std::vector<double> mother_bound_;  // trailing history for the speed fit
 };
 

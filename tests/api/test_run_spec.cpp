@@ -76,6 +76,26 @@ TEST(RunSpec, StiffIntegratorsAndTheirTolerance) {
   expect_error({{"numerics", {{"integrator", "rk4"}}}}, "numerics.integrator", "rkc2");
 }
 
+TEST(RunSpec, NutrientModelAndItsCriterion) {
+  // Defaults: neither ratio is small, the field is time-stepped, and the resolved spec says why.
+  const auto d = api::resolve_spec({{"scene", "strip2d"}});
+  EXPECT_EQ(d.resolved["numerics"]["nutrient_model"], "time_stepped");
+  EXPECT_FALSE(d.config.numerics.quasi_static_nutrient);
+  EXPECT_NEAR(d.resolved["derived"]["nutrient_relaxation_ratio"].get<double>(), (1 / 1.1) / 0.5, 1e-12);
+  EXPECT_GT(d.resolved["derived"]["nutrient_supply_ratio"].get<double>(), 1.0);
+  EXPECT_NE(d.resolved["derived"]["nutrient_model_reason"].get<std::string>().find("must be time-stepped"), std::string::npos);
+  // Where quasi-static holds the reason says so, and asking for it switches the engine over.
+  const json fast = {{"scene", "strip2d"}, {"params", {{"beta", 10}, {"D", 1e4}}}, {"numerics", {{"nutrient_ahead", 10}}}};
+  const auto f = api::resolve_spec(fast);
+  EXPECT_LT(f.resolved["derived"]["nutrient_supply_ratio"].get<double>(), 0.1);
+  EXPECT_NE(f.resolved["derived"]["nutrient_model_reason"].get<std::string>().find("quasi-static holds"), std::string::npos);
+  json asked = fast;
+  asked["numerics"]["nutrient_model"] = "quasi_static";
+  EXPECT_TRUE(api::resolve_spec(asked).config.numerics.quasi_static_nutrient);
+  expect_error({{"scene", "radial2d"}, {"numerics", {{"nutrient_model", "quasi_static"}}}}, "numerics.nutrient_model", "only for scene strip2d");
+  expect_error({{"numerics", {{"nutrient_model", "steady"}}}}, "numerics.nutrient_model", "must be one of");
+}
+
 TEST(RunSpec, WrongTypes) {
   expect_error({{"params", {{"E", "big"}}}}, "params.E", "must be a number");
   expect_error({{"seed", 1.5}}, "seed", "must be an integer");

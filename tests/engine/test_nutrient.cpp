@@ -77,6 +77,102 @@ TEST(NutrientField, MovingWindowTalliesRowsInAndOut) {
   EXPECT_NEAR(f.consumed(), 0.0, 1e-12 * t0);
 }
 
+// ---- the quasi-static solve ----
+
+// Cells on a lattice filling y < top_of_colony, each eating at `rate` x f(c).
+void colony_lattice(const NutrientField& f, double top_of_colony, double rate, std::vector<NutrientField::Stencil>& st,
+                    std::vector<double>& r) {
+  st.clear();
+  r.clear();
+  for (double y = 0.3; y < top_of_colony; y += 0.7)
+    for (double x = 0.2; x < f.nx() * f.spacing(); x += 0.9) {
+      st.push_back(f.stencil(x, y));
+      r.push_back(rate);
+    }
+}
+
+TEST(NutrientField, SteadySolveIsTheLimitOfTimeStepping) {
+  // Without advection the quasi-static field must be where the time-stepped one settles
+  // (uptake explicit, diffusion implicit: its fixed point solves the same discrete equations,
+  // up to the direction splitting's cross term dt D^2 dxx dyy c: a small dt).
+  const double D = 100, ch = 0.1;
+  NutrientField qs, ts;
+  qs.init_strip(20, 1, 0, 30, 1.0, D);
+  ts.init_strip(20, 1, 0, 30, 1.0, D);
+  std::vector<NutrientField::Stencil> st;
+  std::vector<double> rate, demand, granted;
+  colony_lattice(qs, 12, 5.0, st, rate);
+  const NutrientField::SteadySolve r = qs.solve_steady(st, rate, ch, 0.0, 1e-10);
+  ASSERT_TRUE(r.converged);
+  EXPECT_LE(r.newton_iterations, 20) << r.linear_iterations << " linear";
+  const double dt = 0.002;
+  for (int it = 0; it < 30000; ++it) {  // 60 h, ~7 diffusion times of the 30 um column
+    demand.resize(st.size());
+    for (std::size_t i = 0; i < st.size(); ++i) {
+      const double c = ts.sample(st[i]);
+      demand[i] = rate[i] * c / (ch + c) * dt;
+    }
+    ts.take_uptake(st, demand, granted);
+    ts.diffuse(dt);
+  }
+  double worst = 0, lo = 1;
+  for (std::size_t k = 0; k < qs.values().size(); ++k) {
+    worst = std::max(worst, std::fabs(qs.values()[k] - ts.values()[k]));
+    lo = std::min(lo, qs.values()[k]);
+  }
+  EXPECT_LT(lo, 0.05);  // the colony is depleted: the test is not trivially c0
+  EXPECT_LT(worst, 2e-3);
+  // Discrete conservation of the steady state: what the c0 face lets in is what the cells eat.
+  double in = 0, eaten = 0;
+  for (int ix = 0; ix < qs.nx(); ++ix) in += 2 * D * (1.0 - qs.values()[(qs.ny() - 1) * qs.nx() + ix]);
+  for (std::size_t i = 0; i < st.size(); ++i) {
+    const double c = qs.sample(st[i]);
+    eaten += rate[i] * c / (ch + c);
+  }
+  EXPECT_NEAR(in, eaten, 1e-6 * eaten);
+}
+
+TEST(NutrientField, SteadySolveInTheFrontFrameCarriesTheAdvectedProfile) {
+  // A strongly eating colony below y_a = 4 um and the c0 face at Y = 40 um. Ahead of it the
+  // front frame gives D c'' + v c' = 0: c = c0 (1 - exp(-v (y - y_a) / D)) / (1 - exp(-v (Y - y_a) / D)),
+  // linear for v = 0 and saturating sooner the faster the front.
+  const double D = 100, Y = 40;
+  for (double v : {0.0, 20.0, 150.0}) {
+    NutrientField f;
+    f.init_strip(10, 1, 0, static_cast<int>(Y), 1.0, D);
+    std::vector<NutrientField::Stencil> st;
+    std::vector<double> rate;
+    colony_lattice(f, 4, 2e4, st, rate);
+    const NutrientField::SteadySolve r = f.solve_steady(st, rate, 0.1, v, 1e-10);
+    ASSERT_TRUE(r.converged) << "v = " << v << ": " << r.newton_iterations << " Newton, " << r.linear_iterations << " linear, last " << r.last_update;
+    // The absorber's edge, from where the profile just above it extrapolates to zero.
+    auto at = [&](int row) { return f.values()[static_cast<std::size_t>(row) * f.nx()]; };
+    for (int row : {10, 20, 30}) {
+      const double y = row + 0.5, ya = 4.0;
+      const double expect = v == 0 ? (y - ya) / (Y - ya) : (1 - std::exp(-v * (y - ya) / D)) / (1 - std::exp(-v * (Y - ya) / D));
+      EXPECT_NEAR(at(row), expect, 0.03) << "v = " << v << ", row " << row;
+    }
+  }
+}
+
+TEST(NutrientField, SteadySolveWithoutCellsIsC0AndQuasiStaticUptakeIsTallied) {
+  NutrientField f;
+  f.init_strip(12, 1, 0, 15, 2.0, 50);
+  auto& c = const_cast<std::vector<double>&>(f.values());
+  for (double& v : c) v = 0.3;
+  const NutrientField::SteadySolve r = f.solve_steady({}, {}, 0.1, 80.0, 1e-10);
+  ASSERT_TRUE(r.converged);
+  for (double v : f.values()) EXPECT_NEAR(v, 2.0, 1e-9);
+  // A quasi-static field grants every demand and keeps its values: the boundary supplies it.
+  std::vector<NutrientField::Stencil> st = {f.stencil(3, 3), f.stencil(7, 9)};
+  std::vector<double> granted;
+  const double before = f.total(), consumed = f.consumed();
+  f.take_uptake(st, {0.5, 1.5}, granted);
+  EXPECT_EQ(granted, (std::vector<double>{0.5, 1.5}));
+  EXPECT_EQ(f.total(), before);
+  EXPECT_NEAR(f.consumed() - consumed, 2.0, 1e-9);
+}
+
 TEST(NutrientField, StencilWeightsSumToOneAndMatchSample) {
   NutrientField f;
   f.init_box(-5, -5, 10, 10, 1.0, 1.0, 1);

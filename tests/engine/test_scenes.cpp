@@ -43,6 +43,26 @@ TEST(Strip2D, P10HoldsWithMovingWindowAndDroppedCells) {
   expect_p10(sim);
 }
 
+TEST(Strip2D, QuasiStaticNutrientAgreesWithTimeSteppingWhereItHolds) {
+  // beta = 10 (relaxation ratio 0.09), D = 1e4 with the c0 boundary 10 um ahead (supply ratio
+  // 0.09): both nutrient models must make biomass at the same rate once the initial nutrient
+  // stock, which only the time-stepped field has, is eaten.
+  auto run = [](const char* model, double& rate) {
+    Simulation sim(config_for("strip2d", {{"params", {{"width", 20}, {"beta", 10}, {"D", 1e4}}},
+                                          {"numerics", {{"nutrient_ahead", 10}, {"nutrient_model", model}}}}));
+    ASSERT_TRUE(sim.advance_to(0.4)) << sim.message();
+    const double m = sim.biomass_total();
+    ASSERT_TRUE(sim.advance_to(0.8)) << sim.message();
+    rate = (sim.biomass_total() - m) / 0.4;
+    expect_p10(sim);
+  };
+  double qs = 0, ts = 0;
+  run("quasi_static", qs);
+  run("time_stepped", ts);
+  EXPECT_GT(qs, 0);
+  EXPECT_NEAR(qs, ts, 0.03 * ts);
+}
+
 TEST(Radial2D, BiomassMadeEqualsYieldTimesNutrientUsed) {
   Simulation sim(config_for("radial2d", {{"params", {{"beta", 2.0}}}}));
   ASSERT_TRUE(sim.advance_to(0.5)) << sim.message();
@@ -107,13 +127,16 @@ std::string run_file(const RunConfig& cfg, int threads, const std::string& name)
 }
 
 TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
-  // "scene" or "scene/integrator"
+  // "scene", "scene/integrator" or "strip2d/quasi_static" (the nutrient model)
   const std::string param = GetParam();
   const std::string scene = param.substr(0, param.find('/'));
   json patch = scene == "strip2d" ? json{{"stop", {{"time", 0.15}}}}
                                   : json{{"stop", {{"time", 1.0}, {"cells", 400}}}};
   if (scene.find("1d") != std::string::npos) patch = {{"stop", {{"time", 0.5}}}, {"params", {{"beta", 0.7}}}};
-  if (param.find('/') != std::string::npos) patch["numerics"] = {{"integrator", param.substr(param.find('/') + 1)}};
+  if (param.find('/') != std::string::npos) {
+    const std::string what = param.substr(param.find('/') + 1);
+    patch["numerics"] = what == "quasi_static" ? json{{"nutrient_model", what}} : json{{"integrator", what}};
+  }
   const auto cfg = config_for(scene, patch);
   const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
   EXPECT_EQ(test::compare_h5(a, b), "");
@@ -129,7 +152,7 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
 
 INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d", "vertical2d", "agents1d"));
 INSTANTIATE_TEST_SUITE_P(StiffMethods, Determinism,
-                         ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2"),
+                         ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2", "strip2d/quasi_static"),
                          [](const auto& info) {
                            std::string s = info.param;
                            for (char& ch : s) if (ch == '/') ch = '_';
