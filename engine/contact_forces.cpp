@@ -106,7 +106,9 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     double* __restrict gr = rotational_stiffness.data();
     double* __restrict gh = max_overlap.data();
     const std::size_t nb = list.cell_start().size() - 1;  // cells known at the build
-#pragma omp parallel for schedule(static) if (np >= kParallelMinItems)
+    // Dynamic chunks: frozen cells (few entries, with their mobile neighbours only) sit
+    // together in the build's spatial order, and static halves left one thread idle.
+#pragma omp parallel for schedule(dynamic, 256) if (np >= kParallelMinItems)
     for (std::size_t c = 0; c < n; ++c) {
       double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
       if (c < nb) {

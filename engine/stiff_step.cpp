@@ -77,7 +77,7 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y) {
   int bad = 0;
   const double* __restrict yy = Y.data();
   const std::uint8_t* __restrict fixed = fixed_.data();
-#pragma omp parallel for schedule(static) reduction(max : dmax) reduction(| : bad) if (n >= kParallelMinItems)
+#pragma omp parallel for schedule(dynamic, 512) reduction(max : dmax) reduction(| : bad) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {
     if (fixed[i]) continue;
     const double th = yy[3 * i + 2];
@@ -102,6 +102,7 @@ bool Simulation::evaluate(Eigen::VectorXd& f) {
   ++profile_.force_evals;
   const std::size_t n = cells_.size();
   f.resize(3 * static_cast<Eigen::Index>(n));
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {
     const bool fr = fixed_[i] != 0;
     f[3 * i] = fr ? 0.0 : contacts_.fx[i];
@@ -147,14 +148,26 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   if (rkc_[s].stages != s) rkc_[s] = rkc2_coefficients(s);
   const RkcCoefficients& c = rkc_[s];
   profile_.stages += s;
-  // Velocities F = Z^-1 f. ya_ = Y_(j-2), yb_ = Y_(j-1), yc_ = Y_j.
+  // Velocities F = Z^-1 f. ya_ = Y_(j-2), yb_ = Y_(j-1), yc_ = Y_j. The stage combinations
+  // are elementwise loops over threads (as Eigen expressions they ran on one thread and cost
+  // a fifth of the step on two).
+  const Eigen::Index m = f0_.size();
   const Eigen::VectorXd F0 = f0_.cwiseQuotient(z_);
-  ya_.setZero(F0.size());
+  ya_.setZero(m);
   yb_ = (c.mut[1] * dt) * F0;
+  yc_.resize(m);
   for (int j = 2; j <= s; ++j) {
     if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
     if (!evaluate(fa_)) return Attempt::Failed;
-    yc_ = c.mu[j] * yb_ + c.nu[j] * ya_ + (c.mut[j] * dt) * fa_.cwiseQuotient(z_) + (c.gt[j] * dt) * F0;
+    const double mu = c.mu[j], nuj = c.nu[j], mut = c.mut[j] * dt, gt = c.gt[j] * dt;
+    const double* __restrict a = ya_.data();
+    const double* __restrict b = yb_.data();
+    const double* __restrict fa = fa_.data();
+    const double* __restrict z = z_.data();
+    const double* __restrict f0 = F0.data();
+    double* __restrict out = yc_.data();
+#pragma omp parallel for simd schedule(static) if (m >= static_cast<Eigen::Index>(3 * kParallelMinItems))
+    for (Eigen::Index k = 0; k < m; ++k) out[k] = mu * b[k] + nuj * a[k] + mut * (fa[k] / z[k]) + gt * f0[k];
     std::swap(ya_, yb_);
     std::swap(yb_, yc_);
   }
