@@ -379,8 +379,8 @@ NutrientField::SteadySolve NutrientField::solve_steady(const std::vector<Stencil
   Eigen::Map<Eigen::VectorXd> c(c_.data(), N);
   const double before = total();
   const std::size_t n = st.size();
-  std::vector<double> ci(n), fprime(n);
-  auto uptake = [&](Eigen::VectorXd& U) {  // U(c) on the nodes; c_i and f'(c_i) per cell
+  std::vector<double> fprime(n);
+  auto uptake = [&](Eigen::VectorXd& U) {  // U(c) on the nodes, and f'(c_i) per cell
     U.setZero(N);
     for (std::size_t q = 0; q < n; ++q) {
       if (rate[q] <= 0) continue;
@@ -389,7 +389,6 @@ NutrientField::SteadySolve NutrientField::solve_steady(const std::vector<Stencil
       // not an M-matrix); clamping c itself in the iteration would keep Newton from it.
       const double raw = sample(st[q]);
       const double cq = std::max(0.0, raw);
-      ci[q] = cq;
       fprime[q] = raw > 0 ? c_half / ((c_half + cq) * (c_half + cq)) : 0.0;
       const double u = rate[q] * cq / (c_half + cq);
       for (int a = 0; a < 4; ++a)
@@ -399,9 +398,9 @@ NutrientField::SteadySolve NutrientField::solve_steady(const std::vector<Stencil
   SteadySolve out;
   Eigen::VectorXd U, R, delta;
   std::vector<Triplet> jac;
+  uptake(U);
+  R = A * c - b + U;  // then kept current by the line search
   for (int it = 0; it < 50; ++it) {
-    uptake(U);
-    R = A * c - b + U;
     jac = lin;
     for (std::size_t q = 0; q < n; ++q) {
       if (rate[q] <= 0) continue;
@@ -422,9 +421,10 @@ NutrientField::SteadySolve NutrientField::solve_steady(const std::vector<Stencil
     // Damped: the step is halved until the residual's largest entry falls (the full Newton step
     // from above a concave uptake overshoots, and can cycle about f's kink at c = 0).
     const double r_now = max_abs(R);
-    double step = 1.0;
+    double step = 2.0;
     const Eigen::VectorXd start = c;
-    for (int half = 0; half < 30; ++half, step *= 0.5) {
+    for (int half = 0; half < 30; ++half) {
+      step *= 0.5;
       c = start + step * delta;
       uptake(U);
       R = A * c - b + U;
