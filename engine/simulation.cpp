@@ -168,7 +168,7 @@ bool Simulation::mechanics_step(double& dt) {
   {
     StageTimer timer{profile_.integrate};
     dt = choose_dt();
-    const double stop = config_.stop.time;
+    const double stop = step_limit();
     if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     const std::size_t N = cells_.size();
     const double zeta = p.zeta;
@@ -322,10 +322,13 @@ void Simulation::grow(double dt) {
 }
 
 bool Simulation::advance_to(double t_end) {
-  while (time_ < t_end * (1 - 1e-14)) {
-    if (!step()) return false;
-  }
-  return true;
+  // Steps are cut to land on t_end (an adaptive step would otherwise pass it by up to a step,
+  // and a state compared "at t_end" would be the state at some later time).
+  horizon_ = t_end;
+  bool ok = true;
+  while (ok && time_ < t_end * (1 - 1e-14)) ok = step();
+  horizon_ = std::numeric_limits<double>::infinity();
+  return ok;
 }
 
 Metrics Simulation::measure() {

@@ -237,7 +237,7 @@ bool Simulation::stiff_step(double& dt_out) {
     start_forces();
   }
   if (next_dt_ <= 0) next_dt_ = nu.dt;
-  const double stop = config_.stop.time;
+  const double stop = step_limit();
   const double order = ros ? 1.0 : 2.0;  // of the error estimate's leading term, minus one
   double dt = std::min(next_dt_, nu.dt_max);
   // Rebuild first when the drift of the last step says this one would pass skin / 2: cheaper
@@ -258,13 +258,17 @@ bool Simulation::stiff_step(double& dt_out) {
     double t0 = wall_seconds(), c0 = p.contacts, n0 = p.neighbours;
     ~OwnTime() { p.integrate += (wall_seconds() - t0) - (p.contacts - c0) - (p.neighbours - n0); }
   } own{profile_};
+  double cut_from = 0;  // the proposal a step cut to land on `stop` came from
   for (int attempt = 0;; ++attempt) {
-    if (time_ < stop && time_ + dt > stop) dt = stop - time_;
+    cut_from = 0;
+    if (time_ < stop && time_ + dt > stop) { cut_from = dt; dt = stop - time_; }
     double err = 0;
     const Attempt a = ros ? ros2_attempt(dt, err) : rkc2_attempt(dt, err);
     if (a == Attempt::Done && err <= 1.0) {
       const double grow = err > 0 ? 0.9 * std::pow(err, -1.0 / (order + 1.0)) : 5.0;
       next_dt_ = std::min(nu.dt_max, dt * std::clamp(grow, 0.2, 5.0));
+      // A step cut short to land on `stop` says nothing against the proposal it was cut from.
+      if (cut_from > dt) next_dt_ = std::max(next_dt_, std::min(cut_from, nu.dt_max));
       dt_out = dt;
       forces_current_ = true;  // the last evaluation was at the accepted pose
       drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;

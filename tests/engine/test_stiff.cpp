@@ -216,6 +216,18 @@ double position_error(const Cells& a, const Cells& ref) {
   return e;
 }
 
+// RMS position error (um) against `ref` by cell id: the norm numerics.tolerance bounds.
+double rms_position_error(const Cells& a, const Cells& ref) {
+  std::map<std::int64_t, std::size_t> at;
+  for (std::size_t i = 0; i < ref.size(); ++i) at[ref.id[i]] = i;
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::size_t j = at.at(a.id[i]);
+    s += std::pow(a.x[i] - ref.x[j], 2) + std::pow(a.y[i] - ref.y[j], 2);
+  }
+  return std::sqrt(s / static_cast<double>(a.size()));
+}
+
 TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRos2IsStableAt100xAndRkc2At30xThatStep) {
   // The grown strip relaxing (no growth in the window): explicit Euler's limit found by
   // bisection; ros2 holds 100x the blow-up step, rkc2 30x. (rkc2 at 100x took 3 of 12 steps at
@@ -283,12 +295,19 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
     std::vector<double> err;
     for (double tol : {1e-2, 1e-3, 1e-4}) {
       auto sim = relax({{"integrator", m}, {"tolerance", tol}, {"dt_max", T}, {"skin", 0.3}});  // the reference's skin: same pair order
-      ASSERT_TRUE(sim->advance_to(sim->time() + T)) << m << ": " << sim->message();
+      const double t_end = sim->time() + T;
+      ASSERT_TRUE(sim->advance_to(t_end)) << m << ": " << sim->message();
+      // The last step is cut to land on t_end: without that, an adaptive step passed it by up
+      // to a step, and the "error" at tolerance 1e-4 was the colony's drift over the overshoot
+      // (0.004 um RMS, more than at 1e-3).
+      ASSERT_EQ(sim->time(), t_end) << m;
       err.push_back(position_error(sim->cells(), ref->cells()));
-      std::printf("%s tol %g: largest position error %.3g um\n", m, tol, err.back());
+      std::printf("%s tol %g: largest position error %.3g um, RMS %.3g um\n", m, tol, err.back(), rms_position_error(sim->cells(), ref->cells()));
     }
-    // The tolerance bounds the RMS local error; the largest error of one cell follows it over
-    // two decades, not necessarily within each (rkc2: 0.011, 0.013, 0.0003 um).
+    // The tolerance bounds the RMS local error; the largest error of one cell falls with it
+    // (rkc2: 1.7e-3, 2.7e-4, 7e-5 um; ros2: 0.028, 0.011, 1.7e-3 um).
+    EXPECT_LT(err[1], err[0]) << m;
+    EXPECT_LT(err[2], err[1]) << m;
     EXPECT_LT(err[2], 0.1 * err[0]) << m;
     EXPECT_LT(err[2], 2e-3) << m << ": within a few nm of the reference at tolerance 1e-4 um";
   }
