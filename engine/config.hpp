@@ -50,7 +50,7 @@ struct PhysicsParams {
   // Below this sine of the angle between two rods the contact point blends from the clamped
   // closest points towards the midpoint of their overlapping interval (engine/geometry.hpp). It
   // sets the rotational stiffness of near-parallel loaded pairs, ~ F a / angle: docs/NUMERICS.md.
-  double parallel_blend_sine = 0.01;
+  double parallel_blend_sine = 0.1;
 
   double monod(double c) const { return c / (c_half + c); }
   double l_max() const { return aspect_ratio * diameter; }

@@ -133,10 +133,13 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   }
 
   if (wall.enabled) {
+    const double inv_wall_blend = 1.0 / std::sqrt(parallel_blend_sin2);
     for (std::size_t k = 0; k < n; ++k) {
       const double a = 0.5 * len[k] - half_d;
-      // Parameter of the lowest axis point, blended to the centre for a near-horizontal rod.
-      const double s = -a * std::clamp(uy[k] * 100.0, -1.0, 1.0);
+      // Parameter of the lowest axis point, blended to the centre for a near-horizontal rod
+      // over |u_y| < the near-parallel blend's sine (a rod lying on the wall is a line contact
+      // as much as two parallel rods are).
+      const double s = -a * std::clamp(uy[k] * inv_wall_blend, -1.0, 1.0);
       const double low = y[k] + s * uy[k];
       const double gap = (low - wall.y) - half_d;
       const double pull = gap < adhesion.range && adhesion.range > 0 ? adhesion.substrate : 0.0;
@@ -148,8 +151,8 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       fy[k] += f;
       torque[k] += s * ux[k] * f;
       stiffness[k] += 1.5 * esd * sh;
-      // The lowest point flips end over |u_y| < 0.01: rotational stiffness ~ |f| a / 0.01.
-      rotational_stiffness[k] += std::fabs(uy[k]) < 0.01 ? std::fabs(f) * a * 100.0 : 0.0;
+      // The lowest point moves end to centre over |u_y| < sine: rotational stiffness ~ |f| a / sine.
+      rotational_stiffness[k] += std::fabs(uy[k]) * inv_wall_blend < 1.0 ? std::fabs(f) * a * inv_wall_blend : 0.0;
       if (keep) { wall_k[k] = 1.5 * esd * sh; wall_lever[k] = s * ux[k]; }
     }
   }

@@ -60,8 +60,8 @@ class HertzContacts {
   // the wall's k and lever (s u_x). The generalised force of pair p is F (n, lever_i) on its
   // first cell and -F (n, lever_j) on its second.
   bool keep_jacobian = false;
-  // sin^2 of the near-parallel blend angle (engine/geometry.hpp). The list is built with the
-  // default, which is conservative: a wider blend only lengthens the computed distance.
+  // sin^2 of the near-parallel blend angle (engine/geometry.hpp). The list is built on the
+  // exact distance, which no blend shortens, so it holds every pair for any blend.
   double parallel_blend_sin2 = kParallelBlendSin2;
   std::vector<double> pair_nx, pair_ny, pair_lever_i, pair_lever_j;
   std::vector<double> wall_k, wall_lever;

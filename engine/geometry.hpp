@@ -21,7 +21,12 @@ struct SegmentPair {
 };
 
 // Below this value of sin^2(angle) the parallel-midpoint blend starts (angle ~ 1e-2 rad).
-inline constexpr double kParallelBlendSin2 = 1e-4;
+inline constexpr double kParallelBlendSin2 = 1e-2;
+
+// A blend so narrow that the routine returns the exact closest points (for exactly parallel
+// axes, the midpoint of the overlap, which is one of them): the neighbour list's distance, a
+// lower bound of the blended distance for any blend.
+inline constexpr double kExactDistance = 1e-300;
 
 inline double clamp_sym(double v, double a) { return std::min(std::max(v, -a), a); }
 

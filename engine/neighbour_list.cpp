@@ -138,7 +138,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     if (dx * dx + dy * dy >= rc * rc) return;
     const double aa = 0.5 * (c.length[a] - diameter), ab = 0.5 * (c.length[b] - diameter);
     const SegmentPair sp =
-        closest_points_on_segments(dx, dy, c.ux[a], c.uy[a], aa, c.ux[b], c.uy[b], ab);
+        closest_points_on_segments(dx, dy, c.ux[a], c.uy[a], aa, c.ux[b], c.uy[b], ab, kExactDistance);
     if (sp.dx * sp.dx + sp.dy * sp.dy >= reach * reach) return;
     oi.push_back(a);
     oj.push_back(b);

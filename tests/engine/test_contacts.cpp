@@ -118,7 +118,7 @@ TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
 }
 
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
-  // Pairs in ordinary contact (0 < h < 0.3 d, axes at least 0.05 rad from parallel, where the
+  // Pairs in ordinary contact (0 < h < 0.3 d, axes outside the near-parallel blend, where the
   // closest-point pair is unique): force and torque must be -dU/dr and -dU/dtheta.
   std::mt19937_64 rng(9);
   std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi), len(1.2, 4.4), u(-2.5, 2.5);
@@ -128,7 +128,7 @@ TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
     const double t0 = ang(rng), t1 = ang(rng), l0 = len(rng), l1 = len(rng);
     c.add(u(rng), u(rng), std::cos(t0), std::sin(t0), l0, rod_area(l0, kD), 5, 0);
     c.add(0, 0, std::cos(t1), std::sin(t1), l1, rod_area(l1, kD), 5, 1);
-    if (std::pow(std::sin(t0 - t1), 2) < std::pow(std::sin(0.05), 2)) continue;
+    if (std::pow(std::sin(t0 - t1), 2) < kParallelBlendSin2) continue;  // outside the near-parallel blend
     NeighbourList nl;
     nl.build(c, 0, kD, 0.3);
     HertzContacts hc;

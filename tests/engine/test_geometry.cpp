@@ -40,6 +40,11 @@ TEST(ClosestPoints, MatchesBruteForceOnRandomPairs) {
     const double sin2 = std::pow(std::sin(ti - tj), 2);
     const double allowed = sin2 < kParallelBlendSin2 ? 2 * std::min(ai, aj) * std::sqrt(sin2) : 0.0;
     EXPECT_LE(dist(p), b + allowed + 1e-9) << trial;
+    // The neighbour list's variant is exact everywhere (a lower bound of every blend).
+    const auto x = closest_points_on_segments(dx, dy, std::cos(ti), std::sin(ti), ai, std::cos(tj), std::sin(tj), aj, kExactDistance);
+    EXPECT_GE(dist(x), b - 2e-3) << trial;
+    EXPECT_LE(dist(x), b + 1e-9) << trial;
+    EXPECT_LE(dist(x), dist(p) + 1e-12) << trial;
     EXPECT_LE(std::fabs(p.s), ai + 1e-15);
     EXPECT_LE(std::fabs(p.t), aj + 1e-15);
   }
