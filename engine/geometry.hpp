@@ -5,7 +5,8 @@
 // clamped two-pass solution (Ericson, Real-Time Collision Detection, 5.1.9) with one change:
 // for nearly parallel axes, whose closest pair is not unique, it blends continuously towards
 // the midpoint of the overlapping interval, so that the contact point (and the torque) does
-// not jump between end points as two rods pass through parallel (docs/MODEL_NOTES.md).
+// not jump between end points as two rods pass through parallel (docs/MODEL_NOTES.md). The
+// blend treats the two rods alike: swapping them swaps s and t and nothing else.
 #pragma once
 
 #include <algorithm>
@@ -42,17 +43,23 @@ inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, 
   const double e = uix * dx + uiy * dy;     // u_i . (r_i - r_j)
   const double f = ujx * dx + ujy * dy;     // u_j . (r_i - r_j)
   const double denom = 1.0 - b * b;         // sin^2(angle) >= 0
-  // General (non-parallel) stationary point of |r_i + s u_i - r_j - t u_j|^2 along s.
+  // Exact closest pair (unique unless parallel): the stationary point along s, clamped, the
+  // closest t to it, clamped, and the closest s to that.
   const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
-  // Parallel limit: midpoint of the part of i's axis that j's axis projects onto.
-  const double reach = std::fabs(b) * aj;
-  const double lo = std::max(-ai, -e - reach);
-  const double hi = std::min(ai, -e + reach);
-  const double s_par = 0.5 * (lo + hi);
+  const double t1 = clamp_sym(f + b * s_gen, aj);
+  const double s1 = clamp_sym(b * t1 - e, ai);
+  // Parallel limit: the midpoint of the overlap of the two axes, on each axis (the part of i's
+  // axis that j's projects onto, and the reverse), clamped to the facing ends when the
+  // projections do not overlap. For parallel axes the two points face each other.
+  const double reach_i = std::fabs(b) * aj, reach_j = std::fabs(b) * ai;
+  const double s_par = clamp_sym(0.5 * (std::max(-ai, -e - reach_i) + std::min(ai, -e + reach_i)), ai);
+  const double t_par = clamp_sym(0.5 * (std::max(-aj, f - reach_j) + std::min(aj, f + reach_j)), aj);
+  // The same blend on both axes, so that the pair is the same whichever rod comes first (a
+  // blend on i's parameter with t derived from it made the force depend on the list's
+  // orientation of the pair, by up to 28% on light contacts).
   const double w = std::min(denom * (1.0 / blend_sin2), 1.0);
-  double s = clamp_sym(w * s_gen + (1.0 - w) * s_par, ai);
-  const double t = clamp_sym(f + b * s, aj);
-  s = clamp_sym(b * t - e, ai);
+  const double s = w * s1 + (1.0 - w) * s_par;
+  const double t = w * t1 + (1.0 - w) * t_par;
   return {s, t, dx + s * uix - t * ujx, dy + s * uiy - t * ujy};
 }
 

@@ -79,8 +79,8 @@ TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
     ASSERT_EQ(one.stiffness[i], two.stiffness[i]) << i;
     ASSERT_EQ(one.max_overlap[i], two.max_overlap[i]) << i;
   }
-  // Reference: the listed pairs, each as the list orients it (the near-parallel blend of
-  // closest_points_on_segments depends on which rod is first), summed directly in list order.
+  // Reference: the listed pairs, each as the list orients it, summed directly in list order
+  // (the pair itself does not depend on the orientation: test_geometry.cpp).
   const std::size_t n = c.size();
   std::vector<double> fx(n, 0), fy(n, 0), tq(n, 0), k(n, 0), hm(n, 0);
   const double esd = kE * std::sqrt(kD);

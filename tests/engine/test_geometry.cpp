@@ -82,6 +82,26 @@ TEST(ClosestPoints, TouchingEndsAndZeroLength) {
   EXPECT_NEAR(dist(p), 0.7, 1e-12);
 }
 
+TEST(ClosestPoints, SymmetricUnderSwapNearParallelToo) {
+  // The contact pair must not depend on which rod the neighbour list puts first: swapping the
+  // rods swaps s and t and flips the separation. Near-parallel pairs (inside the blend) most.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-2.5, 2.5), ang(0, 2 * M_PI), tilt(-0.15, 0.15), len(0, 2);
+  int blended = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const double tj = ang(rng), ti = tj + (trial % 2 ? tilt(rng) : ang(rng)) + (trial % 4 == 1 ? M_PI : 0.0);
+    const double ai = len(rng), aj = len(rng), dx = u(rng), dy = u(rng);
+    const auto p = closest_points_on_segments(dx, dy, std::cos(ti), std::sin(ti), ai, std::cos(tj), std::sin(tj), aj);
+    const auto q = closest_points_on_segments(-dx, -dy, std::cos(tj), std::sin(tj), aj, std::cos(ti), std::sin(ti), ai);
+    blended += std::pow(std::sin(ti - tj), 2) < kParallelBlendSin2;
+    EXPECT_NEAR(q.s, p.t, 1e-12) << trial;
+    EXPECT_NEAR(q.t, p.s, 1e-12) << trial;
+    EXPECT_NEAR(q.dx, -p.dx, 1e-12) << trial;
+    EXPECT_NEAR(q.dy, -p.dy, 1e-12) << trial;
+  }
+  EXPECT_GT(blended, 1000);
+}
+
 TEST(ClosestPoints, ContinuousThroughParallel) {
   // Turning rod i through parallel: distance and contact parameters change smoothly.
   double prev_s = 0, prev_d = 0;
