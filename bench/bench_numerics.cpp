@@ -4,13 +4,14 @@
 //   bench_numerics stability [--out DIR] [--threads 2]
 //       the largest stable step of each method against E and against colony size, with the
 //       explicit estimate 2 / lambda_est beside the measured explicit blow-up
-//   bench_numerics precision [--out DIR] [--threads 2] [--blend 0.1]
+//   bench_numerics precision [--out DIR] [--threads 2] [--blend 0.01] [--growth]
 //       trajectory error against wall time on a deterministic window with a converged
 //       reference (a grown strip, division off, growth on)
-//   bench_numerics front [--out DIR] [--threads 2] [--seeds 3] [--width 60] [--time 1.2] [--blend 0.1]
+//   bench_numerics front [--out DIR] [--threads 2] [--seeds 3] [--width 60] [--time 1.2] [--blend 0.01]
 //       strip2d front speed and roughness against wall time, with their seed-to-seed error
 //       bars, per method and per freezing setting
-// Each writes DIR/<name>.csv and SVG charts, and prints a markdown table.
+// Each writes DIR/<name>.csv and SVG charts, and prints a markdown table; --blend runs the
+// study with another params.parallel_blend_sine (files suffixed _blend<value>).
 #include <omp.h>
 
 #include <algorithm>
@@ -32,6 +33,17 @@
 #include "validation/chart.hpp"
 
 namespace {
+
+std::string fmt_g(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", x);
+  return b;
+}
+
+// The contact model's default near-parallel blend (params.parallel_blend_sine): the charts
+// without a "_blend" suffix are for it.
+constexpr double kDefaultBlend = 0.1;
+
 
 using colony::Cells;
 using colony::Numerics;
@@ -216,9 +228,12 @@ double rms_position_error(const Cells& a, const Cells& ref, double period) {
   return std::sqrt(s / static_cast<double>(a.size()));
 }
 
-void precision(const std::string& out, double blend) {
-  // A strip grown for 0.4 h, then a window of 0.01 h with growth on and division off, so every
-  // method integrates the same set of cells (matched by id).
+void precision(const std::string& out, double blend, bool growth) {
+  // A strip grown for 0.4 h, then a window of 0.01 h with division off, so every method
+  // integrates the same set of cells (matched by id): the packing relaxing with growth off
+  // (the default), or with growth on (--growth), where the cells keep loading the packing and it
+  // rearranges: trajectories then part at the rearrangements, whatever the method (the two
+  // explicit references differ by ~1e-3 um at blend 0.1: docs/NUMERICS.md).
   const json params = {{"width", 60}, {"parallel_blend_sine", blend}};
   const double period = 60;
   Simulation grown(resolve({{"scene", "strip2d"}, {"seed", 3}, {"params", params},
@@ -230,7 +245,9 @@ void precision(const std::string& out, double blend) {
   std::printf("grown strip: %zu cells, explicit blow-up at %.3g h\n", grown.cells().size(), lim);
   auto run = [&](const json& numerics, double& seconds, std::int64_t& evals) {
     auto sim = std::make_unique<Simulation>(grown);
-    sim->set_numerics(numerics_for("strip2d", params, numerics));
+    Numerics n = numerics_for("strip2d", params, numerics);
+    if (!growth) n.growth_dt = n.nutrient_dt = 1e9;  // no growth update inside the window
+    sim->set_numerics(n);
     const std::int64_t e0 = sim->profile().force_evals;
     const double t0 = wall();
     if (!sim->advance_to(grown.time() + T)) throw std::runtime_error(sim->message());
@@ -249,6 +266,10 @@ void precision(const std::string& out, double blend) {
   for (double f : {0.9, 0.5, 0.25, 0.125})
     methods.push_back({"explicit_euler dt = " + std::to_string(f).substr(0, 5) + " x blow-up", "explicit_euler",
                        {{"integrator", "explicit_euler"}, {"dt", f * lim}}});
+  // The reference's step with the stiff methods' default skin: the list must not change the answer.
+  for (double skin : {0.5, 1.0, 3.0})
+    methods.push_back({"explicit_euler dt = 0.125 x blow-up, skin " + fmt_g(skin), "explicit_euler skin " + fmt_g(skin),
+                       {{"integrator", "explicit_euler"}, {"dt", 0.125 * lim}, {"skin", skin}}});
   for (double md : {0.2, 0.05, 0.0125})
     methods.push_back({"adaptive_euler max_displacement " + std::to_string(md).substr(0, 6), "adaptive_euler",
                        {{"integrator", "adaptive_euler"}, {"max_displacement", md}}});
@@ -258,7 +279,7 @@ void precision(const std::string& out, double blend) {
         methods.push_back({std::string(m) + " skin " + std::to_string(skin).substr(0, 3) + " tol " + std::to_string(tol),
                            std::string(m) + " skin " + std::to_string(skin).substr(0, 3),
                            {{"integrator", m}, {"tolerance", tol}, {"skin", skin}, {"dt_max", T}}});
-  const std::string tag = blend == 0.01 ? "" : "_blend" + std::to_string(blend).substr(0, 4);
+  const std::string tag = (blend == kDefaultBlend ? "" : "_blend" + fmt_g(blend)) + (growth ? "_growth" : "");
   std::ofstream csv(out + "/precision" + tag + ".csv");
   csv << "family,label,seconds,force_evaluations,rms_error_um\n";
   std::map<std::string, Series> curves;
@@ -280,7 +301,8 @@ void precision(const std::string& out, double blend) {
       std::printf("| %s | failed: %s | | |\n", m.label.c_str(), ex.what());
     }
   }
-  Chart c("Work-precision: grown strip (60 um), 0.01 h window, division off, parallel_blend_sine " + std::to_string(blend).substr(0, 4),
+  Chart c("Work-precision: grown strip (60 um), 0.01 h window, " + std::string(growth ? "growth on" : "relaxing (growth off)") +
+              ", division off, parallel_blend_sine " + fmt_g(blend),
           "wall time (s)",
           "RMS position error against the reference (um)", true, true);
   for (auto& [k, s] : curves) c.add(s);
@@ -325,36 +347,20 @@ FrontResult front_run(const json& numerics, std::uint64_t seed, double width, do
   return r;
 }
 
-void front(const std::string& out, int seeds, double width, double time, bool blend_study) {
-  std::vector<Method> methods = {
-      {"adaptive_euler", "adaptive_euler", {{"integrator", "adaptive_euler"}}},
-
-      {"explicit_euler dt 1e-5", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 1e-5}}},
-      {"explicit_euler dt 5e-6", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 5e-6}}},
-      {"explicit_euler dt 2.5e-6", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 2.5e-6}}},
-  };
+void front(const std::string& out, int seeds, double width, double time, double blend) {
+  std::vector<Method> methods = {{"adaptive_euler", "adaptive_euler", {{"integrator", "adaptive_euler"}}}};
+  for (double dt : {2e-5, 1e-5, 5e-6, 2.5e-6})
+    methods.push_back({"explicit_euler dt " + fmt_g(dt), "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", dt}}});
   for (double tol : {1e-1, 3e-2, 1e-2})
-    methods.push_back({"rkc2 tol " + std::to_string(tol).substr(0, 5), "rkc2",
-                       {{"integrator", "rkc2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
+    methods.push_back({"rkc2 tol " + fmt_g(tol), "rkc2", {{"integrator", "rkc2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
+  methods.push_back({"rkc2 tol 0.03 skin 0.3", "rkc2 skin 0.3", {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 0.3}, {"dt_max", 0.002}}});
   // Freezing side by side, with the default method.
-  methods.push_back({"rkc2 tol 0.030 (freeze off)", "rkc2 freeze off",
+  methods.push_back({"rkc2 tol 0.03 (freeze off)", "rkc2 freeze off",
                      {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}, {"freeze", false}}});
   for (double tol : {1e-1, 3e-2})
-    methods.push_back({"ros2 tol " + std::to_string(tol).substr(0, 5), "ros2",
-                       {{"integrator", "ros2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
-  if (blend_study) {
-    // The contact model's near-parallel blend widened to sin = 0.1 (5.7 degrees) (a model change: its own
-    // reference is adaptive_euler with the same blend).
-    methods.clear();
-    methods.push_back({"adaptive_euler (blend 0.1)", "adaptive_euler blend 0.1", {{"integrator", "adaptive_euler"}}});
-    methods.push_back({"explicit_euler dt 5e-6 (blend 0.1)", "explicit_euler blend 0.1", {{"integrator", "explicit_euler"}, {"dt", 5e-6}}});
-    for (const char* m : {"rkc2", "ros2"})
-      for (double tol : {1e-1, 1e-2})
-        methods.push_back({std::string(m) + " tol " + std::to_string(tol).substr(0, 5) + " (blend 0.1)", std::string(m) + " blend 0.1",
-                           {{"integrator", m}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
-  }
+    methods.push_back({"ros2 tol " + fmt_g(tol), "ros2", {{"integrator", "ros2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
   // Resumable: runs already in the CSV (same label and seed) are read back, not redone.
-  const std::string tag = blend_study ? "_blend0.1" : "";
+  const std::string tag = blend == kDefaultBlend ? "" : "_blend" + fmt_g(blend);
   const std::string path = out + "/front" + tag + ".csv";
   std::map<std::pair<std::string, int>, FrontResult> done;
   {
@@ -388,7 +394,7 @@ void front(const std::string& out, int seeds, double width, double time, bool bl
       if (auto it = done.find({m.label, s}); it != done.end()) {
         r = it->second;
       } else {
-        r = front_run(m.numerics, static_cast<std::uint64_t>(s), width, time, blend_study ? 0.1 : 0.01);
+        r = front_run(m.numerics, static_cast<std::uint64_t>(s), width, time, blend);
         csv << m.family << ',' << m.label << ',' << s << ',' << r.ok << ',' << r.seconds << ',' << r.steps << ','
             << r.cell_steps << ',' << r.speed << ',' << r.roughness << '\n';
         csv.flush();
@@ -438,9 +444,12 @@ int main(int argc, char** argv) {
   const std::string what = argv[1];
   std::string out = "docs/numerics";
   int threads = 2, seeds = 3;
-  double width = 60, time = 1.2, blend = 0.01;
-  for (int i = 2; i + 1 < argc; i += 2) {
+  double width = 60, time = 1.2, blend = kDefaultBlend;
+  bool growth = false;
+  for (int i = 2; i < argc; i += 2) {
     const std::string a = argv[i];
+    if (a == "--growth") { growth = true; --i; continue; }
+    if (i + 1 >= argc) { std::fprintf(stderr, "bench_numerics: %s needs a value\n", a.c_str()); return 2; }
     if (a == "--out") out = argv[i + 1];
     else if (a == "--threads") threads = std::atoi(argv[i + 1]);
     else if (a == "--seeds") seeds = std::atoi(argv[i + 1]);
@@ -453,8 +462,8 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(out);
   try {
     if (what == "stability") stability(out);
-    else if (what == "precision") precision(out, blend);
-    else if (what == "front") front(out, seeds, width, time, blend != 0.01);
+    else if (what == "precision") precision(out, blend, growth);
+    else if (what == "front") front(out, seeds, width, time, blend);
     else { std::fprintf(stderr, "bench_numerics: unknown study %s\n", what.c_str()); return 2; }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_numerics: %s\n", e.what());
