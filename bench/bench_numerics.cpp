@@ -9,7 +9,7 @@
 //       reference (a grown strip, division off, growth on)
 //   bench_numerics front [--out DIR] [--threads 2] [--seeds 3] [--width 60] [--time 1.2] [--blend 0.01]
 //       strip2d front speed and roughness against wall time, with their seed-to-seed error
-//       bars, per method and per freezing setting
+//       bars, per method and per freezing setting (--only TEXT: the methods whose label has TEXT)
 // Each writes DIR/<name>.csv and SVG charts, and prints a markdown table; --blend runs the
 // study with another params.parallel_blend_sine (files suffixed _blend<value>).
 #include <omp.h>
@@ -347,7 +347,7 @@ FrontResult front_run(const json& numerics, std::uint64_t seed, double width, do
   return r;
 }
 
-void front(const std::string& out, int seeds, double width, double time, double blend) {
+void front(const std::string& out, int seeds, double width, double time, double blend, const std::string& only) {
   std::vector<Method> methods = {{"adaptive_euler", "adaptive_euler", {{"integrator", "adaptive_euler"}}}};
   for (double dt : {2e-5, 1e-5, 5e-6, 2.5e-6})
     methods.push_back({"explicit_euler dt " + fmt_g(dt), "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", dt}}});
@@ -386,6 +386,7 @@ void front(const std::string& out, int seeds, double width, double time, double 
   std::printf("| method | wall (s) per run | steps | cell-steps/s | front speed (um/h) | roughness (um^2) |\n|---|---|---|---|---|---|\n");
   std::map<std::string, Series> vs, rs;
   for (const Method& m : methods) {
+    if (!only.empty() && m.label.find(only) == std::string::npos) continue;
     std::vector<double> v, w, sec, cs, st;
     bool ok = true;
     std::string why;
@@ -446,6 +447,7 @@ int main(int argc, char** argv) {
   int threads = 2, seeds = 3;
   double width = 60, time = 1.2, blend = kDefaultBlend;
   bool growth = false;
+  std::string only;
   for (int i = 2; i < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--growth") { growth = true; --i; continue; }
@@ -456,6 +458,7 @@ int main(int argc, char** argv) {
     else if (a == "--width") width = std::atof(argv[i + 1]);
     else if (a == "--time") time = std::atof(argv[i + 1]);
     else if (a == "--blend") blend = std::atof(argv[i + 1]);
+    else if (a == "--only") only = argv[i + 1];
     else { std::fprintf(stderr, "bench_numerics: unknown option %s\n", a.c_str()); return 2; }
   }
   omp_set_num_threads(threads);
@@ -463,7 +466,7 @@ int main(int argc, char** argv) {
   try {
     if (what == "stability") stability(out);
     else if (what == "precision") precision(out, blend, growth);
-    else if (what == "front") front(out, seeds, width, time, blend);
+    else if (what == "front") front(out, seeds, width, time, blend, only);
     else { std::fprintf(stderr, "bench_numerics: unknown study %s\n", what.c_str()); return 2; }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_numerics: %s\n", e.what());

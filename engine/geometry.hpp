@@ -57,7 +57,10 @@ inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, 
   // The same blend on both axes, so that the pair is the same whichever rod comes first (a
   // blend on i's parameter with t derived from it made the force depend on the list's
   // orientation of the pair, by up to 28% on light contacts).
-  const double w = std::min(denom * (1.0 / blend_sin2), 1.0);
+  // Clamped below too: for parallel unit axes b^2 can round to just above 1 (denom -2e-16),
+  // and with kExactDistance's 1e300 an unclamped weight threw s to 1e284 (a pair of daughters
+  // lost from the neighbour list that way interpenetrated unseen).
+  const double w = std::clamp(denom * (1.0 / blend_sin2), 0.0, 1.0);
   const double s = w * s1 + (1.0 - w) * s_par;
   const double t = w * t1 + (1.0 - w) * t_par;
   return {s, t, dx + s * uix - t * ujx, dy + s * uiy - t * ujy};

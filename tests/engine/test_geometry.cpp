@@ -102,6 +102,26 @@ TEST(ClosestPoints, SymmetricUnderSwapNearParallelToo) {
   EXPECT_GT(blended, 1000);
 }
 
+TEST(ClosestPoints, ParallelAxesWhoseCosineRoundsAboveOne) {
+  // Unit axes from cos/sin whose dot product rounds to just above 1 (two daughters on their
+  // mother's axis): sin^2 = 1 - b^2 is then -2e-16, and the pair must still come out right,
+  // for the exact distance (kExactDistance, the neighbour list's) as for the blend.
+  int found = 0;
+  for (int k = 0; k < 100000 && found < 20; ++k) {
+    const double th = 1e-3 * k, ux = std::cos(th), uy = std::sin(th);
+    if (ux * ux + uy * uy <= 1.0) continue;
+    ++found;
+    for (double blend : {kParallelBlendSin2, kExactDistance}) {
+      // Side by side 0.4 apart and shifted 0.3 along the axis; end to end with a gap of 0.2.
+      const auto p = closest_points_on_segments(0.3 * ux - 0.4 * uy, 0.3 * uy + 0.4 * ux, ux, uy, 1.0, ux, uy, 1.2, blend);
+      EXPECT_NEAR(std::hypot(p.dx, p.dy), 0.4, 1e-9) << th;
+      const auto q = closest_points_on_segments(2.4 * ux, 2.4 * uy, ux, uy, 1.0, ux, uy, 1.2, blend);
+      EXPECT_NEAR(std::hypot(q.dx, q.dy), 0.2, 1e-9) << th;
+    }
+  }
+  EXPECT_GT(found, 5);
+}
+
 TEST(ClosestPoints, ContinuousThroughParallel) {
   // Turning rod i through parallel: distance and contact parameters change smoothly.
   double prev_s = 0, prev_d = 0;
