@@ -49,7 +49,8 @@ struct PhysicsParams {
   double uptake_height = HUGE_VAL;
   // Below this sine of the angle between two rods the contact point blends from the clamped
   // closest points towards the midpoint of their overlapping interval (engine/geometry.hpp). It
-  // sets the rotational stiffness of near-parallel loaded pairs, ~ F a / angle: docs/NUMERICS.md.
+  // sets the tilt stiffness of near-parallel loaded pairs, ~ F (a_i + a_j) / sine: 0.1 since
+  // 2026-12-13 (0.01 before), docs/MODEL_NOTES.md.
   double parallel_blend_sine = 0.1;
 
   double monod(double c) const { return c / (c_half + c); }

@@ -21,7 +21,8 @@ struct SegmentPair {
   double dy;  // p_i - p_j, y (um)
 };
 
-// Below this value of sin^2(angle) the parallel-midpoint blend starts (angle ~ 1e-2 rad).
+// Below this value of sin^2(angle) the parallel-midpoint blend starts (angle ~ 0.1 rad; the
+// default of params.parallel_blend_sine, docs/MODEL_NOTES.md says why).
 inline constexpr double kParallelBlendSin2 = 1e-2;
 
 // A blend so narrow that the routine returns the exact closest points (for exactly parallel

@@ -126,8 +126,11 @@ double Simulation::choose_dt() {
 
 bool Simulation::step() {
   double dt = 0;
+  const double limit = step_limit();
   if (!mechanics_step(dt)) return false;
-  time_ += dt;
+  // A step cut to land on the limit lands on it exactly (time_ + (limit - time_) can miss it by
+  // an ulp when time_ < limit / 2).
+  time_ = std::fabs(time_ + dt - limit) <= 4 * std::numeric_limits<double>::epsilon() * limit ? limit : time_ + dt;
   last_dt_ = dt;
   ++steps_;
 

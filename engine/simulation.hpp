@@ -145,9 +145,10 @@ class Simulation final : public Model {
   std::int64_t steps_ = 0;
   double time_ = 0, last_dt_ = 0, last_nutrient_time_ = 0, last_growth_time_ = 0;
   // The time no step may cross: stop.time, or advance_to's target while it runs (so that the
-  // state it returns is the state at that time, for every integrator).
+  // mechanics state it returns is the one at that time, for every integrator; growth and the
+  // nutrient keep their own clocks).
   double horizon_ = std::numeric_limits<double>::infinity();
-  double step_limit() const { return std::min(config_.stop.time, horizon_); }
+  double step_limit() const { return time_ < config_.stop.time ? std::min(config_.stop.time, horizon_) : horizon_; }
   double biomass_initial_ = 0, dropped_biomass_ = 0, nutrient_taken_ = 0;
   double growth_rate_sum_ = 0;
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um

@@ -258,17 +258,18 @@ bool Simulation::stiff_step(double& dt_out) {
     double t0 = wall_seconds(), c0 = p.contacts, n0 = p.neighbours;
     ~OwnTime() { p.integrate += (wall_seconds() - t0) - (p.contacts - c0) - (p.neighbours - n0); }
   } own{profile_};
-  double cut_from = 0;  // the proposal a step cut to land on `stop` came from
+  // The proposal this step starts from; kept for the next step if the step is only cut to land
+  // on `stop` (a list retry keeps it too), dropped once an attempt is rejected or fails.
+  double proposal = dt;
   for (int attempt = 0;; ++attempt) {
-    cut_from = 0;
-    if (time_ < stop && time_ + dt > stop) { cut_from = dt; dt = stop - time_; }
+    if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     double err = 0;
     const Attempt a = ros ? ros2_attempt(dt, err) : rkc2_attempt(dt, err);
     if (a == Attempt::Done && err <= 1.0) {
       const double grow = err > 0 ? 0.9 * std::pow(err, -1.0 / (order + 1.0)) : 5.0;
       next_dt_ = std::min(nu.dt_max, dt * std::clamp(grow, 0.2, 5.0));
       // A step cut short to land on `stop` says nothing against the proposal it was cut from.
-      if (cut_from > dt) next_dt_ = std::max(next_dt_, std::min(cut_from, nu.dt_max));
+      if (proposal > dt) next_dt_ = std::max(next_dt_, std::min(proposal, nu.dt_max));
       dt_out = dt;
       forces_current_ = true;  // the last evaluation was at the accepted pose
       drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;
@@ -290,6 +291,7 @@ bool Simulation::stiff_step(double& dt_out) {
       last_reason = "a stage drifted past half the neighbour-list skin";
       continue;
     }
+    proposal = 0;
     if (a == Attempt::Done) {
       ++profile_.rejected;
       dt *= std::clamp(0.9 * std::pow(err, -1.0 / (order + 1.0)), 0.2, 0.9);

@@ -35,7 +35,7 @@ TEST(ClosestPoints, MatchesBruteForceOnRandomPairs) {
     const double b = brute_distance(dx, dy, std::cos(ti), std::sin(ti), ai, std::cos(tj), std::sin(tj), aj);
     // Never below the true minimum (brute force samples s finely, so it may sit a hair above).
     EXPECT_GE(dist(p), b - 2e-3) << trial;
-    // Exact outside the parallel blend; inside it (sin^2 < 1e-4) the contact is moved towards
+    // Exact outside the parallel blend; inside it (sin^2 < kParallelBlendSin2) the contact is moved towards
     // the middle of the overlap, which costs at most the overlap length times sin(angle).
     const double sin2 = std::pow(std::sin(ti - tj), 2);
     const double allowed = sin2 < kParallelBlendSin2 ? 2 * std::min(ai, aj) * std::sqrt(sin2) : 0.0;
@@ -123,20 +123,26 @@ TEST(ClosestPoints, ParallelAxesWhoseCosineRoundsAboveOne) {
 }
 
 TEST(ClosestPoints, ContinuousThroughParallel) {
-  // Turning rod i through parallel: distance and contact parameters change smoothly.
-  double prev_s = 0, prev_d = 0;
+  // Turning rod i through parallel and out of the blend on both sides (|angle| < 0.1): the
+  // distance and the contact parameters change smoothly, while the exact closest pair jumps
+  // from one end to the other at parallel (that is what the blend is for).
+  double prev_s = 0, prev_d = 0, prev_exact = 0, exact_jump = 0;
   bool first = true;
-  for (int k = -200; k <= 200; ++k) {
-    const double th = k * 1e-5;
+  for (int k = -2000; k <= 2000; ++k) {
+    const double th = k * 1e-4;
     const auto p = closest_points_on_segments(0.7, 0.9, std::cos(th), std::sin(th), 1.2, 1, 0, 1);
     if (!first) {
       EXPECT_LT(std::fabs(p.s - prev_s), 0.02) << th;
-      EXPECT_LT(std::fabs(dist(p) - prev_d), 1e-4) << th;
+      EXPECT_LT(std::fabs(dist(p) - prev_d), 5e-4) << th;
     }
+    const auto x = closest_points_on_segments(0.7, 0.9, std::cos(th), std::sin(th), 1.2, 1, 0, 1, kExactDistance);
+    if (!first) exact_jump = std::max(exact_jump, std::fabs(x.s - prev_exact));
+    prev_exact = x.s;
     prev_s = p.s;
     prev_d = dist(p);
     first = false;
   }
+  EXPECT_GT(exact_jump, 0.5);  // one jump across the overlap (0.75 um here), against < 0.02 per step blended
 }
 
 }  // namespace
