@@ -6,7 +6,7 @@
 //       explicit estimate 2 / lambda_est beside the measured explicit blow-up
 //   bench_numerics precision [--out DIR] [--threads 2] [--blend 0.01] [--growth]
 //       trajectory error against wall time on a deterministic window with a converged
-//       reference (a grown strip, division off, growth on)
+//       reference (a grown strip relaxing, division off; --growth: growth on)
 //   bench_numerics front [--out DIR] [--threads 2] [--seeds 3] [--width 60] [--time 1.2] [--blend 0.01]
 //       strip2d front speed and roughness against wall time, with their seed-to-seed error
 //       bars, per method and per freezing setting (--only TEXT: the methods whose label has TEXT)
@@ -43,7 +43,6 @@ std::string fmt_g(double x) {
 // The contact model's default near-parallel blend (params.parallel_blend_sine): the charts
 // without a "_blend" suffix are for it.
 constexpr double kDefaultBlend = 0.1;
-
 
 using colony::Cells;
 using colony::Numerics;
@@ -231,9 +230,9 @@ double rms_position_error(const Cells& a, const Cells& ref, double period) {
 void precision(const std::string& out, double blend, bool growth) {
   // A strip grown for 0.4 h, then a window of 0.01 h with division off, so every method
   // integrates the same set of cells (matched by id): the packing relaxing with growth off
-  // (the default), or with growth on (--growth), where the cells keep loading the packing and it
-  // rearranges: trajectories then part at the rearrangements, whatever the method (the two
-  // explicit references differ by ~1e-3 um at blend 0.1: docs/NUMERICS.md).
+  // (the default), or with growth on (--growth), where growth is applied between mechanics
+  // steps, so a method with longer steps applies it later: the stiff methods' error then stops
+  // at that splitting error (~1e-3 um, docs/NUMERICS.md).
   const json params = {{"width", 60}, {"parallel_blend_sine", blend}};
   const double period = 60;
   Simulation grown(resolve({{"scene", "strip2d"}, {"seed", 3}, {"params", params},

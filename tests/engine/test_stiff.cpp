@@ -204,29 +204,26 @@ double explicit_safe_step() {
   return 2 / lmax;
 }
 
-// Largest position error (um) against `ref` by cell id.
-double position_error(const Cells& a, const Cells& ref) {
+// Position error (um) against `ref` by cell id: the largest, and the RMS (the norm
+// numerics.tolerance bounds).
+struct PositionError {
+  double max = 0, rms = 0;
+};
+PositionError position_errors(const Cells& a, const Cells& ref) {
   std::map<std::int64_t, std::size_t> at;
   for (std::size_t i = 0; i < ref.size(); ++i) at[ref.id[i]] = i;
-  double e = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    const std::size_t j = at.at(a.id[i]);
-    e = std::max(e, std::hypot(a.x[i] - ref.x[j], a.y[i] - ref.y[j]));
-  }
-  return e;
-}
-
-// RMS position error (um) against `ref` by cell id: the norm numerics.tolerance bounds.
-double rms_position_error(const Cells& a, const Cells& ref) {
-  std::map<std::int64_t, std::size_t> at;
-  for (std::size_t i = 0; i < ref.size(); ++i) at[ref.id[i]] = i;
+  PositionError e;
   double s = 0;
   for (std::size_t i = 0; i < a.size(); ++i) {
     const std::size_t j = at.at(a.id[i]);
-    s += std::pow(a.x[i] - ref.x[j], 2) + std::pow(a.y[i] - ref.y[j], 2);
+    const double d = std::hypot(a.x[i] - ref.x[j], a.y[i] - ref.y[j]);
+    e.max = std::max(e.max, d);
+    s += d * d;
   }
-  return std::sqrt(s / static_cast<double>(a.size()));
+  e.rms = std::sqrt(s / static_cast<double>(a.size()));
+  return e;
 }
+double position_error(const Cells& a, const Cells& ref) { return position_errors(a, ref).max; }
 
 TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRos2IsStableAt100xAndRkc2At30xThatStep) {
   // The grown strip relaxing (no growth in the window): explicit Euler's limit found by
@@ -301,8 +298,9 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
       // to a step, and the "error" at tolerance 1e-4 was the colony's drift over the overshoot
       // (0.004 um RMS, more than at 1e-3).
       ASSERT_EQ(sim->time(), t_end) << m;
-      err.push_back(position_error(sim->cells(), ref->cells()));
-      std::printf("%s tol %g: largest position error %.3g um, RMS %.3g um\n", m, tol, err.back(), rms_position_error(sim->cells(), ref->cells()));
+      const PositionError e = position_errors(sim->cells(), ref->cells());
+      err.push_back(e.max);
+      std::printf("%s tol %g: largest position error %.3g um, RMS %.3g um\n", m, tol, e.max, e.rms);
     }
     // The tolerance bounds the RMS local error; the largest error of one cell falls with it
     // (rkc2: 2.1e-3, 2.7e-4, 1.3e-4 um). ros2's estimate is first order and filtered through
