@@ -108,14 +108,17 @@ double explicit_limit(const Simulation& grown, double guess) {
   return hi;
 }
 
-// A stiff method held at a fixed dt (error test off, a skin that keeps the list valid):
-// every one of `steps` steps taken at full size, no failure, the overlap relaxing.
+// A stiff method held at a fixed dt (error test off): every one of `steps` steps taken at full
+// size, no failure, the overlap relaxing. The skin, 20 um, keeps the list valid: rkc2's inner
+// stages wander further than its end points, and with a 5 um skin a stage passed 2.5 um at
+// E >= 1e7 and 100x the explicit blow-up, so the step was halved. That is a list-cost limit,
+// not the method's stability, which is what this map is about.
 bool stiff_holds(const Simulation& grown, const std::string& method, double dt, int steps = 5) {
   Numerics n = grown.config().numerics;
   n.integrator = method == "rkc2" ? colony::IntegratorKind::Rkc2 : colony::IntegratorKind::Ros2;
   n.dt = n.dt_max = dt;
   n.tolerance = 1e9;
-  n.skin = 5.0;
+  n.skin = 20.0;
   n.cg_max_iterations = 20000;
   n.max_stages = 5000;
   auto sim = relaxing(grown, n);
@@ -180,7 +183,7 @@ void stability(const std::string& out) {
     rows.push_back(r);
   };
   std::printf("| sweep | E (Pa) | cells | 2/lambda_est (h) | explicit blow-up (h) | rkc2 held (h) | ros2 held (h) |\n|---|---|---|---|---|---|---|\n");
-  for (double E : {1e5, 1e6, 4e6, 1e7, 3e7}) measure("E", E, 1000);
+  for (double E : {1e5, 1e6, 4e6, 1e7, 3e7, 1e8}) measure("E", E, 1000);
   for (std::size_t N : {100, 300, 1000, 3000}) measure("size", 4e6, N);
 
   std::ofstream csv(out + "/stability.csv");

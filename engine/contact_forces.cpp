@@ -24,13 +24,14 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   rotational_stiffness.resize(n);
   const bool keep = keep_jacobian;
   if (keep) {
-    pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np);
+    pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np); pair_gap.resize(np);
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
   }
   double* __restrict jnx = keep ? pair_nx.data() : nullptr;
   double* __restrict jny = keep ? pair_ny.data() : nullptr;
   double* __restrict jli = keep ? pair_lever_i.data() : nullptr;
   double* __restrict jlj = keep ? pair_lever_j.data() : nullptr;
+  double* __restrict jgap = keep ? pair_gap.data() : nullptr;
 
   const std::uint32_t* __restrict pi = list.first().data();
   const std::uint32_t* __restrict pj = list.second().data();
@@ -90,6 +91,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       jnx[p] = nx; jny[p] = ny;
       jli[p] = sp.s * (ux[i] * ny - uy[i] * nx);
       jlj[p] = sp.t * (ux[j] * ny - uy[j] * nx);
+      jgap[p] = dist - diameter;
     }
     hmax = std::max(hmax, h * inv_d);
   }

@@ -58,12 +58,13 @@ class HertzContacts {
   // (engine/stiff.hpp): per pair the unit normal n (from second to first), the lever arms
   // lever_i = s (u_i x n) and lever_j = t (u_j x n), and k = dF/dh (pair_stiffness()); per cell
   // the wall's k and lever (s u_x). The generalised force of pair p is F (n, lever_i) on its
-  // first cell and -F (n, lever_j) on its second.
+  // first cell and -F (n, lever_j) on its second. Also per pair the gap, distance - diameter
+  // (um, < 0 when touching).
   bool keep_jacobian = false;
   // sin^2 of the near-parallel blend angle (engine/geometry.hpp). The list is built on the
   // exact distance, which no blend shortens, so it holds every pair for any blend.
   double parallel_blend_sin2 = kParallelBlendSin2;
-  std::vector<double> pair_nx, pair_ny, pair_lever_i, pair_lever_j;
+  std::vector<double> pair_nx, pair_ny, pair_lever_i, pair_lever_j, pair_gap;
   std::vector<double> wall_k, wall_lever;
   const std::vector<double>& pair_stiffness() const { return pk_; }
 

@@ -6,6 +6,15 @@
 
 namespace colony {
 
+namespace {
+// ContactOperator: a pair gets the stiffness floor when its gap is below the reach plus this
+// many times what the start velocities close over the step. The start velocities are explicit
+// Euler's; the step's own are smaller wherever K is stiff, so 2 should be ample, but 2 held
+// only 3x the explicit blow-up on 1000-cell colonies (a stage overlap reached 1.0 d: pairs
+// just outside the floor closing within the step) where 10 held 300-1000x (docs/NUMERICS.md).
+constexpr double kAnticipation = 10.0;
+}  // namespace
+
 RkcCoefficients rkc2_coefficients(int s) {
   // Sommeijer, Shampine & Verwer (1998), J. Comput. Appl. Math. 88, 315, Eqs. (2.4)-(2.8):
   // damping eps = 2/13, w0 = 1 + eps/s^2, w1 = T_s'(w0)/T_s''(w0), b_j = T_j''/T_j'^2 (j >= 2),
@@ -48,12 +57,13 @@ int rkc2_stages(double dt_rho) {
 }
 
 void ContactOperator::capture(const Cells& cells, const NeighbourList& list,
-                              const HertzContacts& contacts, double zeta, double k_floor) {
+                              const HertzContacts& contacts, double zeta, double k_floor, double floor_reach) {
   list_ = &list;
   contacts_ = &contacts;
   frozen_ = cells.frozen;
-  k_ = contacts.pair_stiffness();
-  for (double& k : k_) k = std::max(k, k_floor);
+  k_floor_ = k_floor;
+  floor_reach_ = floor_reach;
+  k0_ = contacts.pair_stiffness();
   const std::size_t n = cells.size();
   z_.resize(3 * static_cast<Eigen::Index>(n));
   for (std::size_t i = 0; i < n; ++i) {
@@ -61,16 +71,43 @@ void ContactOperator::capture(const Cells& cells, const NeighbourList& list,
     z_[3 * i] = z_[3 * i + 1] = zeta * l;
     z_[3 * i + 2] = zeta * l * l * l / 12.0;
   }
+  // Per pair: the gap, and how fast the start velocities v = Z^-1 f close it.
+  const std::size_t np = list.pairs();
+  gap_.assign(contacts.pair_gap.begin(), contacts.pair_gap.begin() + static_cast<std::ptrdiff_t>(np));
+  closing_.resize(np);
+  const std::uint32_t* __restrict pi = list.first().data();
+  const std::uint32_t* __restrict pj = list.second().data();
+  auto vel = [&](std::size_t i, int k) {
+    if (frozen_[i]) return 0.0;
+    const double f = k == 0 ? contacts.fx[i] : k == 1 ? contacts.fy[i] : contacts.torque[i];
+    return f / z_[3 * static_cast<Eigen::Index>(i) + k];
+  };
+  for (std::size_t p = 0; p < np; ++p) {
+    const std::size_t i = pi[p], j = pj[p];
+    const double rate = contacts.pair_nx[p] * (vel(i, 0) - vel(j, 0)) + contacts.pair_ny[p] * (vel(i, 1) - vel(j, 1)) +
+                        contacts.pair_lever_i[p] * vel(i, 2) - contacts.pair_lever_j[p] * vel(j, 2);
+    closing_[p] = std::max(0.0, -rate);
+  }
+}
+
+void ContactOperator::set_scale(double c, double dt) {
+  c_ = c;
+  const std::size_t np = k0_.size();
+  k_.resize(np);
+  for (std::size_t p = 0; p < np; ++p)
+    k_[p] = gap_[p] < floor_reach_ + kAnticipation * dt * closing_[p] ? std::max(k0_[p], k_floor_) : k0_[p];
   // Diagonal blocks of K: sum_p k_p g_i g_i^T over i's pairs (and the wall).
+  const std::size_t n = frozen_.size();
+  const HertzContacts& contacts = *contacts_;
   kblk_.assign(6 * n, 0.0);
-  const auto& pi = list.first();
-  const auto& pj = list.second();
+  const auto& pi = list_->first();
+  const auto& pj = list_->second();
   auto add = [&](std::size_t i, double kk, double nx, double ny, double lv) {
     double* b = &kblk_[6 * i];
     b[0] += kk * nx * nx; b[1] += kk * nx * ny; b[2] += kk * nx * lv;
     b[3] += kk * ny * ny; b[4] += kk * ny * lv; b[5] += kk * lv * lv;
   };
-  for (std::size_t p = 0; p < list.pairs(); ++p) {
+  for (std::size_t p = 0; p < np; ++p) {
     const double kk = k_[p];
     if (kk == 0) continue;
     add(pi[p], kk, contacts.pair_nx[p], contacts.pair_ny[p], contacts.pair_lever_i[p]);
@@ -78,11 +115,6 @@ void ContactOperator::capture(const Cells& cells, const NeighbourList& list,
   }
   for (std::size_t i = 0; i < contacts.wall_k.size(); ++i)
     if (contacts.wall_k[i] > 0) add(i, contacts.wall_k[i], 0.0, 1.0, contacts.wall_lever[i]);
-}
-
-void ContactOperator::set_scale(double c) {
-  c_ = c;
-  const std::size_t n = frozen_.size();
   binv_.assign(6 * n, 0.0);
 #pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {

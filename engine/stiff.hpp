@@ -47,13 +47,21 @@ int rkc2_stages(double dt_rho);
 // `contacts` in place, so compute() must run with keep_jacobian off while the operator is used.
 class ContactOperator {
  public:
-  // k_floor: the least stiffness given to every listed pair, touching or not (Pa um). A
+  // k_floor: the least stiffness given to a listed pair that is near contact (Pa um). A
   // linearly implicit step sees only the contacts in K: with k = 0 for a pair that is about to
-  // touch, a pushed cell moves into its neighbour unresisted within the step. The W-method stays
-  // second order for any K; a floor only makes it more damped where pairs are near.
+  // touch, a pushed cell moves into its neighbour unresisted within the step. A pair is near when
+  // its gap is below floor_reach plus ten times the distance it closes over the step at the start
+  // velocities Z^-1 f (set_scale's dt): what the step could bring into contact, and nothing
+  // else, so that K, and the result, do not depend on the list's skin (while that reach is
+  // inside the skin). (A floor on every
+  // listed pair made ros2's answer depend on the skin and over-damped it: docs/NUMERICS.md.)
+  // The W-method stays second order for any K; a floor only makes it more damped where pairs
+  // are near.
   void capture(const Cells& cells, const NeighbourList& list, const HertzContacts& contacts, double zeta,
-               double k_floor = 0);
-  void set_scale(double c);  // c = gamma dt; builds the block-Jacobi preconditioner
+               double k_floor = 0, double floor_reach = 0);
+  // c = gamma dt; dt for the near-contact test; builds K's diagonal blocks and the block-Jacobi
+  // preconditioner.
+  void set_scale(double c, double dt = 0);
   void apply(const Eigen::VectorXd& v, Eigen::VectorXd& out);
   void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
   const Eigen::VectorXd& friction() const { return z_; }  // Z, 3 n
@@ -66,7 +74,11 @@ class ContactOperator {
   Eigen::VectorXd z_;          // friction diagonal
   std::vector<double> kblk_;   // per cell, sum_p k_p g_i g_i^T (6 entries, symmetric)
   std::vector<double> binv_;   // per cell, the inverse of Z_i + c kblk_i
-  std::vector<double> k_;      // per pair dF/dh at capture
+  std::vector<double> k0_;     // per pair dF/dh at capture
+  std::vector<double> gap_;    // per pair gap at capture (um)
+  std::vector<double> closing_;  // per pair closing speed at the start velocities (um/h, >= 0)
+  std::vector<double> k_;      // per pair stiffness used: k0_, or the floor for a near pair
+  double k_floor_ = 0, floor_reach_ = 0;
   std::vector<double> w_;      // per pair scratch
 };
 

@@ -25,6 +25,7 @@ constexpr double kStabilityRateFactor = 4.0;  // as in Simulation::choose_dt
 constexpr double kGamma = 1.0 + 0.70710678118654752440;  // ros2
 constexpr double kMinDt = 1e-12;                             // h
 constexpr double kNearContactOverlap = 0.01;                 // ros2: h/d of the stiffness floor
+constexpr double kFloorReach = 0.1;  // ros2: gap / d within which a pair gets the floor (plus what the step closes)
 constexpr double kFilterTolerance = 1e-2;                    // ros2: CG residual of the error filter
 
 struct Timer {
@@ -42,7 +43,7 @@ void Simulation::save_start() {
     const PhysicsParams& p = config_.physics;
     // A floor at the stiffness of a contact at overlap kNearContactOverlap d (stiff.hpp).
     const double k_floor = 1.5 * p.E * std::sqrt(p.diameter) * std::sqrt(kNearContactOverlap * p.diameter);
-    op_.capture(cells_, list_, contacts_, p.zeta, k_floor);
+    op_.capture(cells_, list_, contacts_, p.zeta, k_floor, kFloorReach * p.diameter);
   }
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
   f0_.resize(m); z_.resize(m);
@@ -182,7 +183,7 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
 Simulation::Attempt Simulation::ros2_attempt(double dt, double& err) {
   const Numerics& nu = config_.numerics;
   const double c = kGamma * dt;
-  op_.set_scale(c);
+  op_.set_scale(c, dt);
   contacts_.keep_jacobian = false;  // the operator reads the start normals in place
   struct Restore {
     HertzContacts& h;

@@ -209,27 +209,32 @@ double explicit_safe_step() {
 struct PositionError {
   double max = 0, rms = 0;
 };
-PositionError position_errors(const Cells& a, const Cells& ref) {
+PositionError position_errors(const Simulation& sa, const Simulation& sref) {
+  const Cells& a = sa.cells();
+  const Cells& ref = sref.cells();
+  const double period_x = sref.scene().period_x();  // a cell that crossed the seam is not off by W
   std::map<std::int64_t, std::size_t> at;
   for (std::size_t i = 0; i < ref.size(); ++i) at[ref.id[i]] = i;
   PositionError e;
   double s = 0;
   for (std::size_t i = 0; i < a.size(); ++i) {
     const std::size_t j = at.at(a.id[i]);
-    const double d = std::hypot(a.x[i] - ref.x[j], a.y[i] - ref.y[j]);
+    double dx = a.x[i] - ref.x[j];
+    if (period_x > 0) dx -= period_x * std::nearbyint(dx / period_x);
+    const double d = std::hypot(dx, a.y[i] - ref.y[j]);
     e.max = std::max(e.max, d);
     s += d * d;
   }
   e.rms = std::sqrt(s / static_cast<double>(a.size()));
   return e;
 }
-double position_error(const Cells& a, const Cells& ref) { return position_errors(a, ref).max; }
+double position_error(const Simulation& a, const Simulation& ref) { return position_errors(a, ref).max; }
 
-TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRos2IsStableAt100xAndRkc2At30xThatStep) {
+TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRkc2AndRos2AreStableAt100xThatStep) {
   // The grown strip relaxing (no growth in the window): explicit Euler's limit found by
-  // bisection; ros2 holds 100x the blow-up step, rkc2 30x. (rkc2 at 100x took 3 of 12 steps at
-  // full size and threw a cell 30 um: the stage count comes from the start's stiffness, and a
-  // packing that rearranges within a step leaves that estimate; docs/NUMERICS.md.)
+  // bisection; rkc2 and ros2 each hold 100x the blow-up step. (With a 5 um skin rkc2 at 100x
+  // took 3 of 12 steps at full size: its inner stages passed half the skin, so the list was
+  // rebuilt and the step halved. That is list cost, not stability; hence the 20 um skin.)
   const double safe = explicit_safe_step();
   // The explicit limit, by bisection on dt: unstable = the run ends Unstable within 400 steps.
   auto blows_up = [&](double dt) {
@@ -250,13 +255,15 @@ TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRos2IsStableAt100xAndRkc2At30xThat
   const double t0 = ref->time();
   ASSERT_TRUE(ref->advance_to(t0 + T)) << ref->message();
   // The error test off (a tolerance the run spec would not take) so that every step is the
-  // full 100x step; a skin that keeps the list valid over it. Stability is tested here; what
+  // full 100x step; a skin that keeps the list valid over it (set below). Stability is tested here; what
   // such a step costs in accuracy is docs/NUMERICS.md's work-precision chart.
-  for (const auto& [m, factor] : std::vector<std::pair<const char*, double>>{{"rkc2", 30}, {"ros2", 100}}) {
+  const double factor = 100;
+  for (const char* m : {"rkc2", "ros2"}) {
     const double big = factor * bad;
     auto sim = relax({{"integrator", m}, {"dt", big}, {"dt_max", big}, {"skin", 5.0}, {"cg_max_iterations", 5000}});
     Numerics n = sim->config().numerics;
     n.tolerance = 1e9;
+    n.skin = 20.0;  // past the run spec's bound (5 um), as the tolerance is
     sim->set_numerics(n);
     double dt = 0;
     ASSERT_TRUE(sim->mechanics_step(dt));  // the start: overlaps before any step
@@ -271,10 +278,29 @@ TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRos2IsStableAt100xAndRkc2At30xThat
     EXPECT_GE(full, sim->steps() - steps0 - 1) << m << ": every step but the last was the full 100x step";
     for (double x : sim->cells().x) ASSERT_TRUE(std::isfinite(x));
     EXPECT_LT(sim->contact_stats().max_overlap, h0) << m << ": the packing relaxed";
-    const double err = position_error(sim->cells(), ref->cells());
+    const double err = position_error(*sim, *ref);
     std::printf("%s: dt = %g x %.3g h, full steps %lld of %lld, max overlap %.3f -> %.3f (reference %.3f), largest position error %.3g um\n", m,
                 factor, bad, static_cast<long long>(full), static_cast<long long>(sim->steps() - steps0), h0, sim->contact_stats().max_overlap, ref->contact_stats().max_overlap, err);
   }
+}
+
+TEST(StiffMechanics, Ros2DoesNotDependOnTheSkin) {
+  // The skin is a cost parameter. ros2's K gives a stiffness floor to pairs near contact; when
+  // that floor went to every listed pair, the 5 um skin's run relaxed slower and ended 0.28 um
+  // from the reference where the 1 um skin's ended 0.03 um from it.
+  const double dt = 2 * explicit_safe_step();
+  std::vector<std::unique_ptr<Simulation>> runs;
+  for (double skin : {1.0, 5.0}) {
+    auto sim = relax({{"integrator", "ros2"}, {"dt", dt}, {"dt_max", dt}, {"skin", skin}});
+    Numerics n = sim->config().numerics;
+    n.tolerance = 1e9;  // fixed steps: the same step sequence for both skins
+    sim->set_numerics(n);
+    for (int k = 0; k < 100; ++k) ASSERT_TRUE(sim->step()) << "skin " << skin << ": " << sim->message();
+    runs.push_back(std::move(sim));
+  }
+  const PositionError e = position_errors(*runs[0], *runs[1]);
+  std::printf("ros2 at skins 1 and 5 um: largest difference %.3g um, RMS %.3g um\n", e.max, e.rms);
+  EXPECT_LT(e.max, 1e-6);
 }
 
 TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
@@ -285,7 +311,7 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
   // The reference's own error: first order, so halving its step halves it.
   auto ref2 = relax({{"integrator", "explicit_euler"}, {"dt", 0.04 * safe}});
   ASSERT_TRUE(ref2->advance_to(ref2->time() + T)) << ref2->message();
-  const double ref_err = position_error(ref2->cells(), ref->cells());
+  const double ref_err = position_error(*ref2, *ref);
   std::printf("reference error ~ %.3g um\n", ref_err);
   ASSERT_LT(ref_err, 5e-4);
   for (const char* m : {"rkc2", "ros2"}) {
@@ -298,7 +324,7 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
       // to a step, and the "error" at tolerance 1e-4 was the colony's drift over the overshoot
       // (0.004 um RMS, more than at 1e-3).
       ASSERT_EQ(sim->time(), t_end) << m;
-      const PositionError e = position_errors(sim->cells(), ref->cells());
+      const PositionError e = position_errors(*sim, *ref);
       err.push_back(e.max);
       std::printf("%s tol %g: largest position error %.3g um, RMS %.3g um\n", m, tol, e.max, e.rms);
     }
