@@ -108,15 +108,21 @@ class Simulation final : public Model {
   void save_start();    // pose, forces and mask of the step start (after start_forces())
   void start_forces();  // contact forces at the current pose, every non-frozen cell mobile
   void restore_start();
-  // Sets the mobile cells to start + Y; returns false when some cell drifted past skin / 2.
+  // The step's vectors (Y, forces, friction) hold 3 entries per integrated cell, in the order
+  // of integrated_: rkc2 integrates the mobile cells only (in the W = 500 um strip two thirds
+  // of the cells are frozen, and its stage loops ran over all of them); ros2 takes every cell,
+  // frozen ones as identity rows of its operator, which works on whole-colony vectors.
+  // Sets the integrated cells to start + Y; returns false when some cell drifted past skin / 2.
   bool set_pose(const Eigen::VectorXd& Y);
   bool evaluate(Eigen::VectorXd& f);  // generalised forces at the current pose; false on overlap
+  void compute_contacts();            // contacts_ at the current pose (counted, timed)
   double error_norm(const Eigen::VectorXd& e) const;
   double spectral_radius() const;
 
   // stiff-step state
   std::vector<double> x0_, y0_, ux0_, uy0_;
   std::vector<std::uint8_t> fixed_;  // frozen at the step start
+  std::vector<std::uint32_t> integrated_;  // cells the step's vectors hold, ascending
   Eigen::VectorXd f0_, z_;           // start forces, friction diagonal
   Eigen::VectorXd ya_, yb_, yc_, fa_, ka_, kb_, rhs_;
   ContactOperator op_;

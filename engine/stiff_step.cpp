@@ -39,32 +39,39 @@ void Simulation::save_start() {
   const std::size_t n = cells_.size();
   x0_ = cells_.x; y0_ = cells_.y; ux0_ = cells_.ux; uy0_ = cells_.uy;
   fixed_ = cells_.frozen;
-  if (config_.numerics.integrator == IntegratorKind::Ros2) {
+  const bool ros = config_.numerics.integrator == IntegratorKind::Ros2;
+  if (ros) {
     const PhysicsParams& p = config_.physics;
     // A floor at the stiffness of a contact at overlap kNearContactOverlap d (stiff.hpp).
     const double k_floor = 1.5 * p.E * std::sqrt(p.diameter) * std::sqrt(kNearContactOverlap * p.diameter);
     op_.capture(cells_, list_, contacts_, p.zeta, k_floor, kFloorReach * p.diameter);
   }
-  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
-  f0_.resize(m); z_.resize(m);
+  integrated_.clear();
   mobile_count_ = 0;
-  const double zeta = config_.physics.zeta;
   for (std::size_t i = 0; i < n; ++i) {
     const bool fr = fixed_[i] != 0;
     mobile_count_ += fr ? 0 : 1;
+    if (ros || !fr) integrated_.push_back(static_cast<std::uint32_t>(i));
+  }
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(integrated_.size());
+  f0_.resize(m); z_.resize(m);
+  const double zeta = config_.physics.zeta;
+  for (std::size_t k = 0; k < integrated_.size(); ++k) {
+    const std::size_t i = integrated_[k];
+    const bool fr = fixed_[i] != 0;
     const double l = cells_.length[i];
-    f0_[3 * i] = fr ? 0.0 : contacts_.fx[i];
-    f0_[3 * i + 1] = fr ? 0.0 : contacts_.fy[i];
-    f0_[3 * i + 2] = fr ? 0.0 : contacts_.torque[i];
-    z_[3 * i] = z_[3 * i + 1] = zeta * l;
-    z_[3 * i + 2] = zeta * l * l * l / 12.0;
+    f0_[3 * k] = fr ? 0.0 : contacts_.fx[i];
+    f0_[3 * k + 1] = fr ? 0.0 : contacts_.fy[i];
+    f0_[3 * k + 2] = fr ? 0.0 : contacts_.torque[i];
+    z_[3 * k] = z_[3 * k + 1] = zeta * l;
+    z_[3 * k + 2] = zeta * l * l * l / 12.0;
   }
   rho_ = spectral_radius();
 }
 
 void Simulation::start_forces() {
   fixed_ = cells_.frozen;
-  evaluate(fa_);
+  compute_contacts();
 }
 
 void Simulation::restore_start() {
@@ -72,19 +79,21 @@ void Simulation::restore_start() {
 }
 
 bool Simulation::set_pose(const Eigen::VectorXd& Y) {
-  const std::size_t n = cells_.size();
+  const std::size_t m = integrated_.size();
   const double half_skin = 0.5 * config_.numerics.skin;
   double dmax = 0;
   int bad = 0;
   const double* __restrict yy = Y.data();
   const std::uint8_t* __restrict fixed = fixed_.data();
-#pragma omp parallel for schedule(dynamic, 512) reduction(max : dmax) reduction(| : bad) if (n >= kParallelMinItems)
-  for (std::size_t i = 0; i < n; ++i) {
+  const std::uint32_t* __restrict at = integrated_.data();
+#pragma omp parallel for schedule(dynamic, 512) reduction(max : dmax) reduction(| : bad) if (m >= kParallelMinItems)
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = at[k];
     if (fixed[i]) continue;
-    const double th = yy[3 * i + 2];
+    const double th = yy[3 * k + 2];
     const double inv = 1.0 / std::sqrt(1.0 + th * th);
-    cells_.x[i] = x0_[i] + yy[3 * i];
-    cells_.y[i] = y0_[i] + yy[3 * i + 1];
+    cells_.x[i] = x0_[i] + yy[3 * k];
+    cells_.y[i] = y0_[i] + yy[3 * k + 1];
     cells_.ux[i] = (ux0_[i] - th * uy0_[i]) * inv;
     cells_.uy[i] = (uy0_[i] + th * ux0_[i]) * inv;
     dmax = std::max(dmax, list_.drift_bound(cells_, i));
@@ -94,32 +103,43 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y) {
   return bad == 0 && dmax <= half_skin;
 }
 
-bool Simulation::evaluate(Eigen::VectorXd& f) {
+void Simulation::compute_contacts() {
   const PhysicsParams& p = config_.physics;
   {
     Timer t{profile_.contacts};
     stats_ = contacts_.compute(cells_, list_, scene_->period_x(), p.E, p.diameter, scene_->wall(), adhesion());
   }
   ++profile_.force_evals;
-  const std::size_t n = cells_.size();
-  f.resize(3 * static_cast<Eigen::Index>(n));
-#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
-  for (std::size_t i = 0; i < n; ++i) {
+}
+
+bool Simulation::evaluate(Eigen::VectorXd& f) {
+  compute_contacts();
+  const std::size_t m = integrated_.size();
+  f.resize(3 * static_cast<Eigen::Index>(m));
+  const std::uint32_t* __restrict at = integrated_.data();
+  double* __restrict out = f.data();
+  int bad = 0;
+#pragma omp parallel for schedule(static) reduction(| : bad) if (m >= kParallelMinItems)
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = at[k];
     const bool fr = fixed_[i] != 0;
-    f[3 * i] = fr ? 0.0 : contacts_.fx[i];
-    f[3 * i + 1] = fr ? 0.0 : contacts_.fy[i];
-    f[3 * i + 2] = fr ? 0.0 : contacts_.torque[i];
+    out[3 * k] = fr ? 0.0 : contacts_.fx[i];
+    out[3 * k + 1] = fr ? 0.0 : contacts_.fy[i];
+    out[3 * k + 2] = fr ? 0.0 : contacts_.torque[i];
+    bad |= std::isfinite(out[3 * k]) && std::isfinite(out[3 * k + 1]) && std::isfinite(out[3 * k + 2]) ? 0 : 1;
   }
-  return stats_.max_overlap <= config_.numerics.max_overlap && f.allFinite();
+  return stats_.max_overlap <= config_.numerics.max_overlap && bad == 0;
 }
 
 double Simulation::error_norm(const Eigen::VectorXd& e) const {
   if (mobile_count_ == 0) return 0;
   const double d = config_.physics.diameter;
   const double* ee = e.data();
-  const double s = fixed_block_sum(cells_.size(), [&](std::size_t i) {
-    const double a = 0.5 * (cells_.length[i] - d);
-    const double r = std::sqrt(ee[3 * i] * ee[3 * i] + ee[3 * i + 1] * ee[3 * i + 1]) + a * std::fabs(ee[3 * i + 2]);
+  const std::uint32_t* at = integrated_.data();
+  // Frozen rows (ros2) are zero.
+  const double s = fixed_block_sum(integrated_.size(), [&](std::size_t k) {
+    const double a = 0.5 * (cells_.length[at[k]] - d);
+    const double r = std::sqrt(ee[3 * k] * ee[3 * k] + ee[3 * k + 1] * ee[3 * k + 1]) + a * std::fabs(ee[3 * k + 2]);
     return r * r;
   });
   return std::sqrt(s / static_cast<double>(mobile_count_)) / config_.numerics.tolerance;
@@ -130,7 +150,7 @@ double Simulation::spectral_radius() const {
   // and the rotational stiffness of the contact model's blends, 12 k_rot / (zeta l^3).
   double lmax = 0;
   const double zeta = config_.physics.zeta;
-  for (std::size_t i = 0; i < cells_.size(); ++i)
+  for (const std::uint32_t i : integrated_)
     if (!fixed_[i]) {
       const double l = cells_.length[i];
       const double trans = kStabilityRateFactor * contacts_.stiffness[i] / (zeta * l);
