@@ -16,13 +16,22 @@ constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of t
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
                                     double E, double diameter, const Wall& wall,
                                     const Adhesion& adhesion) {
+  // A forces-only pass needs the per-cell and per-pair arrays of a full one at this size.
+  const bool light = forces_only && !keep_jacobian && fx.size() == c.size() && pk_.size() == list.pairs();
+  return light ? evaluate<false>(c, list, period_x, E, diameter, wall, adhesion)
+               : evaluate<true>(c, list, period_x, E, diameter, wall, adhesion);
+}
+
+template <bool kFull>
+ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, double period_x, double E,
+                                     double diameter, const Wall& wall, const Adhesion& adhesion) {
   const std::size_t n = c.size();
   const std::size_t np = list.pairs();
   pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); pk_.resize(np); pr_.resize(np);
   ph_.resize(np);
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
   rotational_stiffness.resize(n);
-  const bool keep = keep_jacobian;
+  const bool keep = kFull && keep_jacobian;
   if (keep) {
     pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np); pair_gap.resize(np);
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
@@ -81,12 +90,14 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     // lever arm reduces to s u_i for i and t u_j for j.
     ot[2 * p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
     ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
-    ok[p] = 1.5 * esd * sh;
-    oh[p] = h * inv_d;
-    // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
-    // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
-    const double cb = ux[i] * ux[j] + uy[i] * uy[j];
-    orot[p] = 1.0 - cb * cb < blend ? std::fabs(mag) * (ai + aj) * inv_blend_sine : 0.0;
+    if constexpr (kFull) {
+      ok[p] = 1.5 * esd * sh;
+      oh[p] = h * inv_d;
+      // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
+      // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
+      const double cb = ux[i] * ux[j] + uy[i] * uy[j];
+      orot[p] = 1.0 - cb * cb < blend ? std::fabs(mag) * (ai + aj) * inv_blend_sine : 0.0;
+    }
     if (keep) {
       jnx[p] = nx; jny[p] = ny;
       jli[p] = sp.s * (ux[i] * ny - uy[i] * nx);
@@ -110,27 +121,36 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     const std::size_t nb = list.cell_start().size() - 1;  // cells known at the build
     // Dynamic chunks: frozen cells (few entries, with their mobile neighbours only) sit
     // together in the build's spatial order, and static halves left one thread idle.
+    const std::uint8_t* __restrict frozen = c.frozen.data();
 #pragma omp parallel for schedule(dynamic, 256) if (np >= kParallelMinItems)
-    for (std::size_t c = 0; c < n; ++c) {
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!kFull && frozen[k]) continue;
       double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
-      if (c < nb) {
-        for (std::uint32_t e = start[c]; e < start[c + 1]; ++e) {
+      if (k < nb) {
+        for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) {
           const std::uint32_t q = entry[e], p = q >> 1;
           const double sign = (q & 1u) ? -1.0 : 1.0;
           sx += sign * ofx[p];
           sy += sign * ofy[p];
           st += ot[q];
-          sk += ok[p];
-          sr += orot[p];
-          sh = std::max(sh, oh[p]);
+          if constexpr (kFull) {
+            sk += ok[p];
+            sr += orot[p];
+            sh = std::max(sh, oh[p]);
+          }
         }
       }
-      gfx[c] = sx; gfy[c] = sy; gt[c] = st; gk[c] = sk; gh[c] = sh; gr[c] = sr;
+      gfx[k] = sx; gfy[k] = sy; gt[k] = st;
+      if constexpr (kFull) { gk[k] = sk; gh[k] = sh; gr[k] = sr; }
     }
     for (std::size_t p = list.built_pairs(); p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
-      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
+      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p];
+      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1];
+      if constexpr (kFull) {
+        gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
+        gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
+      }
     }
   }
 
@@ -148,13 +168,16 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       const double h = std::max(-gap, 0.0);
       if (h <= 0 && pull == 0) continue;
       hmax = std::max(hmax, h * inv_d);
+      if (!kFull && c.frozen[k]) continue;  // its forces are left as the last full pass made them
       const double sh = std::sqrt(h);
       const double f = esd * h * sh - pull;
       fy[k] += f;
       torque[k] += s * ux[k] * f;
-      stiffness[k] += 1.5 * esd * sh;
-      // The lowest point moves end to centre over |u_y| < sine: rotational stiffness ~ |f| a / sine.
-      rotational_stiffness[k] += std::fabs(uy[k]) * inv_wall_blend < 1.0 ? std::fabs(f) * a * inv_wall_blend : 0.0;
+      if constexpr (kFull) {
+        stiffness[k] += 1.5 * esd * sh;
+        // The lowest point moves end to centre over |u_y| < sine: rotational stiffness ~ |f| a / sine.
+        rotational_stiffness[k] += std::fabs(uy[k]) * inv_wall_blend < 1.0 ? std::fabs(f) * a * inv_wall_blend : 0.0;
+      }
       if (keep) { wall_k[k] = 1.5 * esd * sh; wall_lever[k] = s * ux[k]; }
     }
   }

@@ -46,6 +46,11 @@ class HertzContacts {
   ContactStats compute(const Cells& cells, const NeighbourList& list, double period_x,
                        double E, double diameter, const Wall& wall, const Adhesion& adhesion = {});
   ContactStats overlap_stats() const;
+  // With forces_only set (rkc2's inner stages), compute() fills fx, fy and torque of the
+  // non-frozen cells only, and the returned largest overlap; everything else (stiffness,
+  // rotational_stiffness, max_overlap, the frozen cells' forces, overlap_stats()) is left as
+  // the last full evaluation made it. Half the memory traffic of a full evaluation.
+  bool forces_only = false;
 
   std::vector<double> fx, fy, torque, stiffness;
   // Per cell, an estimate of d(torque)/d(angle) from the blends of the contact model (near-
@@ -69,6 +74,9 @@ class HertzContacts {
   const std::vector<double>& pair_stiffness() const { return pk_; }
 
  private:
+  template <bool kFull>
+  ContactStats evaluate(const Cells& cells, const NeighbourList& list, double period_x, double E, double diameter,
+                        const Wall& wall, const Adhesion& adhesion);
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
 };
 

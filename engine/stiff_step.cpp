@@ -177,9 +177,19 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   ya_.setZero(m);
   yb_ = (c.mut[1] * dt) * F0;
   yc_.resize(m);
+  // The inner stages need forces only; the last evaluation is a full one (the next step starts
+  // from it: stiffness for rho, per-cell overlaps for waking, statistics for measurements).
+  struct ForcesOnly {
+    HertzContacts& h;
+    explicit ForcesOnly(HertzContacts& c) : h(c) { h.forces_only = true; }
+    ~ForcesOnly() { h.forces_only = false; }
+  };
   for (int j = 2; j <= s; ++j) {
     if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
-    if (!evaluate(fa_)) return Attempt::Failed;
+    {
+      const ForcesOnly light(contacts_);
+      if (!evaluate(fa_)) return Attempt::Failed;
+    }
     const double mu = c.mu[j], nuj = c.nu[j], mut = c.mut[j] * dt, gt = c.gt[j] * dt;
     const double* __restrict a = ya_.data();
     const double* __restrict b = yb_.data();

@@ -117,6 +117,46 @@ TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
   EXPECT_GT(touching, 2000);
 }
 
+// rkc2's inner stages: a forces-only pass gives the mobile cells' forces of a full pass, bit
+// for bit, with a wall, and leaves everything else as the last full pass made it.
+TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
+  const double box = 120, period = box;
+  Cells c = random_packing(6000, box, 13);
+  for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
+  for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;  // some rods on the wall at y = 0.5
+  NeighbourList nl;
+  nl.build(c, period, kD, 0.3);
+  const Wall wall{true, 0.5};
+  HertzContacts hc;
+  hc.compute(c, nl, period, kE, kD, wall);
+  const HertzContacts start = hc;
+  // Move every mobile cell a little, then evaluate both ways.
+  for (std::size_t i = 0; i < c.size(); ++i)
+    if (!c.frozen[i]) { c.x[i] += 0.01 * std::sin(static_cast<double>(i)); c.y[i] += 0.01 * std::cos(static_cast<double>(i)); }
+  HertzContacts full = start;
+  const ContactStats sf = full.compute(c, nl, period, kE, kD, wall);
+  hc.forces_only = true;
+  const ContactStats sl = hc.compute(c, nl, period, kE, kD, wall);
+  EXPECT_EQ(sl.max_overlap, sf.max_overlap);
+  int walled = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    if (c.frozen[i]) {
+      ASSERT_EQ(hc.fx[i], start.fx[i]) << i;  // untouched
+      ASSERT_EQ(hc.fy[i], start.fy[i]) << i;
+      ASSERT_EQ(hc.torque[i], start.torque[i]) << i;
+    } else {
+      ASSERT_EQ(hc.fx[i], full.fx[i]) << i;
+      ASSERT_EQ(hc.fy[i], full.fy[i]) << i;
+      ASSERT_EQ(hc.torque[i], full.torque[i]) << i;
+    }
+    ASSERT_EQ(hc.stiffness[i], start.stiffness[i]) << i;
+    ASSERT_EQ(hc.max_overlap[i], start.max_overlap[i]) << i;
+    walled += c.y[i] < 2.5 && !c.frozen[i];
+  }
+  EXPECT_GT(walled, 20);
+  EXPECT_NE(full.stiffness, start.stiffness);  // the full pass did change them
+}
+
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
   // Pairs in ordinary contact (0 < h < 0.3 d, axes outside the near-parallel blend, where the
   // closest-point pair is unique): force and torque must be -dU/dr and -dU/dtheta.
