@@ -16,10 +16,13 @@ constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of t
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
                                     double E, double diameter, const Wall& wall,
                                     const Adhesion& adhesion) {
-  // A forces-only pass needs the per-cell and per-pair arrays of a full one at this size.
-  const bool light = forces_only && !keep_jacobian && fx.size() == c.size() && pk_.size() == list.pairs();
-  return light ? evaluate<false>(c, list, period_x, E, diameter, wall, adhesion)
-               : evaluate<true>(c, list, period_x, E, diameter, wall, adhesion);
+  // A forces-only pass keeps what the last full pass left, so that pass must have been on this
+  // list (same build: the build may reorder cells) and these cells and pairs.
+  const bool light = forces_only && !keep_jacobian && full_list_builds_ == list.builds() &&
+                     fx.size() == c.size() && pk_.size() == list.pairs();
+  if (light) return evaluate<false>(c, list, period_x, E, diameter, wall, adhesion);
+  full_list_builds_ = list.builds();
+  return evaluate<true>(c, list, period_x, E, diameter, wall, adhesion);
 }
 
 template <bool kFull>
@@ -145,8 +148,8 @@ ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, 
     }
     for (std::size_t p = list.built_pairs(); p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p];
-      gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1];
+      if (kFull || !frozen[i]) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; }
+      if (kFull || !frozen[j]) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; }
       if constexpr (kFull) {
         gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
         gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];

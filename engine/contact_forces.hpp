@@ -78,6 +78,7 @@ class HertzContacts {
   ContactStats evaluate(const Cells& cells, const NeighbourList& list, double period_x, double E, double diameter,
                         const Wall& wall, const Adhesion& adhesion);
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
+  std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
 };
 
 }  // namespace colony

@@ -43,8 +43,9 @@ int rkc2_stages(double dt_rho);
 // K leaves out the geometric terms, among them the rotational stiffness of the contact model's
 // blends (tried on the diagonal: it made the filtered error estimate blind to rotation errors,
 // docs/NUMERICS.md). Frozen cells' rows are the identity (their displacement is held at 0). capture() copies the
-// pair stiffnesses (a later compute() overwrites them); the normals and levers are read from
-// `contacts` in place, so compute() must run with keep_jacobian off while the operator is used.
+// pair stiffnesses and gaps (a later compute() overwrites them); the normals, levers and wall
+// terms are read from `contacts` in place by set_scale() and apply(), so compute() must run
+// with keep_jacobian off from capture() until the operator is done with.
 class ContactOperator {
  public:
   // k_floor: the least stiffness given to a listed pair that is near contact (Pa um). A
@@ -61,7 +62,7 @@ class ContactOperator {
                double k_floor = 0, double floor_reach = 0);
   // c = gamma dt; dt for the near-contact test; builds K's diagonal blocks and the block-Jacobi
   // preconditioner.
-  void set_scale(double c, double dt = 0);
+  void set_scale(double c, double dt);
   void apply(const Eigen::VectorXd& v, Eigen::VectorXd& out);
   void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
   const Eigen::VectorXd& friction() const { return z_; }  // Z, 3 n

@@ -9,6 +9,7 @@
 #include "engine/cells.hpp"
 #include "engine/contact_forces.hpp"
 #include "engine/geometry.hpp"
+#include "engine/growth.hpp"
 #include "engine/neighbour_list.hpp"
 
 namespace colony {
@@ -124,8 +125,17 @@ TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
   Cells c = random_packing(6000, box, 13);
   for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
   for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;  // some rods on the wall at y = 0.5
+  for (std::size_t i = 1; i < c.size(); i += 6) { c.length[i] = c.div_length[i] + 0.1; c.mass[i] = rod_area(c.length[i], kD); }
   NeighbourList nl;
   nl.build(c, period, kD, 0.3);
+  // Divisions after the build: their pairs (with frozen neighbours too) are appended.
+  PhysicsParams params;
+  std::int64_t next_id = 100000;
+  Growth growth;
+  const auto div = growth.divide(c, params, 1, next_id);
+  ASSERT_GT(div.size(), 500u);
+  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
+  ASSERT_GT(nl.pairs(), nl.built_pairs());
   const Wall wall{true, 0.5};
   HertzContacts hc;
   hc.compute(c, nl, period, kE, kD, wall);
@@ -150,11 +160,19 @@ TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
       ASSERT_EQ(hc.torque[i], full.torque[i]) << i;
     }
     ASSERT_EQ(hc.stiffness[i], start.stiffness[i]) << i;
+    ASSERT_EQ(hc.rotational_stiffness[i], start.rotational_stiffness[i]) << i;
     ASSERT_EQ(hc.max_overlap[i], start.max_overlap[i]) << i;
     walled += c.y[i] < 2.5 && !c.frozen[i];
   }
   EXPECT_GT(walled, 20);
   EXPECT_NE(full.stiffness, start.stiffness);  // the full pass did change them
+  EXPECT_EQ(hc.overlap_stats().sum_overlap, start.overlap_stats().sum_overlap);
+  EXPECT_NE(full.overlap_stats().sum_overlap, start.overlap_stats().sum_overlap);
+  // After a rebuild (which may reorder cells) a forces-only pass is a full one.
+  nl.build(c, period, kD, 0.3);
+  hc.compute(c, nl, period, kE, kD, wall);
+  full.compute(c, nl, period, kE, kD, wall);
+  EXPECT_EQ(hc.stiffness, full.stiffness);
 }
 
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {

@@ -87,7 +87,7 @@ TEST(ContactOperator, SymmetricPositiveDefiniteAndCgSolves) {
   hc.compute(c, list, 0, 4e6, 1.0, Wall{});
   ContactOperator A;
   A.capture(c, list, hc, 200);
-  A.set_scale(1e-3);
+  A.set_scale(1e-3, 0.0);
   const Eigen::Index n = 3 * static_cast<Eigen::Index>(c.size());
   Eigen::VectorXd u(n), v(n);
   for (Eigen::Index k = 0; k < n; ++k) { u[k] = std::sin(0.7 * k - 1); v[k] = std::cos(0.3 * k); }
@@ -106,6 +106,44 @@ TEST(ContactOperator, SymmetricPositiveDefiniteAndCgSolves) {
   EXPECT_LE(norm(Ax - v), 1e-9 * norm(v));
 }
 
+TEST(ContactOperator, FloorGoesToPairsNearContactOnly) {
+  // Three rods in a row along y, none touching: 0 pushed onto 1 by a fourth rod pressing it
+  // from below (so 0 has a start velocity towards 1), 1 and 2 apart by 0.5 d and at rest.
+  // The floor (reach 0.1 d plus 10 dt x closing speed) must go to the pair 0-1 once dt is long
+  // enough for 0 to close its gap, to the touching pair 3-0 always, and never to 1-2.
+  Cells c;
+  c.add(0, 0, 1, 0, 3, rod_area(3, 1), 4, 0);
+  c.add(0, 1.3, 1, 0, 3, rod_area(3, 1), 4, 1);    // gap 0.3 d above 0
+  c.add(0, 2.8, 1, 0, 3, rod_area(3, 1), 4, 2);    // gap 0.5 d above 1
+  c.add(0, -0.8, 1, 0, 3, rod_area(3, 1), 4, 3);   // overlaps 0 by 0.2 d
+  c.frozen[3] = 1;                                   // held: it pushes 0 up
+  NeighbourList list;
+  list.build(c, 0, 1.0, 1.0);
+  HertzContacts hc;
+  hc.keep_jacobian = true;
+  hc.compute(c, list, 0, 4e6, 1.0, Wall{});
+  ASSERT_GT(hc.fy[0], 0);
+  const double k_floor = 1e5;
+  // Coupling between two cells through K along y: (A e_y(a))_y(b), with c = 1.
+  auto coupling = [&](ContactOperator& A, int a, int b) {
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(12), Av;
+    v[3 * a + 1] = 1;
+    A.apply(v, Av);
+    return Av[3 * b + 1];
+  };
+  ContactOperator A;
+  A.capture(c, list, hc, 200, k_floor, 0.1);
+  const double v0 = hc.fy[0] / (200 * 3.0);  // 0's start speed towards 1, um/h
+  A.set_scale(1.0, 0.0);  // no step: only the reach counts
+  EXPECT_EQ(coupling(A, 0, 1), 0.0) << "gap 0.3 d is outside the 0.1 d reach";
+  EXPECT_EQ(coupling(A, 1, 2), 0.0);
+  A.set_scale(1.0, 0.2 / (10 * v0) * 1.01);  // 0.1 d + 10 dt v0 just past the 0.3 d gap
+  EXPECT_LT(coupling(A, 0, 1), 0.0) << "0 closes on 1 within the step: floored";
+  EXPECT_EQ(coupling(A, 1, 2), 0.0) << "1 and 2 do not approach each other";
+  A.set_scale(1.0, 0.2 / (10 * v0) * 0.99);  // 0.1 d + 10 dt v0 just short of it
+  EXPECT_EQ(coupling(A, 0, 1), 0.0);
+}
+
 TEST(ContactOperator, MatchesTheForceDerivativeWhereTheNormalIsFixed) {
   // Two parallel rods pressed side by side: moving one across keeps the normal, so the
   // Gauss-Newton Hessian is the exact derivative of the force.
@@ -120,7 +158,7 @@ TEST(ContactOperator, MatchesTheForceDerivativeWhereTheNormalIsFixed) {
   const double fy0 = hc.fy[1];
   ContactOperator A;
   A.capture(c, list, hc, 200);
-  A.set_scale(1.0);
+  A.set_scale(1.0, 0.0);
   Eigen::VectorXd v = Eigen::VectorXd::Zero(6), Av;
   v[4] = 1;  // cell 1, y
   A.apply(v, Av);
@@ -154,7 +192,7 @@ TEST(ContactOperator, CgSolveIsBitIdenticalWithOneOrTwoThreads) {
     omp_set_num_threads(threads);
     ContactOperator A;
     A.capture(c, list, hc, 200, 1e4);
-    A.set_scale(1e-3);
+    A.set_scale(1e-3, 0.0);
     Eigen::VectorXd x;
     const CgResult r = conjugate_gradients(A, b, x, 1e-8, 1000);
     EXPECT_TRUE(r.converged);
