@@ -49,7 +49,8 @@ class HertzContacts {
   // With forces_only set (rkc2's inner stages), compute() fills fx, fy and torque of the
   // non-frozen cells only, and the returned largest overlap; everything else (stiffness,
   // rotational_stiffness, max_overlap, the frozen cells' forces, overlap_stats()) is left as
-  // the last full evaluation made it. Half the memory traffic of a full evaluation.
+  // the last full evaluation made it. 1.3x cheaper than a full pass on a strip with two
+  // thirds of its cells frozen (docs/BENCHMARKS.md).
   bool forces_only = false;
 
   std::vector<double> fx, fy, torque, stiffness;

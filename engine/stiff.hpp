@@ -54,10 +54,9 @@ class ContactOperator {
   // its gap is below floor_reach plus ten times the distance it closes over the step at the start
   // velocities Z^-1 f (set_scale's dt): what the step could bring into contact, and nothing
   // else, so that K, and the result, do not depend on the list's skin (while that reach is
-  // inside the skin). (A floor on every
-  // listed pair made ros2's answer depend on the skin and over-damped it: docs/NUMERICS.md.)
-  // The W-method stays second order for any K; a floor only makes it more damped where pairs
-  // are near.
+  // inside the skin). A floor on every listed pair made ros2's answer depend on the skin and
+  // over-damped it (docs/NUMERICS.md). The W-method stays second order for any K; a floor only
+  // makes it more damped where pairs are near.
   void capture(const Cells& cells, const NeighbourList& list, const HertzContacts& contacts, double zeta,
                double k_floor = 0, double floor_reach = 0);
   // c = gamma dt; dt for the near-contact test; builds K's diagonal blocks and the block-Jacobi

@@ -135,6 +135,7 @@ TEST(ContactOperator, FloorGoesToPairsNearContactOnly) {
   A.capture(c, list, hc, 200, k_floor, 0.1);
   const double v0 = hc.fy[0] / (200 * 3.0);  // 0's start speed towards 1, um/h
   A.set_scale(1.0, 0.0);  // no step: only the reach counts
+  EXPECT_GT(coupling(A, 0, 0), 1.01 * A.friction()[1]) << "the touching pair 3-0 stiffens 0's own row";
   EXPECT_EQ(coupling(A, 0, 1), 0.0) << "gap 0.3 d is outside the 0.1 d reach";
   EXPECT_EQ(coupling(A, 1, 2), 0.0);
   A.set_scale(1.0, 0.2 / (10 * v0) * 1.01);  // 0.1 d + 10 dt v0 just past the 0.3 d gap
