@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <omp.h>
 
 #include "engine/geometry.hpp"
 
@@ -16,22 +17,209 @@ constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of t
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
                                     double E, double diameter, const Wall& wall,
                                     const Adhesion& adhesion) {
+  const PairView all{list.first().data(), list.second().data(), list.pairs(), list.built_pairs(),
+                     list.cell_start().data(), list.cell_entries().data(), list.cell_start().size() - 1};
   // A forces-only pass keeps what the last full pass left, so that pass must have been on this
   // list (same build: the build may reorder cells) and these cells and pairs.
   const bool light = forces_only && !keep_jacobian && full_list_builds_ == list.builds() &&
                      fx.size() == c.size() && pk_.size() == list.pairs();
-  if (light) return evaluate<false>(c, list, period_x, E, diameter, wall, adhesion);
+  if (light) {
+    // (The 1e-9 keeps rounding in the distances from mattering.)
+    if (near_ready_ && near_cells_ == c.size() && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
+      if (near_stale_) gather_near(all);
+      ++near_passes;
+      const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
+                          near_start_.data(), near_entry_.data(), near_start_.size() - 1};
+      return evaluate<false>(c, near, period_x, E, diameter, wall, adhesion);
+    }
+    ++far_passes;
+    return evaluate<false>(c, all, period_x, E, diameter, wall, adhesion);
+  }
   full_list_builds_ = list.builds();
-  return evaluate<true>(c, list, period_x, E, diameter, wall, adhesion);
+  const ContactStats st = evaluate<true>(c, all, period_x, E, diameter, wall, adhesion);
+  mark_near(c);
+  return st;
 }
 
+double HertzContacts::moved_since_full(const Cells& c) const {
+  const std::size_t m = ref_cell_.size();
+  const std::uint32_t* __restrict at = ref_cell_.data();
+  const double* __restrict rx = ref_x_.data();
+  const double* __restrict ry = ref_y_.data();
+  const double* __restrict rux = ref_ux_.data();
+  const double* __restrict ruy = ref_uy_.data();
+  const double* __restrict rl = ref_len_.data();
+  const double* __restrict x = c.x.data();
+  const double* __restrict y = c.y.data();
+  const double* __restrict ux = c.ux.data();
+  const double* __restrict uy = c.uy.data();
+  const double* __restrict len = c.length.data();
+  double worst = 0;
+  // How far any point of a cell's axis can have moved since the full pass: |dr| + a |du| + |da|
+  // bounds both end points, and so every point between them (a = l / 2 >= the axis half-length).
+#pragma omp parallel for simd schedule(static) reduction(max : worst) if (m >= kParallelMinItems)
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::uint32_t i = at[k];
+    const double dx = x[i] - rx[k], dy = y[i] - ry[k], du = ux[i] - rux[k], dv = uy[i] - ruy[k];
+    const double a = 0.5 * len[i];
+    worst = std::max(worst, std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) +
+                                0.5 * std::fabs(len[i] - rl[k]));
+  }
+  return worst;
+}
+
+void HertzContacts::mark_near(const Cells& c) {
+  near_ready_ = false;
+  if (!(near_skin > 0)) return;
+  // The pose of every mobile cell at this pass (the pass marked the near pairs in pnear_; they
+  // are gathered into a list at the first forces-only pass that uses them: a full pass whose
+  // cells then grow never needs them).
+  ref_cell_.clear(); ref_x_.clear(); ref_y_.clear(); ref_ux_.clear(); ref_uy_.clear(); ref_len_.clear();
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    if (c.frozen[i]) continue;  // a forces-only pass requires frozen cells to stay put
+    ref_cell_.push_back(static_cast<std::uint32_t>(i));
+    ref_x_.push_back(c.x[i]); ref_y_.push_back(c.y[i]); ref_ux_.push_back(c.ux[i]); ref_uy_.push_back(c.uy[i]);
+    ref_len_.push_back(c.length[i]);
+  }
+  near_cells_ = c.size();
+  near_ready_ = true;
+  near_stale_ = true;
+}
+
+void HertzContacts::gather_near(const PairView& v) {
+  // The near pairs in pair order, built ones first, with their per-cell entries.
+  near_i_.clear(); near_j_.clear();
+  for (std::size_t p = 0; p < v.built; ++p)
+    if (pnear_[p]) { near_i_.push_back(v.pi[p]); near_j_.push_back(v.pj[p]); }
+  near_built_ = near_i_.size();
+  for (std::size_t p = v.built; p < v.np; ++p)
+    if (pnear_[p]) { near_i_.push_back(v.pi[p]); near_j_.push_back(v.pj[p]); }
+  near_start_.assign(v.nb + 1, 0);
+  for (std::size_t q = 0; q < near_built_; ++q) { ++near_start_[near_i_[q] + 1]; ++near_start_[near_j_[q] + 1]; }
+  for (std::size_t k = 0; k < v.nb; ++k) near_start_[k + 1] += near_start_[k];
+  near_entry_.resize(2 * near_built_);
+  near_fill_.assign(near_start_.begin(), near_start_.end() - 1);
+  for (std::size_t q = 0; q < near_built_; ++q) {
+    near_entry_[near_fill_[near_i_[q]]++] = static_cast<std::uint32_t>(2 * q);
+    near_entry_[near_fill_[near_j_[q]]++] = static_cast<std::uint32_t>(2 * q + 1);
+  }
+  near_stale_ = false;
+}
+
+namespace {
+// What the pair loop reads and writes, so that its body is one function over a range of pairs.
+struct PairKernel {
+  const std::uint32_t* __restrict pi;
+  const std::uint32_t* __restrict pj;
+  const double* __restrict x;
+  const double* __restrict y;
+  const double* __restrict ux;
+  const double* __restrict uy;
+  const double* __restrict len;
+  double* __restrict ofx;
+  double* __restrict ofy;
+  double* __restrict ot;  // torque on first (2p) and on second (2p + 1)
+  double* __restrict ok;
+  double* __restrict oh;
+  double* __restrict orot;
+  double* __restrict jnx;  // the Jacobian data (null unless kept)
+  double* __restrict jny;
+  double* __restrict jli;
+  double* __restrict jlj;
+  double* __restrict jgap;
+  std::uint8_t* __restrict near;  // full pass with near_skin > 0: exact gap < near_reach
+  double near_reach;
+  double period_x, inv_period, esd, diameter, half_d, inv_d, adh, adh_reach, blend, inv_blend_sine;
+
+  // Pairs [p0, p1); returns the largest overlap h/d among them.
+  template <bool kFull, bool kNear>
+  double run(std::size_t p0, std::size_t p1, bool keep) const {
+    // Local copies: a store through one of the output pointers could alias the members, and
+    // reloading them every pair made the loop 1.8x slower.
+    const std::uint32_t* __restrict pi = this->pi;
+    const std::uint32_t* __restrict pj = this->pj;
+    const double* __restrict x = this->x;
+    const double* __restrict y = this->y;
+    const double* __restrict ux = this->ux;
+    const double* __restrict uy = this->uy;
+    const double* __restrict len = this->len;
+    double* __restrict ofx = this->ofx;
+    double* __restrict ofy = this->ofy;
+    double* __restrict ot = this->ot;
+    double* __restrict ok = this->ok;
+    double* __restrict oh = this->oh;
+    double* __restrict orot = this->orot;
+    double* __restrict jnx = this->jnx;
+    double* __restrict jny = this->jny;
+    double* __restrict jli = this->jli;
+    double* __restrict jlj = this->jlj;
+    double* __restrict jgap = this->jgap;
+    std::uint8_t* __restrict near = this->near;
+    const double near_reach = this->near_reach;
+    const double period_x = this->period_x, inv_period = this->inv_period, esd = this->esd;
+    const double diameter = this->diameter, half_d = this->half_d, inv_d = this->inv_d;
+    const double adh = this->adh, adh_reach = this->adh_reach, blend = this->blend;
+    const double inv_blend_sine = this->inv_blend_sine;
+    double hmax = 0;
+#pragma omp simd reduction(max : hmax)
+    for (std::size_t p = p0; p < p1; ++p) {
+      const std::uint32_t i = pi[p], j = pj[p];
+      double dx = x[i] - x[j];
+      dx -= period_x * std::nearbyint(dx * inv_period);
+      const double dy = y[i] - y[j];
+      const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
+      const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj, blend);
+      const double dist2 = sp.dx * sp.dx + sp.dy * sp.dy;
+      const double dist = std::sqrt(dist2);
+      // Crossed axes (dist = 0) have no defined normal: push along j's perpendicular instead.
+      const bool degenerate = dist < 1e-12;
+      const double nx = degenerate ? -uy[j] : sp.dx / (degenerate ? 1.0 : dist);
+      const double ny = degenerate ? ux[j] : sp.dy / (degenerate ? 1.0 : dist);
+      const double h = std::max(diameter - dist, 0.0);
+      const double sh = std::sqrt(h);
+      const double mag = esd * h * sh - (dist < adh_reach ? adh : 0.0);
+      const double fxp = mag * nx, fyp = mag * ny;
+      ofx[p] = fxp;
+      ofy[p] = fyp;
+      // The contact point is the midpoint of p_i and p_j; (p_j - p_i) is parallel to F, so the
+      // lever arm reduces to s u_i for i and t u_j for j.
+      ot[2 * p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
+      ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
+      if constexpr (kFull) {
+        ok[p] = 1.5 * esd * sh;
+        oh[p] = h * inv_d;
+        // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
+        // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
+        const double cb = ux[i] * ux[j] + uy[i] * uy[j];
+        orot[p] = 1.0 - cb * cb < blend ? std::fabs(mag) * (ai + aj) * inv_blend_sine : 0.0;
+        if (keep) {
+          jnx[p] = nx; jny[p] = ny;
+          jli[p] = sp.s * (ux[i] * ny - uy[i] * nx);
+          jlj[p] = sp.t * (ux[j] * ny - uy[j] * nx);
+          jgap[p] = dist - diameter;
+        }
+      }
+      if constexpr (kNear) {
+        // The exact distance: the blended one is never shorter, and the exact one moves by at
+        // most how far the two axes moved (moved_since_full).
+        const double ex = dx + sp.s_exact * ux[i] - sp.t_exact * ux[j];
+        const double ey = dy + sp.s_exact * uy[i] - sp.t_exact * uy[j];
+        near[p] = ex * ex + ey * ey < near_reach * near_reach ? 1 : 0;
+      }
+      hmax = std::max(hmax, h * inv_d);
+    }
+    return hmax;
+  }
+};
+}  // namespace
+
 template <bool kFull>
-ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, double period_x, double E,
+ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion) {
   const std::size_t n = c.size();
-  const std::size_t np = list.pairs();
-  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); pk_.resize(np); pr_.resize(np);
-  ph_.resize(np);
+  const std::size_t np = list.np;
+  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np);
+  if constexpr (kFull) { pk_.resize(np); pr_.resize(np); ph_.resize(np); }  // a forces-only pass keeps them
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
   rotational_stiffness.resize(n);
   const bool keep = kFull && keep_jacobian;
@@ -39,94 +227,75 @@ ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, 
     pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np); pair_gap.resize(np);
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
   }
-  double* __restrict jnx = keep ? pair_nx.data() : nullptr;
-  double* __restrict jny = keep ? pair_ny.data() : nullptr;
-  double* __restrict jli = keep ? pair_lever_i.data() : nullptr;
-  double* __restrict jlj = keep ? pair_lever_j.data() : nullptr;
-  double* __restrict jgap = keep ? pair_gap.data() : nullptr;
+  const bool mark = kFull && near_skin > 0;
+  if (mark) pnear_.resize(np);
+  PairKernel K{list.pi, list.pj, c.x.data(), c.y.data(), c.ux.data(), c.uy.data(),
+               c.length.data(), pfx_.data(), pfy_.data(), pt_.data(), pk_.data(), ph_.data(), pr_.data(),
+               keep ? pair_nx.data() : nullptr, keep ? pair_ny.data() : nullptr,
+               keep ? pair_lever_i.data() : nullptr, keep ? pair_lever_j.data() : nullptr,
+               keep ? pair_gap.data() : nullptr, mark ? pnear_.data() : nullptr,
+               diameter + std::max(adhesion.range, 0.0) + near_skin,
+               period_x, period_x > 0 ? 1.0 / period_x : 0.0, E * std::sqrt(diameter), diameter,
+               0.5 * diameter, 1.0 / diameter, adhesion.range > 0 ? adhesion.cell : 0.0,
+               diameter + adhesion.range, parallel_blend_sin2, 1.0 / std::sqrt(parallel_blend_sin2)};
 
-  const std::uint32_t* __restrict pi = list.first().data();
-  const std::uint32_t* __restrict pj = list.second().data();
-  const double* __restrict x = c.x.data();
+  const std::uint32_t* __restrict pi = list.pi;
+  const std::uint32_t* __restrict pj = list.pj;
+  const double* __restrict ofx = pfx_.data();
+  const double* __restrict ofy = pfy_.data();
+  const double* __restrict ot = pt_.data();
+  const double* __restrict ok = pk_.data();
+  const double* __restrict oh = ph_.data();
+  const double* __restrict orot = pr_.data();
+  const std::uint32_t* __restrict start = list.start;
+  const std::uint32_t* __restrict entry = list.entry;
+  const std::uint8_t* __restrict frozen = c.frozen.data();
+  double* __restrict gfx = fx.data();
+  double* __restrict gfy = fy.data();
+  double* __restrict gt = torque.data();
+  double* __restrict gk = stiffness.data();
+  double* __restrict gr = rotational_stiffness.data();
+  double* __restrict gh = max_overlap.data();
+  const std::size_t nb = list.nb;  // cells known at the build
+  const std::size_t built = list.built;
+  const double* __restrict len = c.length.data();
   const double* __restrict y = c.y.data();
   const double* __restrict ux = c.ux.data();
   const double* __restrict uy = c.uy.data();
-  const double* __restrict len = c.length.data();
-  double* __restrict ofx = pfx_.data();
-  double* __restrict ofy = pfy_.data();
-  double* __restrict ot = pt_.data();  // torque on first (2p) and on second (2p + 1)
-  double* __restrict ok = pk_.data();
-  double* __restrict oh = ph_.data();
-  double* __restrict orot = pr_.data();
+  const double esd = K.esd, half_d = K.half_d, inv_d = K.inv_d;
+  const double inv_wall_blend = K.inv_blend_sine;
+  const bool pull_on = adhesion.range > 0;
 
-  const double esd = E * std::sqrt(diameter);
-  const double inv_period = period_x > 0 ? 1.0 / period_x : 0.0;
-  const double half_d = 0.5 * diameter;
-  const double inv_d = 1.0 / diameter;
-  const double adh = adhesion.range > 0 ? adhesion.cell : 0.0;
-  const double adh_reach = diameter + adhesion.range;
-  const double blend = parallel_blend_sin2;
-  const double inv_blend_sine = 1.0 / std::sqrt(blend);
-
-  double hmax = 0;
-#pragma omp parallel for simd schedule(static) reduction(max : hmax) if (np >= kParallelMinItems)
-  for (std::size_t p = 0; p < np; ++p) {
-    const std::uint32_t i = pi[p], j = pj[p];
-    double dx = x[i] - x[j];
-    dx -= period_x * std::nearbyint(dx * inv_period);
-    const double dy = y[i] - y[j];
-    const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
-    const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj, blend);
-    const double dist2 = sp.dx * sp.dx + sp.dy * sp.dy;
-    const double dist = std::sqrt(dist2);
-    // Crossed axes (dist = 0) have no defined normal: push along j's perpendicular instead.
-    const bool degenerate = dist < 1e-12;
-    const double nx = degenerate ? -uy[j] : sp.dx / (degenerate ? 1.0 : dist);
-    const double ny = degenerate ? ux[j] : sp.dy / (degenerate ? 1.0 : dist);
-    const double h = std::max(diameter - dist, 0.0);
-    const double sh = std::sqrt(h);
-    const double mag = esd * h * sh - (dist < adh_reach ? adh : 0.0);
-    const double fxp = mag * nx, fyp = mag * ny;
-    ofx[p] = fxp;
-    ofy[p] = fyp;
-    // The contact point is the midpoint of p_i and p_j; (p_j - p_i) is parallel to F, so the
-    // lever arm reduces to s u_i for i and t u_j for j.
-    ot[2 * p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
-    ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
-    if constexpr (kFull) {
-      ok[p] = 1.5 * esd * sh;
-      oh[p] = h * inv_d;
-      // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
-      // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
-      const double cb = ux[i] * ux[j] + uy[i] * uy[j];
-      orot[p] = 1.0 - cb * cb < blend ? std::fabs(mag) * (ai + aj) * inv_blend_sine : 0.0;
-    }
-    if (keep) {
-      jnx[p] = nx; jny[p] = ny;
-      jli[p] = sp.s * (ux[i] * ny - uy[i] * nx);
-      jlj[p] = sp.t * (ux[j] * ny - uy[j] * nx);
-      jgap[p] = dist - diameter;
-    }
-    hmax = std::max(hmax, h * inv_d);
-  }
-
-  // Gather per cell over its entries, in ascending pair order: the sums are the same for any
-  // thread count. Pairs appended since the build (daughters) follow, in pair order.
+  // Each thread owns a run of cells and the built pairs whose first cell is in it (the list's
+  // first() is ascending over the built pairs), split at equal pair counts: a thread gathers
+  // mostly what it computed itself, in its own cache. (With the pair and gather loops split
+  // separately, the second core read most of its data from the first: 1.1x on two threads.)
+  // Every cell's sums run over its entries in ascending pair order, so the forces are the same
+  // for any thread count. The wall comes last for each cell, after the pairs appended since the
+  // build (daughters), which one thread adds in pair order.
+  double hmax = 0, frozen_wall_hmax = 0;
+#pragma omp parallel reduction(max : hmax, frozen_wall_hmax) if (np >= kParallelMinItems)
   {
-    const std::uint32_t* __restrict start = list.cell_start().data();
-    const std::uint32_t* __restrict entry = list.cell_entries().data();
-    double* __restrict gfx = fx.data();
-    double* __restrict gfy = fy.data();
-    double* __restrict gt = torque.data();
-    double* __restrict gk = stiffness.data();
-    double* __restrict gr = rotational_stiffness.data();
-    double* __restrict gh = max_overlap.data();
-    const std::size_t nb = list.cell_start().size() - 1;  // cells known at the build
-    // Dynamic chunks: frozen cells (few entries, with their mobile neighbours only) sit
-    // together in the build's spatial order, and static halves left one thread idle.
-    const std::uint8_t* __restrict frozen = c.frozen.data();
-#pragma omp parallel for schedule(dynamic, 256) if (np >= kParallelMinItems)
-    for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t T = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+    auto cell_cut = [&](std::size_t k) -> std::size_t {
+      if (k == 0) return 0;
+      if (k == T) return n;
+      return built > 0 ? pi[k * built / T] : n;
+    };
+    const std::size_t c0 = cell_cut(t), c1 = t + 1 == T ? n : cell_cut(t + 1);
+    const std::size_t p0 = static_cast<std::size_t>(std::lower_bound(pi, pi + built, static_cast<std::uint32_t>(std::min(c0, n))) - pi);
+    const std::size_t p1 = t + 1 == T ? built : static_cast<std::size_t>(std::lower_bound(pi, pi + built, static_cast<std::uint32_t>(c1)) - pi);
+    const std::size_t appended = np - built;
+    const std::size_t a0 = built + t * appended / T, a1 = built + (t + 1) * appended / T;
+    double h_own = 0;
+    if (mark) {
+      h_own = std::max(K.run<kFull, true>(p0, p1, keep), K.run<kFull, true>(a0, a1, keep));
+    } else {
+      h_own = std::max(K.run<kFull, false>(p0, p1, keep), K.run<kFull, false>(a0, a1, keep));
+    }
+#pragma omp barrier
+    for (std::size_t k = c0; k < c1; ++k) {
       if (!kFull && frozen[k]) continue;
       double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
       if (k < nb) {
@@ -146,7 +315,9 @@ ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, 
       gfx[k] = sx; gfy[k] = sy; gt[k] = st;
       if constexpr (kFull) { gk[k] = sk; gh[k] = sh; gr[k] = sr; }
     }
-    for (std::size_t p = list.built_pairs(); p < np; ++p) {
+#pragma omp barrier
+#pragma omp master
+    for (std::size_t p = built; p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
       if (kFull || !frozen[i]) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; }
       if (kFull || !frozen[j]) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; }
@@ -155,35 +326,40 @@ ContactStats HertzContacts::evaluate(const Cells& c, const NeighbourList& list, 
         gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
       }
     }
-  }
-
-  if (wall.enabled) {
-    const double inv_wall_blend = 1.0 / std::sqrt(parallel_blend_sin2);
-    for (std::size_t k = 0; k < n; ++k) {
-      const double a = 0.5 * len[k] - half_d;
-      // Parameter of the lowest axis point, blended to the centre for a near-horizontal rod
-      // over |u_y| < the near-parallel blend's sine (a rod lying on the wall is a line contact
-      // as much as two parallel rods are).
-      const double s = -a * std::clamp(uy[k] * inv_wall_blend, -1.0, 1.0);
-      const double low = y[k] + s * uy[k];
-      const double gap = (low - wall.y) - half_d;
-      const double pull = gap < adhesion.range && adhesion.range > 0 ? adhesion.substrate : 0.0;
-      const double h = std::max(-gap, 0.0);
-      if (h <= 0 && pull == 0) continue;
-      hmax = std::max(hmax, h * inv_d);
-      if (!kFull && c.frozen[k]) continue;  // its forces are left as the last full pass made them
-      const double sh = std::sqrt(h);
-      const double f = esd * h * sh - pull;
-      fy[k] += f;
-      torque[k] += s * ux[k] * f;
-      if constexpr (kFull) {
-        stiffness[k] += 1.5 * esd * sh;
-        // The lowest point moves end to centre over |u_y| < sine: rotational stiffness ~ |f| a / sine.
-        rotational_stiffness[k] += std::fabs(uy[k]) * inv_wall_blend < 1.0 ? std::fabs(f) * a * inv_wall_blend : 0.0;
+    if (wall.enabled) {
+#pragma omp barrier
+      for (std::size_t k = c0; k < c1; ++k) {
+        // A forces-only pass leaves a frozen cell's wall force as the last full pass made it
+        // (frozen cells do not move), and its overlap too (frozen_wall_hmax_).
+        if (!kFull && frozen[k]) continue;
+        const double a = 0.5 * len[k] - half_d;
+        // Parameter of the lowest axis point, blended to the centre for a near-horizontal rod
+        // over |u_y| < the near-parallel blend's sine (a rod lying on the wall is a line contact
+        // as much as two parallel rods are).
+        const double s = -a * std::clamp(uy[k] * inv_wall_blend, -1.0, 1.0);
+        const double low = y[k] + s * uy[k];
+        const double gap = (low - wall.y) - half_d;
+        const double pull = gap < adhesion.range && pull_on ? adhesion.substrate : 0.0;
+        const double h = std::max(-gap, 0.0);
+        if (h <= 0 && pull == 0) continue;
+        h_own = std::max(h_own, h * inv_d);
+        if (kFull && frozen[k]) frozen_wall_hmax = std::max(frozen_wall_hmax, h * inv_d);
+        const double sh = std::sqrt(h);
+        const double f = esd * h * sh - pull;
+        gfy[k] += f;
+        gt[k] += s * ux[k] * f;
+        if constexpr (kFull) {
+          gk[k] += 1.5 * esd * sh;
+          // The lowest point moves end to centre over |u_y| < sine: rotational stiffness ~ |f| a / sine.
+          gr[k] += std::fabs(uy[k]) * inv_wall_blend < 1.0 ? std::fabs(f) * a * inv_wall_blend : 0.0;
+        }
+        if (keep) { wall_k[k] = 1.5 * esd * sh; wall_lever[k] = s * ux[k]; }
       }
-      if (keep) { wall_k[k] = 1.5 * esd * sh; wall_lever[k] = s * ux[k]; }
     }
+    hmax = h_own;
   }
+  if constexpr (kFull) frozen_wall_hmax_ = frozen_wall_hmax;
+  else if (wall.enabled) hmax = std::max(hmax, frozen_wall_hmax_);
 
   ContactStats st;
   st.max_overlap = hmax;

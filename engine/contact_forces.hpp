@@ -52,6 +52,15 @@ class HertzContacts {
   // the last full evaluation made it. 1.3x cheaper than a full pass on a strip with two
   // thirds of its cells frozen (docs/BENCHMARKS.md).
   bool forces_only = false;
+  // A forces-only pass evaluates only the pairs whose exact gap was below near_skin (um) at the
+  // last full pass, while no cell's axis has moved more than near_skin / 2 since (and the whole
+  // list otherwise). A pair left out has h = 0 at every such pose (the exact segment distance
+  // falls by at most what the two axes moved, and the blended one is never shorter), so the
+  // forces are the same as the whole list's. 0: off (the default; Simulation turns it on for
+  // rkc2, whose inner stages are forces-only passes).
+  double near_skin = 0;
+  std::int64_t near_passes = 0, far_passes = 0;  // forces-only passes on the near pairs / on all
+  std::size_t near_pairs() const { return near_ready_ && !near_stale_ ? near_i_.size() : 0; }
 
   std::vector<double> fx, fy, torque, stiffness;
   // Per cell, an estimate of d(torque)/d(angle) from the blends of the contact model (near-
@@ -75,11 +84,31 @@ class HertzContacts {
   const std::vector<double>& pair_stiffness() const { return pk_; }
 
  private:
+  // A list of pairs as the force pass reads it: pairs [0, built) ascend in pi and have per-cell
+  // entries (NeighbourList::cell_entries()) for cells [0, nb); pairs [built, np) follow.
+  struct PairView {
+    const std::uint32_t* pi;
+    const std::uint32_t* pj;
+    std::size_t np, built;
+    const std::uint32_t* start;
+    const std::uint32_t* entry;
+    std::size_t nb;
+  };
   template <bool kFull>
-  ContactStats evaluate(const Cells& cells, const NeighbourList& list, double period_x, double E, double diameter,
+  ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                         const Wall& wall, const Adhesion& adhesion);
+  void mark_near(const Cells& cells);
+  void gather_near(const PairView& all);
+  double moved_since_full(const Cells& cells) const;
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
+  std::vector<std::uint8_t> pnear_;  // per pair, at the last full pass: exact gap < near_skin
+  std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_, near_fill_;
+  std::size_t near_built_ = 0, near_cells_ = 0;
+  bool near_ready_ = false, near_stale_ = false;
+  std::vector<std::uint32_t> ref_cell_;  // mobile cells at the last full pass, and their pose
+  std::vector<double> ref_x_, ref_y_, ref_ux_, ref_uy_, ref_len_;
   std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
+  double frozen_wall_hmax_ = 0;         // largest wall overlap of a frozen cell, at the last full pass
 };
 
 }  // namespace colony

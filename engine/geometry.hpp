@@ -19,6 +19,10 @@ struct SegmentPair {
   double t;   // parameter on segment j, in [-a_j, a_j] (um)
   double dx;  // p_i - p_j, x (um)
   double dy;  // p_i - p_j, y (um)
+  // The unblended pair: a closest pair of points, so |r_i - r_j + s_exact u_i - t_exact u_j| is
+  // the exact distance of the two axes (the blended pair is never closer).
+  double s_exact;
+  double t_exact;
 };
 
 // Below this value of sin^2(angle) the parallel-midpoint blend starts (angle ~ 0.1 rad; the
@@ -64,7 +68,7 @@ inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, 
   const double w = std::clamp(denom * (1.0 / blend_sin2), 0.0, 1.0);
   const double s = w * s1 + (1.0 - w) * s_par;
   const double t = w * t1 + (1.0 - w) * t_par;
-  return {s, t, dx + s * uix - t * ujx, dy + s * uiy - t * ujy};
+  return {s, t, dx + s * uix - t * ujx, dy + s * uiy - t * ujy, s1, t1};
 }
 
 }  // namespace colony

@@ -26,17 +26,18 @@ struct Grid {
   }
 };
 
-Grid make_grid(const Cells& c, double period_x, double bin) {
+// The grid over the cells with keep[k] != 0 (all cells if keep is null): spatial_order must see
+// the same grid as the build that follows it, which no longer has the dropped cells, or the
+// order is not the build's bin order.
+Grid make_grid(const Cells& c, double period_x, double bin, const std::vector<std::uint8_t>* keep = nullptr) {
   Grid g;
-  double xmin = 0, xmax = 0, ymin = 0, ymax = 0;
-  if (c.size() > 0) {
-    xmin = xmax = c.x[0];
-    ymin = ymax = c.y[0];
-  }
+  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
   for (std::size_t k = 0; k < c.size(); ++k) {
+    if (keep && !(*keep)[k]) continue;
     xmin = std::min(xmin, c.x[k]); xmax = std::max(xmax, c.x[k]);
     ymin = std::min(ymin, c.y[k]); ymax = std::max(ymax, c.y[k]);
   }
+  if (!(xmin <= xmax)) xmin = xmax = ymin = ymax = 0;  // no cells
   g.y0 = ymin;
   g.bin_y = bin;
   g.ny = static_cast<int>((ymax - ymin) / bin) + 1;
@@ -80,7 +81,7 @@ inline double point_segment_distance(double px, double py, double ax, double ay,
 
 std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double bin,
                                          const std::vector<std::uint8_t>& keep) {
-  const Grid g = make_grid(c, period_x, bin);
+  const Grid g = make_grid(c, period_x, bin, &keep);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
   std::vector<std::uint32_t> count(nbins + 1, 0), key(c.size());
   for (std::size_t k = 0; k < c.size(); ++k) {
@@ -174,8 +175,19 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
     j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());
   }
-  // Per-cell entries (counting sort over both sides, stable: ascending pair index per cell).
+  // The force pass splits the built pairs between threads by their first cell, so first() must
+  // ascend. It does when the cells are in this grid's bin order (spatial_order with the same
+  // bin, as Simulation does); otherwise a stable counting sort by first cell makes it so.
   built_ = i_.size();
+  if (!std::is_sorted(i_.begin(), i_.end())) {
+    ++sorts_;
+    std::vector<std::uint32_t> at(n + 1, 0), si(built_), sj(built_);
+    for (std::size_t p = 0; p < built_; ++p) ++at[i_[p] + 1];
+    for (std::size_t k = 0; k < n; ++k) at[k + 1] += at[k];
+    for (std::size_t p = 0; p < built_; ++p) { const std::uint32_t q = at[i_[p]]++; si[q] = i_[p]; sj[q] = j_[p]; }
+    i_.swap(si); j_.swap(sj);
+  }
+  // Per-cell entries (counting sort over both sides, stable: ascending pair index per cell).
   csr_start_.assign(n + 1, 0);
   for (std::size_t p = 0; p < built_; ++p) { ++csr_start_[i_[p] + 1]; ++csr_start_[j_[p] + 1]; }
   for (std::size_t k = 0; k < n; ++k) csr_start_[k + 1] += csr_start_[k];

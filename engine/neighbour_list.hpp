@@ -53,8 +53,9 @@ class NeighbourList {
                      const Cells& cells, const std::vector<double>& mother_bound, double turn_bound);
 
   std::size_t pairs() const { return i_.size(); }
-  // Pairs [0, built_pairs()) come from the last build; later ones were appended by
-  // add_daughters. For the built ones, cell c's entries are cell_entries()[cell_start()[c] ..
+  // Pairs [0, built_pairs()) come from the last build, in ascending first() (the force pass
+  // splits them between threads by first cell); later ones were appended by add_daughters.
+  // For the built ones, cell c's entries are cell_entries()[cell_start()[c] ..
   // cell_start()[c+1]), each 2 p + side (side 0: c is first() of pair p, 1: second()), in
   // ascending p: the force gather walks them per cell, in parallel and in pair order.
   std::size_t built_pairs() const { return built_; }
@@ -63,6 +64,8 @@ class NeighbourList {
   const std::vector<std::uint32_t>& first() const { return i_; }
   const std::vector<std::uint32_t>& second() const { return j_; }
   std::int64_t builds() const { return builds_; }
+  // Builds whose pairs had to be sorted by first cell (the cells were not in this grid's bin order).
+  std::int64_t sorted_builds() const { return sorts_; }
   double skin() const { return skin_; }
 
  private:
@@ -75,7 +78,7 @@ class NeighbourList {
   std::vector<std::uint32_t> csr_start_, csr_entry_;
   double skin_ = 0;
   double diameter_ = 1;
-  std::int64_t builds_ = 0;
+  std::int64_t builds_ = 0, sorts_ = 0;
   std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
   std::vector<std::int32_t> daughter_of_;                  // scratch for add_daughters
 };

@@ -23,6 +23,17 @@ struct StageTimer {
 };
 }  // namespace
 
+namespace {
+// rkc2's inner stages evaluate only the pairs within this gap of touching at the last full pass
+// (HertzContacts::near_skin; the forces are the same). Measured on strip2d W = 200 um to 1.5 h:
+// 0.2 d holds 48% of the listed pairs and fell back to the whole list in 16% of the passes
+// (some cell moved past 0.1 d), 0.4 d holds 62% and fell back in 0.5%; contacts cost the same
+// (39-42 s against 40 s), and the wider one does not depend on every cell staying slow.
+double near_skin(const Numerics& n, const PhysicsParams& p) {
+  return n.integrator == IntegratorKind::Rkc2 ? 0.4 * p.diameter : 0.0;
+}
+}  // namespace
+
 Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_scene(config)) {
   scene_->initial_cells(cells_, next_id_);
   scene_->initial_field(field_, cells_);
@@ -30,6 +41,7 @@ Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_s
   front_ = scene_->measure_front(cells_);
   last_dt_ = config_.numerics.dt;
   contacts_.keep_jacobian = config_.numerics.integrator == IntegratorKind::Ros2;
+  contacts_.near_skin = near_skin(config_.numerics, config_.physics);
   const double sb = config_.physics.parallel_blend_sine;
   contacts_.parallel_blend_sin2 = sb * sb;
 }
@@ -37,6 +49,7 @@ Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_s
 void Simulation::set_numerics(const Numerics& n) {
   config_.numerics = n;
   contacts_.keep_jacobian = n.integrator == IntegratorKind::Ros2;
+  contacts_.near_skin = near_skin(n, config_.physics);
   forces_current_ = false;
   force_rebuild_ = true;  // the skin may have changed
   next_dt_ = 0;
@@ -380,6 +393,8 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"nutrient_seconds", pr.nutrient},
           {"list_builds", static_cast<double>(pr.list_builds)},
           {"force_evaluations", static_cast<double>(pr.force_evals)},
+          {"near_pair_evaluations", static_cast<double>(contacts_.near_passes)},
+          {"all_pair_light_evaluations", static_cast<double>(contacts_.far_passes)},
           {"rejected_steps", static_cast<double>(pr.rejected)},
           {"retried_steps", static_cast<double>(pr.retries)},
           {"rkc_stages", static_cast<double>(pr.stages)},

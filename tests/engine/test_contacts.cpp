@@ -175,6 +175,80 @@ TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
   EXPECT_EQ(hc.stiffness, full.stiffness);
 }
 
+// rkc2's inner stages again: with near_skin set, a forces-only pass evaluates only the pairs that
+// were within near_skin of touching at the full pass while no cell has moved near_skin / 2 since,
+// and gives the same forces as the whole list, bit for bit, on one thread or two.
+TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
+  const double box = 120, period = box;
+  Cells c = random_packing(6000, box, 17);
+  for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
+  for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;
+  for (std::size_t i = 1; i < c.size(); i += 6) { c.length[i] = c.div_length[i] + 0.1; c.mass[i] = rod_area(c.length[i], kD); }
+  NeighbourList nl;
+  nl.build(c, period, kD, 1.0);
+  PhysicsParams params;
+  std::int64_t next_id = 100000;
+  Growth growth;
+  const auto div = growth.divide(c, params, 1, next_id);
+  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
+  ASSERT_GT(nl.pairs(), nl.built_pairs());
+  const Wall wall{true, 0.5};
+  const double skin = 0.2;
+  HertzContacts near;
+  near.near_skin = skin;
+  near.compute(c, nl, period, kE, kD, wall);
+  HertzContacts whole = near;
+  whole.near_skin = 0;
+  const Cells start = c;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
+  // Each mobile cell moved by up to `reach` (a translation and a turn whose end-point sweep adds
+  // up to it) in a random direction.
+  auto move = [&](double reach) {
+    c = start;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      if (c.frozen[i]) continue;
+      const double a = ang(rng), th = 0.3 * reach / (0.5 * c.length[i]) * std::cos(a);
+      c.x[i] += 0.7 * reach * std::cos(a); c.y[i] += 0.7 * reach * std::sin(a);
+      const double ux = c.ux[i], uy = c.uy[i];
+      c.ux[i] = std::cos(th) * ux - std::sin(th) * uy;
+      c.uy[i] = std::sin(th) * ux + std::cos(th) * uy;
+    }
+  };
+  near.forces_only = whole.forces_only = true;
+  std::int64_t near_before = 0, far_before = 0;
+  for (const double reach : {0.0, 0.5 * skin * 0.99, 0.5 * skin * 1.5, 0.5 * skin * 0.5}) {
+    move(reach);
+    for (const int threads : {1, 2}) {
+      omp_set_num_threads(threads);
+      near_before = near.near_passes; far_before = near.far_passes;
+      const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
+      const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);
+      const bool used_near = reach <= 0.5 * skin;
+      EXPECT_EQ(near.near_passes - near_before, used_near ? 1 : 0) << reach;
+      EXPECT_EQ(near.far_passes - far_before, used_near ? 0 : 1) << reach;
+      EXPECT_EQ(sn.max_overlap, sw.max_overlap) << reach;
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " reach " << reach << " threads " << threads;
+        ASSERT_EQ(near.fy[i], whole.fy[i]) << i;
+        ASSERT_EQ(near.torque[i], whole.torque[i]) << i;
+      }
+    }
+  }
+  omp_set_num_threads(2);
+  ASSERT_GT(near.near_pairs(), 0u);
+  EXPECT_LT(near.near_pairs(), nl.pairs() * 3 / 4);  // the skin holds many pairs that do not touch
+  // Cells moved by reach 0.099 come closer to near pairs than they were: the test saw contacts
+  // change, not just the start's forces again.
+  move(0.5 * skin * 0.99);
+  near.compute(c, nl, period, kE, kD, wall);
+  HertzContacts fresh;
+  fresh.compute(start, nl, period, kE, kD, wall);
+  int changed = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) changed += !c.frozen[i] && near.fx[i] != fresh.fx[i];
+  EXPECT_GT(changed, 1000);
+}
+
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
   // Pairs in ordinary contact (0 < h < 0.3 d, axes outside the near-parallel blend, where the
   // closest-point pair is unique): force and torque must be -dU/dr and -dU/dtheta.

@@ -50,6 +50,33 @@ TEST(ClosestPoints, MatchesBruteForceOnRandomPairs) {
   }
 }
 
+// The unblended pair (s_exact, t_exact) that every blend also returns: at the exact distance, on
+// random pairs and on nearly and exactly parallel ones, where the blend moves the contact.
+TEST(ClosestPoints, ExactPairIsAtTheExactDistance) {
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> u(-3, 3), ang(0, 2 * M_PI), len(0, 2), tilt(-0.1, 0.1);
+  auto exact_dist = [](const SegmentPair& p, double dx, double dy, double uix, double uiy, double ujx, double ujy) {
+    return std::hypot(dx + p.s_exact * uix - p.t_exact * ujx, dy + p.s_exact * uiy - p.t_exact * ujy);
+  };
+  for (int trial = 0; trial < 3000; ++trial) {
+    const double ti = ang(rng);
+    // A third of the pairs at random angles, a third nearly parallel, a third exactly (anti)parallel.
+    const double tj = trial % 3 == 0 ? ang(rng) : ti + (trial % 3 == 1 ? tilt(rng) : 0.0) + (trial % 2 ? M_PI : 0.0);
+    const double ai = len(rng), aj = len(rng), dx = u(rng), dy = u(rng);
+    const double uix = std::cos(ti), uiy = std::sin(ti), ujx = std::cos(tj), ujy = std::sin(tj);
+    const double b = brute_distance(dx, dy, uix, uiy, ai, ujx, ujy, aj);
+    for (const double blend : {kParallelBlendSin2, 0.1, kExactDistance}) {
+      const auto p = closest_points_on_segments(dx, dy, uix, uiy, ai, ujx, ujy, aj, blend);
+      const double e = exact_dist(p, dx, dy, uix, uiy, ujx, ujy);
+      EXPECT_GE(e, b - 2e-3) << trial;
+      EXPECT_LE(e, b + 1e-9) << trial;
+      EXPECT_LE(e, dist(p) + 1e-12) << trial;  // the blended pair is never closer
+      EXPECT_LE(std::fabs(p.s_exact), ai + 1e-15);
+      EXPECT_LE(std::fabs(p.t_exact), aj + 1e-15);
+    }
+  }
+}
+
 TEST(ClosestPoints, ParallelOverlappingRodsUseMidpointOfOverlap) {
   // Two horizontal rods, j centred at origin [-1, 1], i centred at (1.5, 0.8) [0.5, 2.5].
   const auto p = closest_points_on_segments(1.5, 0.8, 1, 0, 1, 1, 0, 1);

@@ -41,6 +41,11 @@ TEST(Strip2D, P10HoldsWithMovingWindowAndDroppedCells) {
   EXPECT_GT(sim.dropped_biomass(), 0);
   EXPECT_GT(sim.nutrient().removed(), 0);
   expect_p10(sim);
+  // The cell order of every rebuild matched its grid, dropped cells and all, so the list never
+  // had to sort its pairs for the threaded force pass (it did once the drops began, when the
+  // order's grid still spanned the cells being dropped).
+  EXPECT_GT(sim.neighbour_list().builds(), 10);
+  EXPECT_EQ(sim.neighbour_list().sorted_builds(), 0);
 }
 
 TEST(Strip2D, QuasiStaticNutrientAgreesWithTimeSteppingWhereItHolds) {
