@@ -6,3 +6,6 @@ target_link_libraries(bench_service PRIVATE colony_server)
 
 add_executable(bench_numerics bench_numerics.cpp)
 target_link_libraries(bench_numerics PRIVATE colony_api colony_chart)
+
+add_executable(bench_contacts bench_contacts.cpp)
+target_link_libraries(bench_contacts PRIVATE colony_api)
