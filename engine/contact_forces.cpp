@@ -17,15 +17,20 @@ constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of t
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
                                     double E, double diameter, const Wall& wall,
                                     const Adhesion& adhesion) {
+  const std::size_t nb = list.cell_start().empty() ? 0 : list.cell_start().size() - 1;  // 0: never built
   const PairView all{list.first().data(), list.second().data(), list.pairs(), list.built_pairs(),
-                     list.cell_start().data(), list.cell_entries().data(), list.cell_start().size() - 1};
+                     list.cell_start().data(), list.cell_entries().data(), nb};
+  const double reach = diameter + std::max(adhesion.range, 0.0) + near_skin;
   // A forces-only pass keeps what the last full pass left, so that pass must have been on this
   // list (same build: the build may reorder cells) and these cells and pairs.
   const bool light = forces_only && !keep_jacobian && full_list_builds_ == list.builds() &&
                      fx.size() == c.size() && pk_.size() == list.pairs();
   if (light) {
     // (The 1e-9 keeps rounding in the distances from mattering.)
-    if (near_ready_ && near_cells_ == c.size() && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
+    // The marks hold for the reach they were made with, and for the cells that were mobile then
+    // (a cell woken since was not in the pose copy, so its movement is unknown).
+    if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
+        c.frozen == near_frozen_ && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
       if (near_stale_) gather_near(all);
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
@@ -38,6 +43,8 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   full_list_builds_ = list.builds();
   const ContactStats st = evaluate<true>(c, all, period_x, E, diameter, wall, adhesion);
   mark_near(c);
+  near_reach_ = reach;
+  near_skin_ = near_skin;
   return st;
 }
 
@@ -82,6 +89,7 @@ void HertzContacts::mark_near(const Cells& c) {
     ref_len_.push_back(c.length[i]);
   }
   near_cells_ = c.size();
+  near_frozen_ = c.frozen;
   near_ready_ = true;
   near_stale_ = true;
 }

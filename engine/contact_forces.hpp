@@ -104,6 +104,8 @@ class HertzContacts {
   std::vector<std::uint8_t> pnear_;  // per pair, at the last full pass: exact gap < near_skin
   std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_, near_fill_;
   std::size_t near_built_ = 0, near_cells_ = 0;
+  double near_reach_ = 0, near_skin_ = 0;  // what the marks were made with
+  std::vector<std::uint8_t> near_frozen_;  // the frozen flags then
   bool near_ready_ = false, near_stale_ = false;
   std::vector<std::uint32_t> ref_cell_;  // mobile cells at the last full pass, and their pose
   std::vector<double> ref_x_, ref_y_, ref_ux_, ref_uy_, ref_len_;

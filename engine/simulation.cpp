@@ -83,7 +83,8 @@ void Simulation::rebuild_neighbours() {
   // Reorder by grid bin (memory locality), dropping what is marked.
   double longest = p.l_max() * (1 + p.division_noise);
   for (double l : cells_.length) longest = std::max(longest, l);
-  const double bin = longest + config_.numerics.skin;
+  // The build's own bin (it adds the adhesion range): the order must be the build's bin order.
+  const double bin = longest + config_.numerics.skin + adhesion().range;
   cells_.reorder(spatial_order(cells_, period, bin, keep));
   if (period > 0) {
     for (double& x : cells_.x) x -= period * std::floor(x / period);

@@ -197,8 +197,8 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   HertzContacts near;
   near.near_skin = skin;
   near.compute(c, nl, period, kE, kD, wall);
-  HertzContacts whole = near;
-  whole.near_skin = 0;
+  HertzContacts whole;  // its own full pass, no near marks
+  whole.compute(c, nl, period, kE, kD, wall);
   const Cells start = c;
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
@@ -219,6 +219,7 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   std::int64_t near_before = 0, far_before = 0;
   for (const double reach : {0.0, 0.5 * skin * 0.99, 0.5 * skin * 1.5, 0.5 * skin * 0.5}) {
     move(reach);
+    std::vector<double> fx1, fy1, t1;
     for (const int threads : {1, 2}) {
       omp_set_num_threads(threads);
       near_before = near.near_passes; far_before = near.far_passes;
@@ -233,8 +234,23 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
         ASSERT_EQ(near.fy[i], whole.fy[i]) << i;
         ASSERT_EQ(near.torque[i], whole.torque[i]) << i;
       }
+      if (threads == 1) {
+        fx1 = near.fx; fy1 = near.fy; t1 = near.torque;
+      } else {  // forces-only passes, with daughters' pairs and a wall, are the same on 1 and 2 threads
+        EXPECT_EQ(near.fx, fx1) << reach;
+        EXPECT_EQ(near.fy, fy1) << reach;
+        EXPECT_EQ(near.torque, t1) << reach;
+      }
     }
   }
+  EXPECT_EQ(whole.near_passes, 0);
+  // A pass with another skin than the marks were made with uses the whole list.
+  move(0.0);
+  near_before = near.near_passes;
+  near.near_skin = 2 * skin;
+  near.compute(c, nl, period, kE, kD, wall);
+  EXPECT_EQ(near.near_passes, near_before);
+  near.near_skin = skin;
   omp_set_num_threads(2);
   ASSERT_GT(near.near_pairs(), 0u);
   EXPECT_LT(near.near_pairs(), nl.pairs() * 3 / 4);  // the skin holds many pairs that do not touch

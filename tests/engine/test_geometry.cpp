@@ -24,6 +24,26 @@ double brute_distance(double dx, double dy, double uix, double uiy, double ai, d
 
 double dist(const SegmentPair& p) { return std::hypot(p.dx, p.dy); }
 
+// Exact reference: 0 if the segments cross, else the least of the four end-point-to-segment
+// distances (in 2D the closest pair of two disjoint segments has an end point in it).
+double point_to_segment(double px, double py, double cx, double cy, double ux, double uy, double a) {
+  const double t = std::clamp((px - cx) * ux + (py - cy) * uy, -a, a);
+  return std::hypot(px - cx - t * ux, py - cy - t * uy);
+}
+double exact_distance(double dx, double dy, double uix, double uiy, double ai, double ujx, double ujy, double aj) {
+  // Segment i centred at (dx, dy), j at the origin.
+  auto side = [](double ax, double ay, double bx, double by, double px, double py) {
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax);
+  };
+  const double i0x = dx - ai * uix, i0y = dy - ai * uiy, i1x = dx + ai * uix, i1y = dy + ai * uiy;
+  const double j0x = -aj * ujx, j0y = -aj * ujy, j1x = aj * ujx, j1y = aj * ujy;
+  const double d1 = side(j0x, j0y, j1x, j1y, i0x, i0y), d2 = side(j0x, j0y, j1x, j1y, i1x, i1y);
+  const double d3 = side(i0x, i0y, i1x, i1y, j0x, j0y), d4 = side(i0x, i0y, i1x, i1y, j1x, j1y);
+  if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) return 0.0;
+  return std::min({point_to_segment(i0x, i0y, 0, 0, ujx, ujy, aj), point_to_segment(i1x, i1y, 0, 0, ujx, ujy, aj),
+                   point_to_segment(j0x, j0y, dx, dy, uix, uiy, ai), point_to_segment(j1x, j1y, dx, dy, uix, uiy, ai)});
+}
+
 TEST(ClosestPoints, MatchesBruteForceOnRandomPairs) {
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-3, 3), ang(0, 2 * M_PI), len(0, 2);
@@ -64,12 +84,12 @@ TEST(ClosestPoints, ExactPairIsAtTheExactDistance) {
     const double tj = trial % 3 == 0 ? ang(rng) : ti + (trial % 3 == 1 ? tilt(rng) : 0.0) + (trial % 2 ? M_PI : 0.0);
     const double ai = len(rng), aj = len(rng), dx = u(rng), dy = u(rng);
     const double uix = std::cos(ti), uiy = std::sin(ti), ujx = std::cos(tj), ujy = std::sin(tj);
-    const double b = brute_distance(dx, dy, uix, uiy, ai, ujx, ujy, aj);
+    const double b = exact_distance(dx, dy, uix, uiy, ai, ujx, ujy, aj);
+    EXPECT_NEAR(b, brute_distance(dx, dy, uix, uiy, ai, ujx, ujy, aj), 2e-3) << trial;  // the reference itself
     for (const double blend : {kParallelBlendSin2, 0.1, kExactDistance}) {
       const auto p = closest_points_on_segments(dx, dy, uix, uiy, ai, ujx, ujy, aj, blend);
       const double e = exact_dist(p, dx, dy, uix, uiy, ujx, ujy);
-      EXPECT_GE(e, b - 2e-3) << trial;
-      EXPECT_LE(e, b + 1e-9) << trial;
+      EXPECT_NEAR(e, b, 1e-12) << trial;
       EXPECT_LE(e, dist(p) + 1e-12) << trial;  // the blended pair is never closer
       EXPECT_LE(std::fabs(p.s_exact), ai + 1e-15);
       EXPECT_LE(std::fabs(p.t_exact), aj + 1e-15);

@@ -92,6 +92,9 @@ TEST(Vertical2D, BiomassMadeEqualsYieldTimesNutrientUsedAndCellsLeaveTheSubstrat
   for (double y : sim.cells().y) top = std::max(top, y);
   EXPECT_GT(top, 3.0);  // a second and third layer: cells escaped into z
   for (double y : sim.cells().y) EXPECT_GT(y, 0.0);  // nobody sinks into the agar
+  // The cell order matched each build's grid (whose bin includes the adhesion range).
+  EXPECT_GT(sim.neighbour_list().builds(), 10);
+  EXPECT_EQ(sim.neighbour_list().sorted_builds(), 0);
 }
 
 }  // namespace
