@@ -26,9 +26,9 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const bool light = forces_only && !keep_jacobian && full_list_builds_ == list.builds() &&
                      fx.size() == c.size() && pk_.size() == list.pairs();
   if (light) {
-    // (The 1e-9 keeps rounding in the distances from mattering.)
     // The marks hold for the reach they were made with, and for the cells that were mobile then
-    // (a cell woken since was not in the pose copy, so its movement is unknown).
+    // (a cell woken since was not in the pose copy, so its movement is unknown). The 1e-9 keeps
+    // rounding in the distances from mattering.
     if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
         c.frozen == near_frozen_ && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
       if (near_stale_) gather_near(all);
@@ -41,10 +41,10 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     return evaluate<false>(c, all, period_x, E, diameter, wall, adhesion);
   }
   full_list_builds_ = list.builds();
+  near_reach_ = reach;  // the full pass marks the pairs within it
+  near_skin_ = near_skin;
   const ContactStats st = evaluate<true>(c, all, period_x, E, diameter, wall, adhesion);
   mark_near(c);
-  near_reach_ = reach;
-  near_skin_ = near_skin;
   return st;
 }
 
@@ -241,8 +241,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
                c.length.data(), pfx_.data(), pfy_.data(), pt_.data(), pk_.data(), ph_.data(), pr_.data(),
                keep ? pair_nx.data() : nullptr, keep ? pair_ny.data() : nullptr,
                keep ? pair_lever_i.data() : nullptr, keep ? pair_lever_j.data() : nullptr,
-               keep ? pair_gap.data() : nullptr, mark ? pnear_.data() : nullptr,
-               diameter + std::max(adhesion.range, 0.0) + near_skin,
+               keep ? pair_gap.data() : nullptr, mark ? pnear_.data() : nullptr, near_reach_,
                period_x, period_x > 0 ? 1.0 / period_x : 0.0, E * std::sqrt(diameter), diameter,
                0.5 * diameter, 1.0 / diameter, adhesion.range > 0 ? adhesion.cell : 0.0,
                diameter + adhesion.range, parallel_blend_sin2, 1.0 / std::sqrt(parallel_blend_sin2)};
@@ -287,13 +286,13 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     const std::size_t T = static_cast<std::size_t>(omp_get_num_threads());
     const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
     auto cell_cut = [&](std::size_t k) -> std::size_t {
-      if (k == 0) return 0;
-      if (k == T) return n;
-      return built > 0 ? pi[k * built / T] : n;
+      return k == 0 ? 0 : (k == T || built == 0) ? n : pi[k * built / T];
     };
-    const std::size_t c0 = cell_cut(t), c1 = t + 1 == T ? n : cell_cut(t + 1);
-    const std::size_t p0 = static_cast<std::size_t>(std::lower_bound(pi, pi + built, static_cast<std::uint32_t>(std::min(c0, n))) - pi);
-    const std::size_t p1 = t + 1 == T ? built : static_cast<std::size_t>(std::lower_bound(pi, pi + built, static_cast<std::uint32_t>(c1)) - pi);
+    auto first_pair = [&](std::size_t cell) {  // the first built pair whose first cell is >= cell
+      return static_cast<std::size_t>(std::lower_bound(pi, pi + built, cell) - pi);
+    };
+    const std::size_t c0 = cell_cut(t), c1 = cell_cut(t + 1);
+    const std::size_t p0 = first_pair(c0), p1 = first_pair(c1);
     const std::size_t appended = np - built;
     const std::size_t a0 = built + t * appended / T, a1 = built + (t + 1) * appended / T;
     double h_own = 0;

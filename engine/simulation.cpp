@@ -21,9 +21,7 @@ struct StageTimer {
   double t0 = wall_seconds();
   ~StageTimer() { acc += wall_seconds() - t0; }
 };
-}  // namespace
 
-namespace {
 // rkc2's inner stages evaluate only the pairs within this gap of touching at the last full pass
 // (HertzContacts::near_skin; the forces are the same). Measured on strip2d W = 200 um to 1.5 h:
 // 0.2 d holds 48% of the listed pairs and fell back to the whole list in 16% of the passes

@@ -118,24 +118,38 @@ TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
   EXPECT_GT(touching, 2000);
 }
 
-// rkc2's inner stages: a forces-only pass gives the mobile cells' forces of a full pass, bit
-// for bit, with a wall, and leaves everything else as the last full pass made it.
-TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
-  const double box = 120, period = box;
-  Cells c = random_packing(6000, box, 13);
+// A packing set up like a strip's active layer as rkc2 sees it: a third of the cells frozen, some
+// rods on the wall at y = 0.5, and divisions after the list build, whose pairs (with frozen
+// neighbours too) are appended.
+struct DividedPacking {
+  Cells cells;
+  NeighbourList list;
+};
+DividedPacking divided_packing(std::uint64_t seed, double box, double skin) {
+  DividedPacking d{random_packing(6000, box, seed), {}};
+  Cells& c = d.cells;
   for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
-  for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;  // some rods on the wall at y = 0.5
+  for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;
   for (std::size_t i = 1; i < c.size(); i += 6) { c.length[i] = c.div_length[i] + 0.1; c.mass[i] = rod_area(c.length[i], kD); }
-  NeighbourList nl;
-  nl.build(c, period, kD, 0.3);
-  // Divisions after the build: their pairs (with frozen neighbours too) are appended.
+  d.list.build(c, box, kD, skin);
   PhysicsParams params;
   std::int64_t next_id = 100000;
   Growth growth;
   const auto div = growth.divide(c, params, 1, next_id);
-  ASSERT_GT(div.size(), 500u);
-  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
-  ASSERT_GT(nl.pairs(), nl.built_pairs());
+  EXPECT_GT(div.size(), 500u);
+  d.list.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
+  EXPECT_GT(d.list.pairs(), d.list.built_pairs());
+  return d;
+}
+
+// rkc2's inner stages: a forces-only pass gives the mobile cells' forces of a full pass, bit
+// for bit, with a wall, and leaves everything else as the last full pass made it.
+TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
+  const double box = 120, period = box;
+  DividedPacking d = divided_packing(13, box, 0.3);
+  ASSERT_FALSE(HasFailure());
+  Cells& c = d.cells;
+  NeighbourList& nl = d.list;
   const Wall wall{true, 0.5};
   HertzContacts hc;
   hc.compute(c, nl, period, kE, kD, wall);
@@ -180,18 +194,10 @@ TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
 // and gives the same forces as the whole list, bit for bit, on one thread or two.
 TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   const double box = 120, period = box;
-  Cells c = random_packing(6000, box, 17);
-  for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
-  for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;
-  for (std::size_t i = 1; i < c.size(); i += 6) { c.length[i] = c.div_length[i] + 0.1; c.mass[i] = rod_area(c.length[i], kD); }
-  NeighbourList nl;
-  nl.build(c, period, kD, 1.0);
-  PhysicsParams params;
-  std::int64_t next_id = 100000;
-  Growth growth;
-  const auto div = growth.divide(c, params, 1, next_id);
-  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
-  ASSERT_GT(nl.pairs(), nl.built_pairs());
+  DividedPacking d = divided_packing(17, box, 1.0);
+  ASSERT_FALSE(HasFailure());
+  Cells& c = d.cells;
+  NeighbourList& nl = d.list;
   const Wall wall{true, 0.5};
   const double skin = 0.2;
   HertzContacts near;
