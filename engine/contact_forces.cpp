@@ -7,6 +7,7 @@
 #include <omp.h>
 
 #include "engine/geometry.hpp"
+#include "engine/support.hpp"
 
 namespace colony {
 
@@ -20,6 +21,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const std::size_t nb = list.cell_start().empty() ? 0 : list.cell_start().size() - 1;  // 0: never built
   const PairView all{list.first().data(), list.second().data(), list.pairs(), list.built_pairs(),
                      list.cell_start().data(), list.cell_entries().data(), nb};
+  const double t0 = wall_seconds();
   const double reach = diameter + std::max(adhesion.range, 0.0) + near_skin;
   // A forces-only pass keeps what the last full pass left, so that pass must have been on this
   // list (same build: the build may reorder cells) and these cells and pairs.
@@ -31,20 +33,28 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     // rounding in the distances from mattering.
     if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
         c.frozen == near_frozen_ && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
-      if (near_stale_) gather_near(all);
+      if (near_stale_) {
+        gather_near(all);
+        near_gather_seconds += wall_seconds() - t0;
+      }
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
-      return evaluate<false>(c, near, period_x, E, diameter, wall, adhesion);
+      const ContactStats st = evaluate<false>(c, near, period_x, E, diameter, wall, adhesion);
+      near_seconds += wall_seconds() - t0;
+      return st;
     }
     ++far_passes;
-    return evaluate<false>(c, all, period_x, E, diameter, wall, adhesion);
+    const ContactStats st = evaluate<false>(c, all, period_x, E, diameter, wall, adhesion);
+    far_seconds += wall_seconds() - t0;
+    return st;
   }
   full_list_builds_ = list.builds();
   near_reach_ = reach;  // the full pass marks the pairs within it
   near_skin_ = near_skin;
   const ContactStats st = evaluate<true>(c, all, period_x, E, diameter, wall, adhesion);
   mark_near(c);
+  full_seconds += wall_seconds() - t0;
   return st;
 }
 
@@ -80,37 +90,91 @@ void HertzContacts::mark_near(const Cells& c) {
   if (!(near_skin > 0)) return;
   // The pose of every mobile cell at this pass (the pass marked the near pairs in pnear_; they
   // are gathered into a list at the first forces-only pass that uses them: a full pass whose
-  // cells then grow never needs them).
-  ref_cell_.clear(); ref_x_.clear(); ref_y_.clear(); ref_ux_.clear(); ref_uy_.clear(); ref_len_.clear();
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    if (c.frozen[i]) continue;  // a forces-only pass requires frozen cells to stay put
-    ref_cell_.push_back(static_cast<std::uint32_t>(i));
-    ref_x_.push_back(c.x[i]); ref_y_.push_back(c.y[i]); ref_ux_.push_back(c.ux[i]); ref_uy_.push_back(c.uy[i]);
-    ref_len_.push_back(c.length[i]);
+  // cells then grow never needs them). A forces-only pass requires frozen cells to stay put.
+  // (Serial, this and gather_near cost a third of a full pass on a W = 500 um strip.)
+  const std::size_t n = c.size();
+  const std::uint8_t* __restrict frozen = c.frozen.data();
+  parallel_prefix_count(n, slot_, [&](std::size_t i) { return frozen[i] == 0; });
+  const std::size_t m = slot_[n];
+  ref_cell_.resize(m); ref_x_.resize(m); ref_y_.resize(m); ref_ux_.resize(m); ref_uy_.resize(m); ref_len_.resize(m);
+  const std::uint32_t* __restrict slot = slot_.data();
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (frozen[i]) continue;
+    const std::uint32_t k = slot[i];
+    ref_cell_[k] = static_cast<std::uint32_t>(i);
+    ref_x_[k] = c.x[i]; ref_y_[k] = c.y[i]; ref_ux_[k] = c.ux[i]; ref_uy_[k] = c.uy[i]; ref_len_[k] = c.length[i];
   }
-  near_cells_ = c.size();
+  near_cells_ = n;
   near_frozen_ = c.frozen;
   near_ready_ = true;
   near_stale_ = true;
 }
 
 void HertzContacts::gather_near(const PairView& v) {
-  // The near pairs in pair order, built ones first, with their per-cell entries.
-  near_i_.clear(); near_j_.clear();
-  for (std::size_t p = 0; p < v.built; ++p)
-    if (pnear_[p]) { near_i_.push_back(v.pi[p]); near_j_.push_back(v.pj[p]); }
-  near_built_ = near_i_.size();
-  for (std::size_t p = v.built; p < v.np; ++p)
-    if (pnear_[p]) { near_i_.push_back(v.pi[p]); near_j_.push_back(v.pj[p]); }
-  near_start_.assign(v.nb + 1, 0);
-  for (std::size_t q = 0; q < near_built_; ++q) { ++near_start_[near_i_[q] + 1]; ++near_start_[near_j_[q] + 1]; }
-  for (std::size_t k = 0; k < v.nb; ++k) near_start_[k + 1] += near_start_[k];
-  near_entry_.resize(2 * near_built_);
-  near_fill_.assign(near_start_.begin(), near_start_.end() - 1);
-  for (std::size_t q = 0; q < near_built_; ++q) {
-    near_entry_[near_fill_[near_i_[q]]++] = static_cast<std::uint32_t>(2 * q);
-    near_entry_[near_fill_[near_j_[q]]++] = static_cast<std::uint32_t>(2 * q + 1);
+  // The near pairs in pair order (so built ones first), with their per-cell entries: a built
+  // cell's entries are its list entries whose pair is near, renumbered, in the same order.
+  // Every loop is branch-free (about half the pairs are near, so a branch on it mispredicts
+  // half the time, and the compiler turns a select of the index into one): a pair or entry
+  // left out is written to its thread's own scratch slot past the end instead, a cache line
+  // apart from the others' (with adjacent slots the two threads ran slower than one).
+  constexpr std::size_t kPad = 16;  // uint32 per cache line
+  const std::size_t np = v.np, nb = v.nb;
+  const std::uint8_t* __restrict near = pnear_.data();
+  parallel_prefix_count(np, slot_, [&](std::size_t p) { return near[p] != 0; });
+  const std::uint32_t* __restrict slot = slot_.data();  // per pair: its index among the near ones
+  const std::size_t total = slot[np];
+  const std::size_t T = static_cast<std::size_t>(omp_get_max_threads());
+  near_i_.resize(total + kPad * (T + 1)); near_j_.resize(total + kPad * (T + 1));
+  near_built_ = slot[v.built];
+  near_start_.resize(nb + 1);
+  near_start_[0] = 0;
+  const std::uint32_t* __restrict pi = v.pi;
+  const std::uint32_t* __restrict pj = v.pj;
+  const std::uint32_t* __restrict start = v.start;
+  const std::uint32_t* __restrict entry = v.entry;
+  std::uint32_t* __restrict ni = near_i_.data();
+  std::uint32_t* __restrict nj = near_j_.data();
+  std::uint32_t* __restrict ns = near_start_.data();
+  // where = keep ? at : dump, as a mask (keep is 0 or 1).
+  auto pick = [](std::size_t keep, std::size_t at, std::size_t dump) {
+    const std::size_t m = std::size_t{0} - keep;
+    return (at & m) | (dump & ~m);
+  };
+#pragma omp parallel if (np >= kParallelMinItems)
+  {
+    const std::size_t pad = kPad * (1 + static_cast<std::size_t>(omp_get_thread_num()));
+#pragma omp for schedule(static) nowait
+    for (std::size_t p = 0; p < np; ++p) {
+      const std::size_t at = pick(near[p], slot[p], total + pad);
+      ni[at] = pi[p];
+      nj[at] = pj[p];
+    }
+#pragma omp for schedule(static)
+    for (std::size_t k = 0; k < nb; ++k) {
+      std::uint32_t cnt = 0;
+      for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) cnt += near[entry[e] >> 1];
+      ns[k + 1] = cnt;
+    }
+#pragma omp single
+    {
+      for (std::size_t k = 0; k < nb; ++k) ns[k + 1] += ns[k];
+      near_entry_.resize(ns[nb] + kPad * (T + 1));
+    }
+    std::uint32_t* __restrict out = near_entry_.data();
+    const std::size_t edump = ns[nb] + pad;
+#pragma omp for schedule(static)
+    for (std::size_t k = 0; k < nb; ++k) {
+      std::size_t at = ns[k];
+      for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) {
+        const std::uint32_t q = entry[e];
+        const std::uint32_t keep = near[q >> 1];
+        out[pick(keep, at, edump)] = 2 * slot[q >> 1] + (q & 1u);
+        at += keep;
+      }
+    }
   }
+  near_i_.resize(total); near_j_.resize(total); near_entry_.resize(near_start_[nb]);
   near_stale_ = false;
 }
 

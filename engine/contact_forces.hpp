@@ -60,6 +60,10 @@ class HertzContacts {
   // rkc2, whose inner stages are forces-only passes).
   double near_skin = 0;
   std::int64_t near_passes = 0, far_passes = 0;  // forces-only passes on the near pairs / on all
+  // Wall time of compute() by kind of pass (s): full passes (with marking the near pairs),
+  // forces-only passes on the near pairs (with gathering them, also counted apart in
+  // near_gather_seconds), forces-only passes on the whole list.
+  double full_seconds = 0, near_seconds = 0, far_seconds = 0, near_gather_seconds = 0;
   std::size_t near_pairs() const { return near_ready_ && !near_stale_ ? near_i_.size() : 0; }
 
   std::vector<double> fx, fy, torque, stiffness;
@@ -102,7 +106,8 @@ class HertzContacts {
   double moved_since_full(const Cells& cells) const;
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
   std::vector<std::uint8_t> pnear_;  // per pair, at the last full pass: exact gap < near_skin
-  std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_, near_fill_;
+  std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_;
+  std::vector<std::uint32_t> slot_;  // mark_near, gather_near: exclusive prefix counts
   std::size_t near_built_ = 0, near_cells_ = 0;
   double near_reach_ = 0, near_skin_ = 0;  // what the marks were made with
   std::vector<std::uint8_t> near_frozen_;  // the frozen flags then

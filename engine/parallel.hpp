@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace colony {
@@ -28,5 +29,38 @@ double fixed_block_sum(std::size_t n, F&& f) {
   double s = 0;
   for (double v : part) s += v;
   return s;
+}
+
+// Exclusive prefix counts of keep(i) over i in [0, n): before[i] = how many of [0, i) are kept;
+// before[n] the total. Two passes over fixed blocks (count, then scan), so the serial part is
+// one add per block.
+template <class F>
+void parallel_prefix_count(std::size_t n, std::vector<std::uint32_t>& before, F&& keep) {
+  constexpr std::size_t kBlock = 4096;
+  const std::size_t nb = (n + kBlock - 1) / kBlock;
+  before.resize(n + 1);
+  std::vector<std::uint32_t> base(nb + 1, 0);
+#pragma omp parallel if (n >= kParallelMinItems)
+  {
+#pragma omp for schedule(static)
+    for (std::size_t b = 0; b < nb; ++b) {
+      std::uint32_t k = 0;
+      const std::size_t end = std::min(n, (b + 1) * kBlock);
+      for (std::size_t i = b * kBlock; i < end; ++i) k += keep(i) ? 1u : 0u;
+      base[b + 1] = k;
+    }
+#pragma omp single
+    for (std::size_t b = 0; b < nb; ++b) base[b + 1] += base[b];
+#pragma omp for schedule(static)
+    for (std::size_t b = 0; b < nb; ++b) {
+      std::uint32_t k = base[b];
+      const std::size_t end = std::min(n, (b + 1) * kBlock);
+      for (std::size_t i = b * kBlock; i < end; ++i) {
+        before[i] = k;
+        k += keep(i) ? 1u : 0u;
+      }
+    }
+  }
+  before[n] = base[nb];
 }
 }  // namespace colony
