@@ -40,22 +40,32 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
-      const ContactStats st = evaluate<false>(c, near, period_x, E, diameter, wall, adhesion);
+      const ContactStats st = light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_);
+      if (with_overlaps) stats_near_ = true;
       near_seconds += wall_seconds() - t0;
       return st;
     }
     ++far_passes;
-    const ContactStats st = evaluate<false>(c, all, period_x, E, diameter, wall, adhesion);
+    const ContactStats st = light_pass(c, all, period_x, E, diameter, wall, adhesion, ph_);
+    if (with_overlaps) stats_near_ = false;
     far_seconds += wall_seconds() - t0;
     return st;
   }
   full_list_builds_ = list.builds();
   near_reach_ = reach;  // the full pass marks the pairs within it
   near_skin_ = near_skin;
-  const ContactStats st = evaluate<true>(c, all, period_x, E, diameter, wall, adhesion);
+  stats_near_ = false;
+  const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr);
   mark_near(c);
   full_seconds += wall_seconds() - t0;
   return st;
+}
+
+ContactStats HertzContacts::light_pass(const Cells& c, const PairView& list, double period_x, double E,
+                                       double diameter, const Wall& wall, const Adhesion& adhesion,
+                                       std::vector<double>& overlaps) {
+  if (with_overlaps) return evaluate<false, true>(c, list, period_x, E, diameter, wall, adhesion, &overlaps);
+  return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr);
 }
 
 double HertzContacts::moved_since_full(const Cells& c) const {
@@ -94,10 +104,10 @@ void HertzContacts::mark_near(const Cells& c) {
   // (Serial, this and gather_near cost a third of a full pass on a W = 500 um strip.)
   const std::size_t n = c.size();
   const std::uint8_t* __restrict frozen = c.frozen.data();
-  parallel_prefix_count(n, slot_, [&](std::size_t i) { return frozen[i] == 0; });
-  const std::size_t m = slot_[n];
+  parallel_prefix_count(n, mobile_slot_, [&](std::size_t i) { return frozen[i] == 0; });
+  const std::size_t m = mobile_slot_[n];
   ref_cell_.resize(m); ref_x_.resize(m); ref_y_.resize(m); ref_ux_.resize(m); ref_uy_.resize(m); ref_len_.resize(m);
-  const std::uint32_t* __restrict slot = slot_.data();
+  const std::uint32_t* __restrict slot = mobile_slot_.data();
 #pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t i = 0; i < n; ++i) {
     if (frozen[i]) continue;
@@ -127,6 +137,7 @@ void HertzContacts::gather_near(const PairView& v) {
   const std::size_t T = static_cast<std::size_t>(omp_get_max_threads());
   near_i_.resize(total + kPad * (T + 1)); near_j_.resize(total + kPad * (T + 1));
   near_built_ = slot[v.built];
+  near_np_ = np;
   near_start_.resize(nb + 1);
   near_start_[0] = 0;
   const std::uint32_t* __restrict pi = v.pi;
@@ -204,7 +215,7 @@ struct PairKernel {
   double period_x, inv_period, esd, diameter, half_d, inv_d, adh, adh_reach, blend, inv_blend_sine;
 
   // Pairs [p0, p1); returns the largest overlap h/d among them.
-  template <bool kFull, bool kNear>
+  template <bool kFull, bool kNear, bool kOverlap = false>
   double run(std::size_t p0, std::size_t p1, bool keep) const {
     // Local copies: a store through one of the output pointers could alias the members, and
     // reloading them every pair made the loop 1.8x slower.
@@ -257,9 +268,9 @@ struct PairKernel {
       // lever arm reduces to s u_i for i and t u_j for j.
       ot[2 * p] = sp.s * (ux[i] * fyp - uy[i] * fxp);
       ot[2 * p + 1] = -sp.t * (ux[j] * fyp - uy[j] * fxp);
+      if constexpr (kFull || kOverlap) oh[p] = h * inv_d;
       if constexpr (kFull) {
         ok[p] = 1.5 * esd * sh;
-        oh[p] = h * inv_d;
         // Inside the near-parallel blend the contact point slides along the axes at ~ (a_i + a_j)
         // per blend angle: a loaded pair resists relative rotation with ~ |F| (a_i + a_j) / angle.
         const double cb = ux[i] * ux[j] + uy[i] * uy[j];
@@ -285,9 +296,11 @@ struct PairKernel {
 };
 }  // namespace
 
-template <bool kFull>
+template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
-                                     double diameter, const Wall& wall, const Adhesion& adhesion) {
+                                     double diameter, const Wall& wall, const Adhesion& adhesion,
+                                     std::vector<double>* light_h) {
+  static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
   const std::size_t np = list.np;
   pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np);
@@ -301,8 +314,10 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   }
   const bool mark = kFull && near_skin > 0;
   if (mark) pnear_.resize(np);
+  if constexpr (kOverlap) light_h->resize(np);
   PairKernel K{list.pi, list.pj, c.x.data(), c.y.data(), c.ux.data(), c.uy.data(),
-               c.length.data(), pfx_.data(), pfy_.data(), pt_.data(), pk_.data(), ph_.data(), pr_.data(),
+               c.length.data(), pfx_.data(), pfy_.data(), pt_.data(), pk_.data(),
+               kOverlap ? light_h->data() : ph_.data(), pr_.data(),
                keep ? pair_nx.data() : nullptr, keep ? pair_ny.data() : nullptr,
                keep ? pair_lever_i.data() : nullptr, keep ? pair_lever_j.data() : nullptr,
                keep ? pair_gap.data() : nullptr, mark ? pnear_.data() : nullptr, near_reach_,
@@ -316,7 +331,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const double* __restrict ofy = pfy_.data();
   const double* __restrict ot = pt_.data();
   const double* __restrict ok = pk_.data();
-  const double* __restrict oh = ph_.data();
+  const double* __restrict oh = K.oh;
   const double* __restrict orot = pr_.data();
   const std::uint32_t* __restrict start = list.start;
   const std::uint32_t* __restrict entry = list.entry;
@@ -363,7 +378,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     if (mark) {
       h_own = std::max(K.run<kFull, true>(p0, p1, keep), K.run<kFull, true>(a0, a1, keep));
     } else {
-      h_own = std::max(K.run<kFull, false>(p0, p1, keep), K.run<kFull, false>(a0, a1, keep));
+      h_own = std::max(K.run<kFull, false, kOverlap>(p0, p1, keep), K.run<kFull, false, kOverlap>(a0, a1, keep));
     }
 #pragma omp barrier
     for (std::size_t k = c0; k < c1; ++k) {
@@ -379,12 +394,13 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
           if constexpr (kFull) {
             sk += ok[p];
             sr += orot[p];
-            sh = std::max(sh, oh[p]);
           }
+          if constexpr (kFull || kOverlap) sh = std::max(sh, oh[p]);
         }
       }
       gfx[k] = sx; gfy[k] = sy; gt[k] = st;
-      if constexpr (kFull) { gk[k] = sk; gh[k] = sh; gr[k] = sr; }
+      if constexpr (kFull) { gk[k] = sk; gr[k] = sr; }
+      if constexpr (kFull || kOverlap) gh[k] = sh;
     }
 #pragma omp barrier
 #pragma omp master
@@ -395,6 +411,10 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
       if constexpr (kFull) {
         gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
         gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
+      }
+      if constexpr (kOverlap) {
+        if (!frozen[i]) gh[i] = std::max(gh[i], oh[p]);
+        if (!frozen[j]) gh[j] = std::max(gh[j], oh[p]);
       }
     }
     if (wall.enabled) {
@@ -438,8 +458,12 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
 }
 
 ContactStats HertzContacts::overlap_stats() const {
-  // Sums over fixed blocks of pairs: the same for any thread count.
-  const std::size_t np = ph_.size();
+  // Sums over fixed blocks of pairs: the same for any thread count. After a pass on the near
+  // pairs, block b's near pairs are [slot_[b kStatBlock], slot_[(b + 1) kStatBlock]) in pair
+  // order, and every other pair of the block has no overlap: the same sums as the whole list's.
+  const bool near = stats_near_;
+  const std::size_t np = near ? near_np_ : ph_.size();
+  const double* __restrict h = near ? near_h_.data() : ph_.data();
   const std::size_t nblocks = (np + kStatBlock - 1) / kStatBlock;
   std::vector<double> bsum(nblocks, 0.0), bmax(nblocks, 0.0);
   std::vector<std::int64_t> bcount(nblocks, 0);
@@ -448,8 +472,10 @@ ContactStats HertzContacts::overlap_stats() const {
     double s = 0, m = 0;
     std::int64_t k = 0;
     const std::size_t end = std::min(np, (b + 1) * kStatBlock);
-    for (std::size_t p = b * kStatBlock; p < end; ++p) {
-      if (ph_[p] > 0) { s += ph_[p]; m = std::max(m, ph_[p]); ++k; }
+    const std::size_t q0 = near ? slot_[b * kStatBlock] : b * kStatBlock;
+    const std::size_t q1 = near ? slot_[end] : end;
+    for (std::size_t p = q0; p < q1; ++p) {
+      if (h[p] > 0) { s += h[p]; m = std::max(m, h[p]); ++k; }
     }
     bsum[b] = s; bmax[b] = m; bcount[b] = k;
   }

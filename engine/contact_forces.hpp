@@ -45,13 +45,18 @@ class HertzContacts {
   // largest overlap only; the full statistics of the same evaluation cost one more pass.
   ContactStats compute(const Cells& cells, const NeighbourList& list, double period_x,
                        double E, double diameter, const Wall& wall, const Adhesion& adhesion = {});
-  ContactStats overlap_stats() const;
+  ContactStats overlap_stats() const;  // of the last full pass, or forces-only pass with_overlaps
   // With forces_only set (rkc2's inner stages), compute() fills fx, fy and torque of the
   // non-frozen cells only, and the returned largest overlap; everything else (stiffness,
   // rotational_stiffness, max_overlap, the frozen cells' forces, overlap_stats()) is left as
   // the last full evaluation made it. 1.3x cheaper than a full pass on a strip with two
   // thirds of its cells frozen (docs/BENCHMARKS.md).
   bool forces_only = false;
+  // With forces_only and with_overlaps, the pass also fills max_overlap of the non-frozen cells
+  // and the per-pair overlaps that overlap_stats() sums (rkc2's last stage when growth follows:
+  // the freezing check and the metrics read them before the next full pass). The same values as
+  // a full pass: a pair left out of the near pairs does not touch.
+  bool with_overlaps = false;
   // A forces-only pass evaluates only the pairs whose exact gap was below near_skin (um) at the
   // last full pass, while no cell's axis has moved more than near_skin / 2 since (and the whole
   // list otherwise). A pair left out has h = 0 at every such pose (the exact segment distance
@@ -98,16 +103,23 @@ class HertzContacts {
     const std::uint32_t* entry;
     std::size_t nb;
   };
-  template <bool kFull>
+  // kOverlap (forces-only passes only): per-pair overlaps into *light_h, per-cell max_overlap.
+  template <bool kFull, bool kOverlap>
   ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
-                        const Wall& wall, const Adhesion& adhesion);
+                        const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h);
+  ContactStats light_pass(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
+                          const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
   double moved_since_full(const Cells& cells) const;
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
   std::vector<std::uint8_t> pnear_;  // per pair, at the last full pass: exact gap < near_skin
   std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_;
-  std::vector<std::uint32_t> slot_;  // mark_near, gather_near: exclusive prefix counts
+  std::vector<std::uint32_t> slot_;         // per pair at gather_near: how many near pairs precede it
+  std::vector<std::uint32_t> mobile_slot_;  // per cell at mark_near: how many mobile cells precede it
+  std::size_t near_np_ = 0;                 // pairs in the list at gather_near
+  std::vector<double> near_h_;              // per near pair: overlap h/d (a pass with_overlaps)
+  bool stats_near_ = false;                 // overlap_stats() reads near_h_ (else ph_)
   std::size_t near_built_ = 0, near_cells_ = 0;
   double near_reach_ = 0, near_skin_ = 0;  // what the marks were made with
   std::vector<std::uint8_t> near_frozen_;  // the frozen flags then

@@ -147,11 +147,19 @@ bool Simulation::step() {
   ++steps_;
 
   // Growth and the nutrient run on their own, slower clocks over the mechanics steps.
-  const bool at_end = time_ >= config_.stop.time * (1 - 1e-12);
-  const bool nutrient_due = time_ - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) || at_end;
-  if (nutrient_due || time_ - last_growth_time_ >= config_.numerics.growth_dt * (1 - 1e-12)) grow(time_ - last_growth_time_);
-  if (nutrient_due) nutrient_update();
+  const bool nutrient = nutrient_due(time_);
+  if (nutrient || growth_due(time_)) grow(time_ - last_growth_time_);
+  if (nutrient) nutrient_update();
   return true;
+}
+
+bool Simulation::nutrient_due(double t) const {
+  const bool at_end = t >= config_.stop.time * (1 - 1e-12);
+  return t - last_nutrient_time_ >= config_.numerics.nutrient_dt * (1 - 1e-12) || at_end;
+}
+
+bool Simulation::growth_due(double t) const {
+  return nutrient_due(t) || t - last_growth_time_ >= config_.numerics.growth_dt * (1 - 1e-12);
 }
 
 bool Simulation::mechanics_step(double& dt) {

@@ -131,6 +131,9 @@ class Simulation final : public Model {
   // The contact forces in contacts_ are those of the current pose (a stiff step ended with an
   // evaluation there and nothing changed since): the next step need not recompute them.
   bool forces_current_ = false;
+  // The last rkc2 attempt ended with a forces-only pass (growth was due after it): the next
+  // step must start from a full pass even if growth turns out not to run.
+  bool end_light_ = false;
   double drift_rate_ = 0;  // growth of the largest drift bound over the last step, um/h
   double rho_ = 0;  // spectral radius estimate at the step start, 1/h
   double next_dt_ = 0;
@@ -155,6 +158,9 @@ class Simulation final : public Model {
   // nutrient keep their own clocks).
   double horizon_ = std::numeric_limits<double>::infinity();
   double step_limit() const { return time_ < config_.stop.time ? std::min(config_.stop.time, horizon_) : horizon_; }
+  // Whether a step ending at t is followed by a nutrient update / by growth (step()).
+  bool nutrient_due(double t) const;
+  bool growth_due(double t) const;
   double biomass_initial_ = 0, dropped_biomass_ = 0, nutrient_taken_ = 0;
   double growth_rate_sum_ = 0;
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um

@@ -177,17 +177,21 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   ya_.setZero(m);
   yb_ = (c.mut[1] * dt) * F0;
   yc_.resize(m);
-  // The inner stages need forces only; the last evaluation is a full one (the next step starts
-  // from it: stiffness for rho, per-cell overlaps for waking, statistics for measurements).
+  // The inner stages need forces only. The last evaluation is a full one when no growth follows
+  // (the next step starts from it: stiffness for rho, per-cell overlaps for waking, statistics
+  // for measurements), else forces-only with overlaps (below).
   struct ForcesOnly {
     HertzContacts& h;
-    explicit ForcesOnly(HertzContacts& c) : h(c) { h.forces_only = true; }
-    ~ForcesOnly() { h.forces_only = false; }
+    ForcesOnly(HertzContacts& c, bool on, bool overlaps) : h(c) {
+      h.forces_only = on;
+      h.with_overlaps = overlaps;
+    }
+    ~ForcesOnly() { h.forces_only = false; h.with_overlaps = false; }
   };
   for (int j = 2; j <= s; ++j) {
     if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
     {
-      const ForcesOnly light(contacts_);
+      const ForcesOnly light(contacts_, true, false);
       if (!evaluate(fa_)) return Attempt::Failed;
     }
     const double mu = c.mu[j], nuj = c.nu[j], mut = c.mut[j] * dt, gt = c.gt[j] * dt;
@@ -203,7 +207,16 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
     std::swap(yb_, yc_);
   }
   if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
-  if (!evaluate(fa_)) return Attempt::Failed;
+  // When growth follows this step (the usual case: growth_dt is shorter than the step), the next
+  // step starts from a full pass after growth, so this one need only give the forces, the
+  // largest overlap, and the overlaps that the freezing check and the metrics read in between:
+  // a forces-only pass with overlaps, on the near pairs (on a W = 500 um strip a full pass cost
+  // 2.4x a near-pair pass, and there were two per step). The same values as a full pass.
+  end_light_ = growth_due(time_ + dt);
+  {
+    const ForcesOnly light(contacts_, end_light_, end_light_);
+    if (!evaluate(fa_)) return Attempt::Failed;
+  }
   // Sommeijer et al. (1998) Eq. (2.9): est = (12 (y_n - y_n+1) + 6 dt (F_n + F_n+1)) / 15.
   const Eigen::VectorXd est = (-12.0 * yb_ + (6.0 * dt) * (F0 + fa_.cwiseQuotient(z_))) / 15.0;
   err = error_norm(est);
@@ -302,7 +315,9 @@ bool Simulation::stiff_step(double& dt_out) {
       // A step cut short to land on `stop` says nothing against the proposal it was cut from.
       if (proposal > dt) next_dt_ = std::max(next_dt_, std::min(proposal, nu.dt_max));
       dt_out = dt;
-      forces_current_ = true;  // the last evaluation was at the accepted pose
+      // The last evaluation was at the accepted pose; a forces-only one left the stiffness and
+      // the near marks of the start pose.
+      forces_current_ = ros || !end_light_;
       drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;
       profile_.cell_steps += static_cast<double>(mobile_count_);
       return true;

@@ -192,6 +192,21 @@ TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
 // rkc2's inner stages again: with near_skin set, a forces-only pass evaluates only the pairs that
 // were within near_skin of touching at the full pass while no cell has moved near_skin / 2 since,
 // and gives the same forces as the whole list, bit for bit, on one thread or two.
+// Each mobile cell of `start` moved by up to `reach` (a translation and a turn whose end-point
+// sweep adds up to it) in a random direction.
+void move_mobile_cells(Cells& c, const Cells& start, double reach, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
+  c = start;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    if (c.frozen[i]) continue;
+    const double a = ang(rng), th = 0.3 * reach / (0.5 * c.length[i]) * std::cos(a);
+    c.x[i] += 0.7 * reach * std::cos(a); c.y[i] += 0.7 * reach * std::sin(a);
+    const double ux = c.ux[i], uy = c.uy[i];
+    c.ux[i] = std::cos(th) * ux - std::sin(th) * uy;
+    c.uy[i] = std::sin(th) * ux + std::cos(th) * uy;
+  }
+}
+
 TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   const double box = 120, period = box;
   DividedPacking d = divided_packing(17, box, 1.0);
@@ -207,20 +222,7 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   whole.compute(c, nl, period, kE, kD, wall);
   const Cells start = c;
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
-  // Each mobile cell moved by up to `reach` (a translation and a turn whose end-point sweep adds
-  // up to it) in a random direction.
-  auto move = [&](double reach) {
-    c = start;
-    for (std::size_t i = 0; i < c.size(); ++i) {
-      if (c.frozen[i]) continue;
-      const double a = ang(rng), th = 0.3 * reach / (0.5 * c.length[i]) * std::cos(a);
-      c.x[i] += 0.7 * reach * std::cos(a); c.y[i] += 0.7 * reach * std::sin(a);
-      const double ux = c.ux[i], uy = c.uy[i];
-      c.ux[i] = std::cos(th) * ux - std::sin(th) * uy;
-      c.uy[i] = std::sin(th) * ux + std::cos(th) * uy;
-    }
-  };
+  auto move = [&](double reach) { move_mobile_cells(c, start, reach, rng); };
   near.forces_only = whole.forces_only = true;
   std::int64_t near_before = 0, far_before = 0;
   for (const double reach : {0.0, 0.5 * skin * 0.99, 0.5 * skin * 1.5, 0.5 * skin * 0.5}) {
@@ -269,6 +271,57 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   int changed = 0;
   for (std::size_t i = 0; i < c.size(); ++i) changed += !c.frozen[i] && near.fx[i] != fresh.fx[i];
   EXPECT_GT(changed, 1000);
+}
+
+TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
+  // rkc2's last stage before growth: forces, the mobile cells' largest overlaps and the overlap
+  // statistics must be those of a full pass, bit for bit, on the near pairs and on the whole
+  // list (past the near skin), on 1 and 2 threads.
+  const double box = 120, period = box;
+  DividedPacking d = divided_packing(23, box, 1.0);
+  ASSERT_FALSE(HasFailure());
+  Cells& c = d.cells;
+  const NeighbourList& nl = d.list;
+  const Wall wall{true, 0.5};
+  const double skin = 0.2;
+  HertzContacts light;
+  light.near_skin = skin;
+  light.compute(c, nl, period, kE, kD, wall);
+  const ContactStats at_start = light.overlap_stats();
+  const Cells start = c;
+  std::mt19937_64 rng(8);
+  for (const double reach : {0.5 * skin * 0.99, 0.0, 0.5 * skin * 1.5}) {
+    move_mobile_cells(c, start, reach, rng);
+    HertzContacts full;
+    full.compute(c, nl, period, kE, kD, wall);
+    const ContactStats want = full.overlap_stats();
+    if (reach > 0) {
+      EXPECT_NE(want.sum_overlap, at_start.sum_overlap) << "the overlaps did not change";
+    }
+    for (const int threads : {1, 2}) {
+      omp_set_num_threads(threads);
+      const std::int64_t near_before = light.near_passes;
+      light.forces_only = light.with_overlaps = true;
+      const ContactStats got = light.compute(c, nl, period, kE, kD, wall);
+      light.forces_only = light.with_overlaps = false;
+      EXPECT_EQ(light.near_passes - near_before, reach <= 0.5 * skin ? 1 : 0) << reach;
+      EXPECT_EQ(got.max_overlap, full.compute(c, nl, period, kE, kD, wall).max_overlap) << reach;
+      const ContactStats st = light.overlap_stats();
+      EXPECT_EQ(st.sum_overlap, want.sum_overlap) << reach << " threads " << threads;
+      EXPECT_EQ(st.max_overlap, want.max_overlap) << reach;
+      EXPECT_EQ(st.contacts, want.contacts) << reach;
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.frozen[i]) continue;
+        ASSERT_EQ(light.max_overlap[i], full.max_overlap[i]) << i << " reach " << reach << " threads " << threads;
+        ASSERT_EQ(light.fx[i], full.fx[i]) << i;
+        ASSERT_EQ(light.torque[i], full.torque[i]) << i;
+      }
+    }
+  }
+  omp_set_num_threads(2);
+  // A full pass afterwards reads its own overlaps again.
+  light.compute(start, nl, period, kE, kD, wall);
+  EXPECT_EQ(light.overlap_stats().sum_overlap, at_start.sum_overlap);
 }
 
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
