@@ -1,7 +1,8 @@
 // bench_contacts: the cost of one contact-force pass, by kind, on a grown strip2d colony with its
 // frozen backing: the full pass (forces, stiffness, overlaps: the start and end of every rkc2
 // step), the forces-only pass over the whole neighbour list, and the forces-only pass over the
-// near pairs only (rkc2's inner stages), for a few near_skin values. The kinds alternate
+// near pairs only (rkc2's inner stages), for a few near_skin values, and the full pass that also
+// marks the near pairs (as a run's full passes do). The kinds alternate
 // `--rounds` times in one process (this machine is shared and noisy: compare within a round).
 //
 //   bench_contacts [--width 200] [--time 1.2] [--seed 1] [--threads 2] [--rounds 3] [--passes 300]
@@ -85,7 +86,8 @@ int main(int argc, char** argv) {
     const double ms = (colony::wall_seconds() - s) / a.passes * 1e3;
     return sink >= 0 ? ms : -ms;
   };
-  std::printf("round | full pass (ms) | forces-only, whole list (ms) | forces-only, near pairs: near_skin (um) -> ms [pairs]\n");
+  std::printf("round | full pass (ms) | forces-only, whole list (ms) | forces-only, near pairs: near_skin (um) -> ms [pairs] "
+              "| full pass marking the near pairs at 0.4 d (ms; a run's full passes do)\n");
   for (int round = 0; round < a.rounds; ++round) {
     HertzContacts whole = sim.contacts();
     whole.near_skin = 0;
@@ -93,15 +95,16 @@ int main(int argc, char** argv) {
     const double full = per_pass(whole, false);
     const double all = per_pass(whole, true);
     std::printf("%d | %.3f | %.3f (%.2f ns per listed pair) |", round, full, all, all * 1e6 / list.pairs());
+    double marking = 0;
     for (const double skin : {0.2, 0.4}) {
       HertzContacts near = sim.contacts();
       near.near_skin = skin * p.diameter;
-      per_pass(near, false);  // marks the near pairs at this pose
+      marking = per_pass(near, false);  // full passes that mark the near pairs at this pose
       const double ms = per_pass(near, true);
       std::printf(" %.1f -> %.3f [%zu, %.0f%%]", skin * p.diameter, ms, near.near_pairs(),
                   100.0 * static_cast<double>(near.near_pairs()) / static_cast<double>(list.pairs()));
     }
-    std::printf("\n");
+    std::printf(" | %.3f\n", marking);
   }
   std::printf("peak RSS %.0f MiB\n", colony::bench::peak_rss_mib());
   return 0;
