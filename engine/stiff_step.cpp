@@ -316,7 +316,7 @@ bool Simulation::stiff_step(double& dt_out) {
       if (proposal > dt) next_dt_ = std::max(next_dt_, std::min(proposal, nu.dt_max));
       dt_out = dt;
       // The last evaluation was at the accepted pose; a forces-only one left the stiffness and
-      // the near marks of the start pose.
+      // the near marks of the last full pass (the start pose, or a rejected attempt's end).
       forces_current_ = ros || !end_light_;
       drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;
       profile_.cell_steps += static_cast<double>(mobile_count_);

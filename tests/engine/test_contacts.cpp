@@ -11,6 +11,7 @@
 #include "engine/geometry.hpp"
 #include "engine/growth.hpp"
 #include "engine/neighbour_list.hpp"
+#include "engine/parallel.hpp"
 
 namespace colony {
 namespace {
@@ -230,6 +231,9 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
     std::vector<double> fx1, fy1, t1;
     for (const int threads : {1, 2}) {
       omp_set_num_threads(threads);
+      near.forces_only = false;
+      near.compute(start, nl, period, kE, kD, wall);  // marks again: the next pass gathers on `threads`
+      near.forces_only = true;
       near_before = near.near_passes; far_before = near.far_passes;
       const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
       const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);
@@ -282,6 +286,7 @@ TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
   ASSERT_FALSE(HasFailure());
   Cells& c = d.cells;
   const NeighbourList& nl = d.list;
+  ASSERT_GE(nl.pairs(), 2 * kParallelMinItems);  // the threaded paths run
   const Wall wall{true, 0.5};
   const double skin = 0.2;
   HertzContacts light;
@@ -300,6 +305,7 @@ TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
     }
     for (const int threads : {1, 2}) {
       omp_set_num_threads(threads);
+      light.compute(start, nl, period, kE, kD, wall);  // marks again: the next pass gathers on `threads`
       const std::int64_t near_before = light.near_passes;
       light.forces_only = light.with_overlaps = true;
       const ContactStats got = light.compute(c, nl, period, kE, kD, wall);
