@@ -101,7 +101,8 @@ void HertzContacts::mark_near(const Cells& c) {
   // The pose of every mobile cell at this pass (the pass marked the near pairs in pnear_; they
   // are gathered into a list at the first forces-only pass that uses them: a full pass whose
   // cells then grow never needs them). A forces-only pass requires frozen cells to stay put.
-  // (Serial, this and gather_near cost a third of a full pass on a W = 500 um strip.)
+  // Threaded, as gather_near is: run serially, the two cost a third of a full pass on a
+  // W = 500 um strip.
   const std::size_t n = c.size();
   const std::uint8_t* __restrict frozen = c.frozen.data();
   parallel_prefix_count(n, mobile_slot_, [&](std::size_t i) { return frozen[i] == 0; });

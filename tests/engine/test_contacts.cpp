@@ -122,12 +122,17 @@ TEST(HertzContacts, ChunkedSumsMatchDirectSumsAndDoNotDependOnThreads) {
 // A packing set up like a strip's active layer as rkc2 sees it: a third of the cells frozen, some
 // rods on the wall at y = 0.5, and divisions after the list build, whose pairs (with frozen
 // neighbours too) are appended.
+// Periodic in x over its 120 um box.
 struct DividedPacking {
   Cells cells;
   NeighbourList list;
+  double period = 120;
+  Wall wall{true, 0.5};
 };
-DividedPacking divided_packing(std::uint64_t seed, double box, double skin) {
-  DividedPacking d{random_packing(6000, box, seed), {}};
+DividedPacking divided_packing(std::uint64_t seed, double skin) {
+  DividedPacking d;
+  const double box = d.period;
+  d.cells = random_packing(6000, box, seed);
   Cells& c = d.cells;
   for (std::size_t i = 0; i < c.size(); i += 3) c.frozen[i] = 1;
   for (std::size_t i = 0; i < c.size(); ++i) c.y[i] += 1.0;
@@ -146,12 +151,9 @@ DividedPacking divided_packing(std::uint64_t seed, double box, double skin) {
 // rkc2's inner stages: a forces-only pass gives the mobile cells' forces of a full pass, bit
 // for bit, with a wall, and leaves everything else as the last full pass made it.
 TEST(HertzContacts, ForcesOnlyPassMatchesTheFullPassOnMobileCells) {
-  const double box = 120, period = box;
-  DividedPacking d = divided_packing(13, box, 0.3);
+  DividedPacking d = divided_packing(13, 0.3);
   ASSERT_FALSE(HasFailure());
-  Cells& c = d.cells;
-  NeighbourList& nl = d.list;
-  const Wall wall{true, 0.5};
+  auto& [c, nl, period, wall] = d;
   HertzContacts hc;
   hc.compute(c, nl, period, kE, kD, wall);
   const HertzContacts start = hc;
@@ -209,12 +211,9 @@ void move_mobile_cells(Cells& c, const Cells& start, double reach, std::mt19937_
 }
 
 TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
-  const double box = 120, period = box;
-  DividedPacking d = divided_packing(17, box, 1.0);
+  DividedPacking d = divided_packing(17, 1.0);
   ASSERT_FALSE(HasFailure());
-  Cells& c = d.cells;
-  NeighbourList& nl = d.list;
-  const Wall wall{true, 0.5};
+  auto& [c, nl, period, wall] = d;
   const double skin = 0.2;
   HertzContacts near;
   near.near_skin = skin;
@@ -281,13 +280,10 @@ TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
   // rkc2's last stage before growth: forces, the mobile cells' largest overlaps and the overlap
   // statistics must be those of a full pass, bit for bit, on the near pairs and on the whole
   // list (past the near skin), on 1 and 2 threads.
-  const double box = 120, period = box;
-  DividedPacking d = divided_packing(23, box, 1.0);
+  DividedPacking d = divided_packing(23, 1.0);
   ASSERT_FALSE(HasFailure());
-  Cells& c = d.cells;
-  const NeighbourList& nl = d.list;
+  auto& [c, nl, period, wall] = d;
   ASSERT_GE(nl.pairs(), 2 * kParallelMinItems);  // the threaded paths run
-  const Wall wall{true, 0.5};
   const double skin = 0.2;
   HertzContacts light;
   light.near_skin = skin;
