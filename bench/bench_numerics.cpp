@@ -10,6 +10,9 @@
 //   bench_numerics front [--out DIR] [--threads 2] [--seeds 3] [--width 60] [--time 1.2] [--blend 0.01]
 //       strip2d front speed and roughness against wall time, with their seed-to-seed error
 //       bars, per method and per freezing setting (--only TEXT: the methods whose label has TEXT)
+//   bench_numerics freeze [the options of front]
+//       the same measurement per freezing setting of the default method: by depth behind the
+//       front (numerics.freeze_depth), by stillness only, and none
 // Each writes DIR/<name>.csv and SVG charts, and prints a markdown table; --blend runs the
 // study with another params.parallel_blend_sine (files suffixed _blend<value>).
 #include <omp.h>
@@ -22,6 +25,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -349,6 +353,12 @@ FrontResult front_run(const json& numerics, std::uint64_t seed, double width, do
   return r;
 }
 
+// Runs each method on seeds 1..seeds, writes DIR/<name><tag>.csv (resumable: runs already in it,
+// same label and seed, are read back, not redone), prints a markdown table, and charts front
+// speed and roughness against wall time (DIR/<name>_speed<tag>.svg, <name>_roughness<tag>.svg).
+void front_study(const std::string& out, const std::string& name, const std::vector<Method>& methods, int seeds,
+                 double width, double time, double blend, const std::string& only);
+
 void front(const std::string& out, int seeds, double width, double time, double blend, const std::string& only) {
   std::vector<Method> methods = {{"adaptive_euler", "adaptive_euler", {{"integrator", "adaptive_euler"}}}};
   for (double dt : {2e-5, 1e-5, 5e-6, 2.5e-6})
@@ -361,9 +371,42 @@ void front(const std::string& out, int seeds, double width, double time, double 
                      {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}, {"freeze", false}}});
   for (double tol : {1e-1, 3e-2})
     methods.push_back({"ros2 tol " + fmt_g(tol), "ros2", {{"integrator", "ros2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
-  // Resumable: runs already in the CSV (same label and seed) are read back, not redone.
+  front_study(out, "front", methods, seeds, width, time, blend, only);
+}
+
+// Freezing by depth behind the front (strip2d's numerics.freeze_depth) and by stillness
+// (numerics.freeze), with the default method: what each setting costs and moves. "no freezing"
+// integrates every cell and keeps them all (the depth past any colony's length).
+void freeze(const std::string& out, int seeds, double width, double time, double blend, const std::string& only) {
+  const json rkc2 = {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}};
+  auto with = [&](json extra) {
+    json n = rkc2;
+    for (auto& [k, v] : extra.items()) n[k] = v;
+    return n;
+  };
+  std::vector<Method> methods = {{"no freezing", "no freezing", with({{"freeze", false}, {"freeze_depth", 1e6}})},
+                                 {"still cells only (no depth)", "still only", with({{"freeze_depth", 1e6}})},
+                                 {"depth default", "depth default", rkc2}};
+  for (double depth : {80.0, 60.0, 40.0})
+    methods.push_back({"depth " + fmt_g(depth) + " um", "depth " + fmt_g(depth), with({{"freeze_depth", depth}})});
+  for (double speed : {20.0, 40.0})
+    methods.push_back({"freeze_speed " + fmt_g(speed) + " um/h", "freeze_speed " + fmt_g(speed), with({{"freeze_speed", speed}})});
+  // The baseline: explicit Euler at its step (2e-5 h ends unstable on one of three seeds of the
+  // front table), as the field runs it (every cell integrated) and with the default freezing.
+  const json euler = {{"integrator", "explicit_euler"}, {"dt", 1e-5}};
+  methods.push_back({"explicit_euler dt 1e-05", "explicit_euler", euler});
+  methods.push_back({"explicit_euler dt 1.4e-05", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 1.4e-5}}});
+  json plain = euler;
+  plain["freeze"] = false;
+  plain["freeze_depth"] = 1e6;
+  methods.push_back({"explicit_euler dt 1e-05 (no freezing)", "explicit_euler (no freezing)", plain});
+  front_study(out, "freeze", methods, seeds, width, time, blend, only);
+}
+
+void front_study(const std::string& out, const std::string& name, const std::vector<Method>& methods, int seeds,
+                 double width, double time, double blend, const std::string& only) {
   const std::string tag = blend == kDefaultBlend ? "" : "_blend" + fmt_g(blend);
-  const std::string path = out + "/front" + tag + ".csv";
+  const std::string path = out + "/" + name + tag + ".csv";
   std::map<std::pair<std::string, int>, FrontResult> done;
   {
     std::ifstream in(path);
@@ -383,13 +426,17 @@ void front(const std::string& out, int seeds, double width, double time, double 
     }
   }
   const bool fresh = done.empty();
+  for (const Method& m : methods)
+    if (m.label.find(',') != std::string::npos || m.family.find(',') != std::string::npos)
+      throw std::logic_error("a method's label or family has a comma, which the CSV cannot hold: " + m.label);
   std::ofstream csv(path, std::ios::app);
   if (fresh) csv << "family,label,seed,ok,seconds,steps,cell_steps,speed_um_per_h,roughness_um2\n";
-  std::printf("| method | wall (s) per run | steps | cell-steps/s | front speed (um/h) | roughness (um^2) |\n|---|---|---|---|---|---|\n");
+  std::printf("| method | wall (s) per run | steps | mobile cells per step | cell-steps/s | front speed (um/h) | roughness (um^2) |\n"
+              "|---|---|---|---|---|---|---|\n");
   std::map<std::string, Series> vs, rs;
   for (const Method& m : methods) {
     if (!only.empty() && m.label.find(only) == std::string::npos) continue;
-    std::vector<double> v, w, sec, cs, st;
+    std::vector<double> v, w, sec, cs, st, mob;
     bool ok = true;
     std::string why;
     for (int s = 1; s <= seeds; ++s) {
@@ -405,9 +452,10 @@ void front(const std::string& out, int seeds, double width, double time, double 
       if (!r.ok) { ok = false; why = r.message; break; }
       v.push_back(r.speed); w.push_back(r.roughness); sec.push_back(r.seconds);
       cs.push_back(r.cell_steps / r.seconds); st.push_back(static_cast<double>(r.steps));
+      mob.push_back(r.cell_steps / static_cast<double>(std::max<std::int64_t>(r.steps, 1)));
     }
     if (!ok) {
-      std::printf("| %s | unstable: %s | | | | |\n", m.label.c_str(), why.c_str());
+      std::printf("| %s | unstable: %s | | | | | |\n", m.label.c_str(), why.c_str());
       continue;
     }
     auto mean = [](const std::vector<double>& a) { double s = 0; for (double x : a) s += x; return s / a.size(); };
@@ -417,8 +465,8 @@ void front(const std::string& out, int seeds, double width, double time, double 
       for (double x : a) s += (x - mu) * (x - mu);
       return a.size() > 1 ? std::sqrt(s / (a.size() - 1) / a.size()) : 0.0;
     };
-    std::printf("| %s | %.3g | %.0f | %.3g | %.2f +- %.2f | %.3g +- %.2g |\n", m.label.c_str(), mean(sec), mean(st), mean(cs),
-                mean(v), se(v), mean(w), se(w));
+    std::printf("| %s | %.3g | %.0f | %.0f | %.3g | %.2f +- %.2f | %.3g +- %.2g |\n", m.label.c_str(), mean(sec), mean(st),
+                mean(mob), mean(cs), mean(v), se(v), mean(w), se(w));
     std::fflush(stdout);
     Series& a = vs[m.family];
     a.name = m.family;
@@ -427,13 +475,14 @@ void front(const std::string& out, int seeds, double width, double time, double 
     b.name = m.family;
     b.x.push_back(mean(sec)); b.y.push_back(mean(w)); b.yerr.push_back(se(w));
   }
-  Chart cv("strip2d front speed against wall time (" + std::to_string(seeds) + " seeds, error bars: standard error)",
+  const std::string scene = "strip2d W = " + fmt_g(width) + " um to " + fmt_g(time) + " h";
+  Chart cv(scene + ": front speed against wall time (" + std::to_string(seeds) + " seeds, error bars: standard error)",
            "wall time per run (s)", "front speed (um/h)", true, false);
   for (auto& [k, s] : vs) cv.add(s);
-  cv.write_svg(out + "/front_speed" + tag + ".svg");
-  Chart cr("strip2d roughness against wall time", "wall time per run (s)", "roughness (um^2)", true, false);
+  cv.write_svg(out + "/" + name + "_speed" + tag + ".svg");
+  Chart cr(scene + ": roughness against wall time", "wall time per run (s)", "roughness (um^2)", true, false);
   for (auto& [k, s] : rs) cr.add(s);
-  cr.write_svg(out + "/front_roughness" + tag + ".svg");
+  cr.write_svg(out + "/" + name + "_roughness" + tag + ".svg");
   std::printf("peak memory %.0f MiB\n", peak_rss_mib());
 }
 
@@ -441,7 +490,7 @@ void front(const std::string& out, int seeds, double width, double time, double 
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: bench_numerics stability|precision|front [--out DIR] [--threads N] [--seeds N] [--width W] [--time T]\n");
+    std::fprintf(stderr, "usage: bench_numerics stability|precision|front|freeze [--out DIR] [--threads N] [--seeds N] [--width W] [--time T]\n");
     return 2;
   }
   const std::string what = argv[1];
@@ -469,6 +518,7 @@ int main(int argc, char** argv) {
     if (what == "stability") stability(out);
     else if (what == "precision") precision(out, blend, growth);
     else if (what == "front") front(out, seeds, width, time, blend, only);
+    else if (what == "freeze") freeze(out, seeds, width, time, blend, only);
     else { std::fprintf(stderr, "bench_numerics: unknown study %s\n", what.c_str()); return 2; }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_numerics: %s\n", e.what());
