@@ -11,8 +11,9 @@
 //       strip2d front speed and roughness against wall time, with their seed-to-seed error
 //       bars, per method and per freezing setting (--only TEXT: the methods whose label has TEXT)
 //   bench_numerics freeze [the options of front]
-//       the same measurement per freezing setting of the default method: by depth behind the
-//       front (numerics.freeze_depth), by stillness only, and none
+//       the same measurement per freezing setting of the default method (by depth behind the
+//       front, numerics.freeze_depth; by stillness only; freeze_speed; none), beside explicit
+//       Euler with the default freezing and with none (docs/NUMERICS.md ran it to 3 h)
 // Each writes DIR/<name>.csv and SVG charts, and prints a markdown table; --blend runs the
 // study with another params.parallel_blend_sine (files suffixed _blend<value>).
 #include <omp.h>
@@ -375,8 +376,10 @@ void front(const std::string& out, int seeds, double width, double time, double 
 }
 
 // Freezing by depth behind the front (strip2d's numerics.freeze_depth) and by stillness
-// (numerics.freeze), with the default method: what each setting costs and moves. "no freezing"
-// integrates every cell and keeps them all (the depth past any colony's length).
+// (numerics.freeze, freeze_speed), with the default method: what each setting costs and moves,
+// and the explicit baseline with and without it. "no freezing" integrates every cell and keeps
+// them all (the depth past any colony's length). Run it long enough for the front to leave
+// cells behind the growing layer: over 1 h on W = 60 um freezing pays 1.35x, over 3 h 3.6x.
 void freeze(const std::string& out, int seeds, double width, double time, double blend, const std::string& only) {
   const json rkc2 = {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}};
   auto with = [&](json extra) {
