@@ -379,7 +379,8 @@ void front(const std::string& out, int seeds, double width, double time, double 
 // (numerics.freeze, freeze_speed), with the default method: what each setting costs and moves,
 // and the explicit baseline with and without it. "no freezing" integrates every cell and keeps
 // them all (the depth past any colony's length). Run it long enough for the front to leave
-// cells behind the growing layer: over 1 h on W = 60 um freezing pays 1.35x, over 3 h 3.6x.
+// cells behind the growing layer: over 3 h on W = 60 um freezing pays 3.6x against none (over
+// 1 h, stillness freezing on top of depth freezing paid 1.35x in the front table).
 void freeze(const std::string& out, int seeds, double width, double time, double blend, const std::string& only) {
   const json rkc2 = {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 1.0}, {"dt_max", 0.002}};
   auto with = [&](json extra) {
@@ -397,8 +398,8 @@ void freeze(const std::string& out, int seeds, double width, double time, double
   // The baseline: explicit Euler at its step (2e-5 h ends unstable on one of three seeds of the
   // front table), as the field runs it (every cell integrated) and with the default freezing.
   const json euler = {{"integrator", "explicit_euler"}, {"dt", 1e-5}};
-  methods.push_back({"explicit_euler dt 1e-05", "explicit_euler", euler});
-  methods.push_back({"explicit_euler dt 1.4e-05", "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", 1.4e-5}}});
+  methods.push_back({"explicit_euler dt 1e-05", "explicit_euler (freezing)", euler});
+  methods.push_back({"explicit_euler dt " + fmt_g(1.4e-5), "explicit_euler (freezing)", {{"integrator", "explicit_euler"}, {"dt", 1.4e-5}}});
   json plain = euler;
   plain["freeze"] = false;
   plain["freeze_depth"] = 1e6;
@@ -410,30 +411,43 @@ void front_study(const std::string& out, const std::string& name, const std::vec
                  double width, double time, double blend, const std::string& only) {
   const std::string tag = blend == kDefaultBlend ? "" : "_blend" + fmt_g(blend);
   const std::string path = out + "/" + name + tag + ".csv";
+  // Each row carries the strip's width and the run's length: a resumed study reuses only the
+  // runs made with the same ones (a row cut short by a killed run is skipped, and redone).
+  const std::string header = "family,label,seed,ok,seconds,steps,cell_steps,speed_um_per_h,roughness_um2,width_um,time_h";
   std::map<std::pair<std::string, int>, FrontResult> done;
+  bool has_header = false;
   {
     std::ifstream in(path);
     std::string line;
-    std::getline(in, line);  // header
+    if (std::getline(in, line)) {
+      if (line != header)
+        throw std::runtime_error(path + " has another header than \"" + header + "\": move it away or rename it");
+      has_header = true;
+    }
     while (std::getline(in, line)) {
       std::vector<std::string> f;
       std::size_t a = 0, b;
       while ((b = line.find(',', a)) != std::string::npos) { f.push_back(line.substr(a, b - a)); a = b + 1; }
       f.push_back(line.substr(a));
-      if (f.size() < 9) continue;
+      if (f.size() != 11) continue;
       FrontResult r;
-      r.ok = f[3] == "1"; r.seconds = std::stod(f[4]); r.steps = std::stoll(f[5]); r.cell_steps = std::stod(f[6]);
-      r.speed = std::stod(f[7]); r.roughness = std::stod(f[8]);
-      r.message = r.ok ? "" : "unstable (see the earlier run)";
-      done[{f[1], std::stoi(f[2])}] = r;
+      try {
+        auto same = [](double a, double b) { return std::fabs(a - b) <= 1e-5 * std::fabs(b); };  // 6 digits written
+        if (!same(std::stod(f[9]), width) || !same(std::stod(f[10]), time)) continue;
+        r.ok = f[3] == "1"; r.seconds = std::stod(f[4]); r.steps = std::stoll(f[5]); r.cell_steps = std::stod(f[6]);
+        r.speed = std::stod(f[7]); r.roughness = std::stod(f[8]);
+        r.message = r.ok ? "" : "unstable (see the earlier run)";
+        done[{f[1], std::stoi(f[2])}] = r;
+      } catch (const std::exception&) {
+        continue;
+      }
     }
   }
-  const bool fresh = done.empty();
   for (const Method& m : methods)
     if (m.label.find(',') != std::string::npos || m.family.find(',') != std::string::npos)
       throw std::logic_error("a method's label or family has a comma, which the CSV cannot hold: " + m.label);
   std::ofstream csv(path, std::ios::app);
-  if (fresh) csv << "family,label,seed,ok,seconds,steps,cell_steps,speed_um_per_h,roughness_um2\n";
+  if (!has_header) csv << header << '\n';
   std::printf("| method | wall (s) per run | steps | mobile cells per step | cell-steps/s | front speed (um/h) | roughness (um^2) |\n"
               "|---|---|---|---|---|---|---|\n");
   std::map<std::string, Series> vs, rs;
@@ -449,7 +463,7 @@ void front_study(const std::string& out, const std::string& name, const std::vec
       } else {
         r = front_run(m.numerics, static_cast<std::uint64_t>(s), width, time, blend);
         csv << m.family << ',' << m.label << ',' << s << ',' << r.ok << ',' << r.seconds << ',' << r.steps << ','
-            << r.cell_steps << ',' << r.speed << ',' << r.roughness << '\n';
+            << r.cell_steps << ',' << r.speed << ',' << r.roughness << ',' << width << ',' << time << '\n';
         csv.flush();
       }
       if (!r.ok) { ok = false; why = r.message; break; }
