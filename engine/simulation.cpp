@@ -147,8 +147,9 @@ bool Simulation::step() {
   ++steps_;
 
   // Growth and the nutrient run on their own, slower clocks over the mechanics steps.
+  // A nutrient update always comes with growth (growth_due includes it).
   const bool nutrient = nutrient_due(time_);
-  if (nutrient || growth_due(time_)) grow(time_ - last_growth_time_);
+  if (growth_due(time_)) grow(time_ - last_growth_time_);
   if (nutrient) nutrient_update();
   return true;
 }
