@@ -12,40 +12,54 @@ double division_length(const PhysicsParams& p, std::uint64_t seed, std::int64_t 
   return p.l_max() * (1.0 + p.division_noise * xi);
 }
 
-GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt) {
+GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, double dt,
+                        const std::vector<std::uint32_t>* mobile) {
   const std::size_t n = c.size();
-  stencils_.resize(n);
+  if (!mobile) {
+    all_.clear();
+    for (std::size_t i = 0; i < n; ++i)
+      if (!c.frozen[i]) all_.push_back(static_cast<std::uint32_t>(i));
+    mobile = &all_;
+  }
+  const std::vector<std::uint32_t>& at = *mobile;
+  const std::size_t m = at.size();
+  stencils_.resize(m);
+  demand_.resize(m);
   c_.resize(n);
-  demand_.resize(n);
-#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
-  for (std::size_t i = 0; i < n; ++i) {
-    if (c.frozen[i]) { c_[i] = 0; demand_[i] = 0; continue; }
-    stencils_[i] = field.stencil(c.x[i], c.y[i]);
-    c_[i] = field.sample(stencils_[i]);
+#pragma omp parallel for schedule(static) if (m >= kParallelMinItems)
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = at[k];
+    stencils_[k] = field.stencil(c.x[i], c.y[i]);
+    c_[i] = field.sample(stencils_[k]);
     // Exact for c held over the interval: m grows by m (exp(phi f dt) - 1), which takes
     // (k / phi) times that of nutrient; forward Euler (phi f m dt) was 5% short at phi dt = 0.1.
-    demand_[i] = (p.k / p.phi) * c.mass[i] * std::expm1(p.phi * p.monod(c_[i]) * dt);
+    demand_[k] = (p.k / p.phi) * c.mass[i] * std::expm1(p.phi * p.monod(c_[i]) * dt);
   }
   field.take_uptake(stencils_, demand_, granted_);
   const double yield = p.phi / p.k;  // biomass per unit nutrient
   const double d = p.diameter;
-  // Sums over fixed blocks of cells, so that they do not depend on the thread count.
+  // Sums over fixed blocks of cell indices, so that they do not depend on the thread count
+  // (nor on which cells are frozen: a frozen cell adds nothing to its block).
   constexpr std::size_t kBlock = 2048;
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   block_.assign(4 * nb, 0.0);
-#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
+  std::vector<std::size_t> first(nb + 1, m);  // block b: at[first[b] .. first[b + 1])
+  for (std::size_t b = 0, k = 0; b < nb; ++b) {
+    while (k < m && at[k] < b * kBlock) ++k;
+    first[b] = k;
+  }
+#pragma omp parallel for schedule(static) if (m >= kParallelMinItems)
   for (std::size_t b = 0; b < nb; ++b) {
     double made = 0, taken = 0, rate = 0, dmax = 0;
-    const std::size_t end = std::min(n, (b + 1) * kBlock);
-    for (std::size_t i = b * kBlock; i < end; ++i) {
-      if (c.frozen[i]) continue;
-      const double dm = yield * granted_[i];
+    for (std::size_t k = first[b]; k < first[b + 1]; ++k) {
+      const std::size_t i = at[k];
+      const double dm = yield * granted_[k];
       c.mass[i] += dm;
       const double l = rod_length_from_area(c.mass[i], d);
       dmax = std::max(dmax, 0.5 * (l - c.length[i]));  // each end point moves out by half
       c.length[i] = l;
       made += dm;
-      taken += granted_[i];
+      taken += granted_[k];
       rate += p.monod(c_[i]) * c.mass[i];
     }
     block_[4 * b] = made; block_[4 * b + 1] = taken; block_[4 * b + 2] = rate; block_[4 * b + 3] = dmax;
@@ -62,11 +76,14 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
 
 std::vector<std::pair<std::uint32_t, std::uint32_t>> Growth::divide(Cells& c, const PhysicsParams& p,
                                                                    std::uint64_t seed,
-                                                                   std::int64_t& next_id) {
+                                                                   std::int64_t& next_id,
+                                                                   std::vector<std::uint32_t>* mobile) {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> out;
   const std::size_t n = c.size();
+  const std::size_t m = mobile ? mobile->size() : n;
   const double d = p.diameter;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = mobile ? (*mobile)[k] : k;
     if (c.frozen[i] || c.length[i] < c.div_length[i]) continue;
     const double m = 0.5 * c.mass[i];
     const double ld = rod_length_from_area(m, d);
@@ -89,6 +106,8 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> Growth::divide(Cells& c, co
     c.add(x + off * ux, y + off * uy, bx, by, ld, m, division_length(p, seed, id_b), id_b);
     out.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(c.size() - 1));
   }
+  if (mobile)
+    for (const auto& ab : out) mobile->push_back(ab.second);
   return out;
 }
 

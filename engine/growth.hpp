@@ -25,21 +25,27 @@ struct GrowthStep {
 
 class Growth {
  public:
-  // Samples c at every cell (into `c_at_cell`, 0 for frozen cells), takes the uptake from the
-  // field and grows the mobile cells over dt (h).
-  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt);
+  // Samples c at every mobile cell (into `c_at_cell`, by cell index; 0 for cells frozen at
+  // the call), takes the uptake from the field and grows the mobile cells over dt (h).
+  // `mobile`: the indices of the cells with frozen == 0, ascending (a starved, frozen interior
+  // is most of a large colony, and the loops skip it); null: every cell is checked.
+  GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt,
+                  const std::vector<std::uint32_t>* mobile = nullptr);
 
-  // Divides every cell whose length reached its division length. Daughter A keeps the index,
-  // daughter B is appended; both get fresh ids. Returns (index A, index B) per division.
+  // Divides every mobile cell whose length reached its division length, in index order.
+  // Daughter A keeps the index, daughter B is appended (and to `mobile`, which stays
+  // ascending); both get fresh ids. Returns (index A, index B) per division.
   std::vector<std::pair<std::uint32_t, std::uint32_t>> divide(Cells& cells, const PhysicsParams& p,
                                                              std::uint64_t seed,
-                                                             std::int64_t& next_id);
+                                                             std::int64_t& next_id,
+                                                             std::vector<std::uint32_t>* mobile = nullptr);
 
   const std::vector<double>& c_at_cell() const { return c_; }
 
  private:
   std::vector<NutrientField::Stencil> stencils_;
   std::vector<double> c_, demand_, granted_, block_;
+  std::vector<std::uint32_t> all_;  // 0 .. n-1, when no mobile list is given
 };
 
 // Division length of a newborn cell with this id: l_max (1 + sigma xi), xi ~ U[-1, 1].

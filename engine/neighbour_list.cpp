@@ -129,6 +129,15 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (std::size_t k = 0; k < n; ++k) members[fill[key[k]]++] = static_cast<std::uint32_t>(k);
   }
+  // Each bin's mobile members, as positions in `members` (ascending): a frozen cell is paired
+  // with mobile ones only, so it need not look at the frozen rest (most of a large colony).
+  std::vector<std::uint32_t> mstart(nbins + 1, 0), mpos;
+  mpos.reserve(n);
+  for (std::size_t b = 0; b < nbins; ++b) {
+    for (std::uint32_t p = start[b]; p < start[b + 1]; ++p)
+      if (!c.frozen[members[p]]) mpos.push_back(p);
+    mstart[b + 1] = static_cast<std::uint32_t>(mpos.size());
+  }
 
   const double reach = diameter + skin + range;
   auto consider = [&](std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& oi,
@@ -157,7 +166,14 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
       const std::size_t b0 = static_cast<std::size_t>(ry) * g.nx + rx;
       for (std::uint32_t p = start[b0]; p < start[b0 + 1]; ++p) {
         const std::uint32_t a = members[p];
-        for (std::uint32_t q = p + 1; q < start[b0 + 1]; ++q) consider(a, members[q], oi, oj);
+        const bool fa = c.frozen[a] != 0;
+        if (fa) {  // the same pairs in the same order, from the mobile members only
+          const std::uint32_t* m0 = mpos.data() + mstart[b0];
+          const std::uint32_t* m1 = mpos.data() + mstart[b0 + 1];
+          for (const std::uint32_t* q = std::upper_bound(m0, m1, p); q < m1; ++q) consider(a, members[*q], oi, oj);
+        } else {
+          for (std::uint32_t q = p + 1; q < start[b0 + 1]; ++q) consider(a, members[q], oi, oj);
+        }
         for (const auto& s : kStencil) {
           int nx = rx + s[0];
           const int ny = ry + s[1];
@@ -165,7 +181,11 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
           if (g.periodic) nx = (nx + g.nx) % g.nx;
           if (nx < 0 || nx >= g.nx || ny >= g.ny) continue;
           const std::size_t b1 = static_cast<std::size_t>(ny) * g.nx + nx;
-          for (std::uint32_t q = start[b1]; q < start[b1 + 1]; ++q) consider(a, members[q], oi, oj);
+          if (fa) {
+            for (std::uint32_t q = mstart[b1]; q < mstart[b1 + 1]; ++q) consider(a, members[mpos[q]], oi, oj);
+          } else {
+            for (std::uint32_t q = start[b1]; q < start[b1 + 1]; ++q) consider(a, members[q], oi, oj);
+          }
         }
       }
     }

@@ -41,38 +41,63 @@ class RadialScene final : public Scene {
     field.extend_box_to(have, front.max + n_.nutrient_ahead);
   }
 
-  std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop) const override {
+  std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop, std::size_t&) const override {
     drop.assign(c.size(), 0);
     return 0;
   }
 
   FrontProfile measure_front(const Cells& c) const override {
     const double d = p_.diameter;
-    // Far tip of each cell, then the largest radius per angular bin.
-    double rmax = 0;
-    std::vector<double> r(c.size()), th(c.size());
-    for (std::size_t i = 0; i < c.size(); ++i) {
+    const std::size_t n = c.size();
+    // The largest radius of a far tip per angular bin. Measured at every nutrient update, over
+    // a colony whose interior cannot reach the front: a cheap first pass finds the outermost
+    // tip, and only cells reaching past kInner of it get the exact radius and angle. That is
+    // exact when every bin's maximum is past the cut (checked; otherwise all cells are binned).
+    constexpr double kInner = 0.8;
+    double q_max = 0;
+    for (std::size_t i = 0; i < n; ++i) {
       const double a = 0.5 * (c.length[i] - d);
       const double x1 = c.x[i] + a * c.ux[i], y1 = c.y[i] + a * c.uy[i];
       const double x2 = c.x[i] - a * c.ux[i], y2 = c.y[i] - a * c.uy[i];
-      const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
-      const bool first = r1 >= r2;
-      r[i] = (first ? r1 : r2) + 0.5 * d;
-      th[i] = first ? std::atan2(y1, x1) : std::atan2(y2, x2);
-      rmax = std::max(rmax, r[i]);
+      q_max = std::max(q_max, std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2));
     }
-    const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * rmax / d));
-    std::vector<double> h(nb, -1.0);
-    for (std::size_t i = 0; i < c.size(); ++i) {
-      int b = static_cast<int>((th[i] + std::numbers::pi) / (2 * std::numbers::pi) * nb);
-      b = std::clamp(b, 0, nb - 1);
-      h[b] = std::max(h[b], r[i]);
+    const double cut = kInner * (std::sqrt(q_max) + 0.5 * d);
+    // Skip a cell only when its far tip is clearly inside the cut (rounding of q against hypot).
+    const double skip_r = std::max(0.0, cut - 0.5 * d) * (1 - 1e-9);
+    const double skip_q = skip_r * skip_r;
+    std::vector<double> r, th;
+    for (int pass = 0; pass < 2; ++pass) {
+      const bool all = pass == 1;
+      r.clear();
+      th.clear();
+      double rmax = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double a = 0.5 * (c.length[i] - d);
+        const double x1 = c.x[i] + a * c.ux[i], y1 = c.y[i] + a * c.uy[i];
+        const double x2 = c.x[i] - a * c.ux[i], y2 = c.y[i] - a * c.uy[i];
+        if (!all && std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2) < skip_q) continue;
+        const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
+        const bool first = r1 >= r2;
+        r.push_back((first ? r1 : r2) + 0.5 * d);
+        th.push_back(first ? std::atan2(y1, x1) : std::atan2(y2, x2));
+        rmax = std::max(rmax, r.back());
+      }
+      const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * rmax / d));
+      std::vector<double> h(nb, -1.0);
+      for (std::size_t k = 0; k < r.size(); ++k) {
+        int b = static_cast<int>((th[k] + std::numbers::pi) / (2 * std::numbers::pi) * nb);
+        b = std::clamp(b, 0, nb - 1);
+        h[b] = std::max(h[b], r[k]);
+      }
+      // Every bin's maximum past the cut: no skipped cell could have changed one.
+      if (!all && !std::all_of(h.begin(), h.end(), [&](double v) { return v >= cut; })) continue;
+      FrontProfile f;
+      for (double v : h)
+        if (v >= 0) f.height.push_back(v);
+      f.finish();
+      return f;
     }
-    FrontProfile f;
-    for (double v : h)
-      if (v >= 0) f.height.push_back(v);
-    f.finish();
-    return f;
+    return {};  // not reached: the second pass bins every cell
   }
 
   double front_length(const FrontProfile& front) const override {

@@ -25,10 +25,10 @@ class Scene {
   virtual void initial_field(NutrientField& field, const Cells& cells) const = 0;
   // Moves or extends the nutrient grid so that its c0 boundary stays ahead of the front.
   virtual void follow_front(NutrientField& field, const FrontProfile& front) const = 0;
-  // Freezes cells left deep behind the front; marks in `drop` those that can be removed.
-  // Returns how many cells may be dropped.
+  // Freezes cells left deep behind the front (adding how many to `frozen`); marks in `drop`
+  // those that can be removed. Returns how many cells may be dropped.
   virtual std::size_t freeze_behind(Cells& cells, const FrontProfile& front,
-                                    std::vector<std::uint8_t>& drop) const = 0;
+                                    std::vector<std::uint8_t>& drop, std::size_t& frozen) const = 0;
   virtual FrontProfile measure_front(const Cells& cells) const = 0;
   // Length of the front (strip width, or circumference), um.
   virtual double front_length(const FrontProfile& front) const = 0;

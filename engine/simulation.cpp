@@ -93,6 +93,20 @@ void Simulation::rebuild_neighbours() {
   frozen_since_build_ = 0;
   ++profile_.list_builds;
   force_rebuild_ = false;
+  mobile_stale_ = true;  // reordered
+}
+
+void Simulation::refresh_mobile() {
+  const std::size_t n = cells_.size();
+  const std::vector<std::uint32_t>& start = list_.cell_start();
+  const std::size_t built = start.empty() ? 0 : start.size() - 1;
+  mobile_.clear();
+  watch_.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!cells_.frozen[i]) mobile_.push_back(static_cast<std::uint32_t>(i));
+    else if (i >= built || start[i + 1] > start[i]) watch_.push_back(static_cast<std::uint32_t>(i));
+  }
+  mobile_stale_ = false;
 }
 
 double Simulation::choose_dt() {
@@ -110,9 +124,15 @@ double Simulation::choose_dt() {
   const double* __restrict stiff = contacts_.stiffness.data();
   const double* __restrict rot = contacts_.rotational_stiffness.data();
   const double zeta = p.zeta;
-  // Both terms are >= 0, so a frozen cell contributes 0 (a select, so that the loop vectorises).
-#pragma omp parallel for simd reduction(max : vmax, lmax) schedule(static) if (N >= kParallelMinItems)
-  for (std::size_t i = 0; i < N; ++i) {
+  // Over every cell while most are mobile (selects, so that the loop vectorises), else over the
+  // mobile ones; both terms are >= 0, so a frozen cell contributes 0 either way.
+  const std::vector<std::uint32_t>& mob = mobile();
+  const bool dense = 2 * mob.size() > N;
+  const std::size_t count = dense ? N : mob.size();
+  const std::uint32_t* __restrict at = mob.data();
+#pragma omp parallel for simd reduction(max : vmax, lmax) schedule(static) if (count >= kParallelMinItems)
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::size_t i = dense ? k : at[k];
     const double l = len[i];
     const double mob = 1.0 / (zeta * l);
     const double v = std::sqrt(fx[i] * fx[i] + fy[i] * fy[i]) * mob;
@@ -198,7 +218,7 @@ bool Simulation::mechanics_step(double& dt) {
     const double zeta = p.zeta;
     int bad = 0;
     int woke = 0;
-    std::int64_t mobile = 0;
+    std::int64_t moving = 0;
     double dmax = 0;
     const double wake = config_.numerics.wake_overlap;
     // Branch-free (selects) so that it vectorises: frozen cells keep their pose bit for bit.
@@ -213,14 +233,20 @@ bool Simulation::mechanics_step(double& dt) {
     const double* __restrict tq = contacts_.torque.data();
     const double* __restrict hov = contacts_.max_overlap.data();
     const double* __restrict hfrozen = cells_.frozen_overlap.data();
-#pragma omp parallel for simd reduction(| : bad) reduction(+ : woke, mobile) reduction(max : dmax) schedule(static) if (N >= kParallelMinItems)
-    for (std::size_t i = 0; i < N; ++i) {
+    // While most cells are mobile, over every cell (kDense); else over the mobile ones, and the
+    // frozen ones that can wake after them. The same result either way.
+    const std::vector<std::uint32_t>& mob = mobile();
+    const std::uint32_t* __restrict at = mob.data();
+    auto update = [&]<bool kDense>(std::size_t count) {
+#pragma omp parallel for simd reduction(| : bad) reduction(+ : woke, moving) reduction(max : dmax) schedule(static) if (count >= kParallelMinItems)
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::size_t i = kDense ? k : at[k];
       const bool fr = frozen[i] != 0;
       // Pushed clearly harder than when it was frozen: it takes part again from the next step.
-      const bool wakes = fr && hov[i] > hfrozen[i] + wake;
+      const bool wakes = kDense && fr && hov[i] > hfrozen[i] + wake;
       woke += wakes ? 1 : 0;
       frozen[i] = (fr && !wakes) ? 1 : 0;
-      mobile += fr ? 0 : 1;
+      moving += fr ? 0 : 1;
       const double l = len[i];
       const double mob = dt / (zeta * l);
       const double nx = x[i] + fx[i] * mob, ny = y[i] + fy[i] * mob;
@@ -236,11 +262,20 @@ bool Simulation::mechanics_step(double& dt) {
       dmax = std::max(dmax, fr ? 0.0 : list_.drift_bound(cells_, i));
       bad |= (!fr && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv))) ? 1 : 0;
     }
+    };
+    if (2 * mob.size() > N) {
+      update.template operator()<true>(N);
+    } else {
+      update.template operator()<false>(mob.size());
+      for (const std::uint32_t i : watch_)
+        if (frozen[i] && hov[i] > hfrozen[i] + wake) { frozen[i] = 0; ++woke; }
+    }
     const bool finite = bad == 0;
-    profile_.cell_steps += static_cast<double>(mobile);
+    profile_.cell_steps += static_cast<double>(moving);
     max_drift_ = dmax;  // a fresh bound for every mobile cell
     if (woke > 0) {
       force_rebuild_ = true;  // its pairs with other frozen cells are not in the list
+      mobile_stale_ = true;
       profile_.wakes += woke;
     }
     if (!finite)
@@ -265,7 +300,9 @@ void Simulation::nutrient_update() {
   if (config_.numerics.quasi_static_nutrient)  // the frame of the next solve
     frame_speed_ = std::max(0.0, frame_fit_.add(time_, front_.mean, kFrameWindowGrowths / config_.physics.phi));
   scene_->follow_front(field_, front_);
-  pending_drops_ = scene_->freeze_behind(cells_, front_, drop_);
+  std::size_t frozen_behind = 0;
+  pending_drops_ = scene_->freeze_behind(cells_, front_, drop_, frozen_behind);
+  if (frozen_behind > 0) mobile_stale_ = true;
   if (config_.numerics.freeze) freeze_still_cells(interval);
   // Dropping renumbers cells: do it with the next list build, or force one once it pays.
   if (pending_drops_ > std::max<std::size_t>(64, cells_.size() / 20)) force_rebuild_ = true;
@@ -300,19 +337,26 @@ void Simulation::freeze_still_cells(double interval) {
   const std::vector<double>& c = growth_.c_at_cell();
   const std::size_t N = std::min(cells_.size(), c.size());
   std::size_t newly = 0;
-  for (std::size_t i = 0; i < N; ++i) {
-    if (cells_.frozen[i]) continue;
+  mobile();  // fresh
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < mobile_.size(); ++k) {
+    const std::size_t i = mobile_[k];
+    if (i >= N) { mobile_[kept++] = mobile_[k]; continue; }  // born since the growth step
     const double a = 0.5 * (cells_.length[i] - p.diameter);
     const double moved = std::hypot(cells_.x[i] - cells_.check_x[i], cells_.y[i] - cells_.check_y[i]) +
                          a * std::hypot(cells_.ux[i] - cells_.check_ux[i], cells_.uy[i] - cells_.check_uy[i]);
     if (p.monod(c[i]) < f_limit && moved < move_limit && i < contacts_.max_overlap.size()) {
       cells_.frozen[i] = 1;
       cells_.frozen_overlap[i] = contacts_.max_overlap[i];
+      watch_.push_back(static_cast<std::uint32_t>(i));
       ++newly;
+    } else {
+      mobile_[kept++] = mobile_[k];
     }
     cells_.check_x[i] = cells_.x[i]; cells_.check_y[i] = cells_.y[i];
     cells_.check_ux[i] = cells_.ux[i]; cells_.check_uy[i] = cells_.uy[i];
   }
+  mobile_.resize(kept);
   frozen_since_build_ += newly;
   // Frozen pairs leave the list at the next build: force one once that is worth it.
   if (frozen_since_build_ > std::max<std::size_t>(256, cells_.size() / 10)) force_rebuild_ = true;
@@ -324,7 +368,8 @@ void Simulation::grow(double dt) {
   {
     StageTimer timer{profile_.growth};
     const double t_up = wall_seconds();
-    const GrowthStep g = growth_.grow(cells_, field_, p, dt);
+    mobile();  // fresh
+    const GrowthStep g = growth_.grow(cells_, field_, p, dt, &mobile_);
     last_growth_time_ = time_;
     const double t_div = wall_seconds();
     profile_.uptake += t_div - t_up;
@@ -333,10 +378,9 @@ void Simulation::grow(double dt) {
     max_drift_ += g.max_tip_growth;  // until the next step recomputes it
     // Drift bounds of the cells about to divide (divide() takes them in index order).
     mother_bound_.clear();
-    for (std::size_t i = 0; i < cells_.size(); ++i)
-      if (!cells_.frozen[i] && cells_.length[i] >= cells_.div_length[i])
-        mother_bound_.push_back(list_.drift_bound(cells_, i));
-    const auto divisions = growth_.divide(cells_, p, config_.seed, next_id_);
+    for (const std::uint32_t i : mobile_)
+      if (cells_.length[i] >= cells_.div_length[i]) mother_bound_.push_back(list_.drift_bound(cells_, i));
+    const auto divisions = growth_.divide(cells_, p, config_.seed, next_id_, &mobile_);
     // A daughter's end points turn by at most its half-length times the angle noise.
     const double turn = 0.5 * p.l_max() * (1 + p.division_noise) * p.division_angle_noise;
     list_.add_daughters(divisions, cells_, mother_bound_, turn);

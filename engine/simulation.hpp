@@ -68,7 +68,7 @@ class Simulation final : public Model {
   // Continue with other numerics (benchmarks, tests: the same colony under another method).
   void set_numerics(const Numerics& n);
   const Cells& cells() const { return cells_; }
-  Cells& mutable_cells() { forces_current_ = false; return cells_; }  // tests, benchmarks
+  Cells& mutable_cells() { forces_current_ = false; mobile_stale_ = true; return cells_; }  // tests, benchmarks
   void invalidate_neighbours() { force_rebuild_ = true; forces_current_ = false; }  // after editing mutable_cells()
   const NutrientField& nutrient() const { return field_; }
   const HertzContacts& contacts() const { return contacts_; }
@@ -90,6 +90,9 @@ class Simulation final : public Model {
   double nutrient_taken() const { return nutrient_taken_; }
   const ContactStats& contact_stats() const { return stats_; }
   const StepProfile& profile() const { return profile_; }
+  // The mobile cells as the loops see them, and the frozen cells checked for waking (tests).
+  const std::vector<std::uint32_t>& mobile_cells() { return mobile(); }
+  const std::vector<std::uint32_t>& wake_candidates() { mobile(); return watch_; }
 
  private:
   void rebuild_neighbours();
@@ -98,6 +101,13 @@ class Simulation final : public Model {
   bool steady_nutrient();  // the quasi-static solve (strip2d); false when it did not converge
   double choose_dt();
   void freeze_still_cells(double interval);
+  // The mobile cells' indices (mobile_) and the frozen cells that can wake (watch_), taken
+  // afresh from the frozen flags when something other than freezing and division changed them.
+  void refresh_mobile();
+  const std::vector<std::uint32_t>& mobile() {
+    if (mobile_stale_) refresh_mobile();
+    return mobile_;
+  }
   void grow(double dt);
   // The stiff-stable steps (engine/stiff_step.cpp): from the forces of the step start in
   // contacts_, advance by an error-controlled dt.
@@ -128,6 +138,16 @@ class Simulation final : public Model {
   ContactOperator op_;
   std::vector<RkcCoefficients> rkc_;  // by stage count
   std::size_t mobile_count_ = 0;
+  // Cells with frozen == 0, ascending: the loops that only concern growing or moving cells
+  // (growth, division, the freezing check, the steps' own updates) run over these, so that a
+  // frozen interior (88% of the cells of radial2d at 1e6 cells) costs them nothing. Kept up to
+  // date by freezing (removes) and division (appends daughters); refreshed after a list build
+  // (which reorders), a wake, freezing behind the front, or an edit through mutable_cells().
+  std::vector<std::uint32_t> mobile_;
+  // Frozen cells that can wake: those with a listed pair (only a pair's overlap wakes a cell,
+  // and pairs of two frozen cells are not listed), and every cell frozen since the build.
+  std::vector<std::uint32_t> watch_;
+  bool mobile_stale_ = true;
   // The contact forces in contacts_ are those of the current pose (a stiff step ended with an
   // evaluation there and nothing changed since): the next step need not recompute them.
   bool forces_current_ = false;

@@ -37,7 +37,6 @@ struct Timer {
 
 void Simulation::save_start() {
   const std::size_t n = cells_.size();
-  x0_ = cells_.x; y0_ = cells_.y; ux0_ = cells_.ux; uy0_ = cells_.uy;
   fixed_ = cells_.frozen;
   const bool ros = config_.numerics.integrator == IntegratorKind::Ros2;
   if (ros) {
@@ -46,12 +45,20 @@ void Simulation::save_start() {
     const double k_floor = 1.5 * p.E * std::sqrt(p.diameter) * std::sqrt(kNearContactOverlap * p.diameter);
     op_.capture(cells_, list_, contacts_, p.zeta, k_floor, kFloorReach * p.diameter);
   }
-  integrated_.clear();
-  mobile_count_ = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool fr = fixed_[i] != 0;
-    mobile_count_ += fr ? 0 : 1;
-    if (ros || !fr) integrated_.push_back(static_cast<std::uint32_t>(i));
+  if (ros) {
+    integrated_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) integrated_[i] = static_cast<std::uint32_t>(i);
+    mobile_count_ = mobile().size();
+  } else {
+    integrated_ = mobile();
+    mobile_count_ = integrated_.size();
+  }
+  // The start pose of the integrated cells, in their order.
+  const std::size_t mi = integrated_.size();
+  x0_.resize(mi); y0_.resize(mi); ux0_.resize(mi); uy0_.resize(mi);
+  for (std::size_t k = 0; k < mi; ++k) {
+    const std::size_t i = integrated_[k];
+    x0_[k] = cells_.x[i]; y0_[k] = cells_.y[i]; ux0_[k] = cells_.ux[i]; uy0_[k] = cells_.uy[i];
   }
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(integrated_.size());
   f0_.resize(m); z_.resize(m);
@@ -75,7 +82,11 @@ void Simulation::start_forces() {
 }
 
 void Simulation::restore_start() {
-  cells_.x = x0_; cells_.y = y0_; cells_.ux = ux0_; cells_.uy = uy0_;
+  // Only the integrated cells move during an attempt.
+  for (std::size_t k = 0; k < integrated_.size(); ++k) {
+    const std::size_t i = integrated_[k];
+    cells_.x[i] = x0_[k]; cells_.y[i] = y0_[k]; cells_.ux[i] = ux0_[k]; cells_.uy[i] = uy0_[k];
+  }
 }
 
 bool Simulation::set_pose(const Eigen::VectorXd& Y) {
@@ -92,10 +103,10 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y) {
     if (fixed[i]) continue;
     const double th = yy[3 * k + 2];
     const double inv = 1.0 / std::sqrt(1.0 + th * th);
-    cells_.x[i] = x0_[i] + yy[3 * k];
-    cells_.y[i] = y0_[i] + yy[3 * k + 1];
-    cells_.ux[i] = (ux0_[i] - th * uy0_[i]) * inv;
-    cells_.uy[i] = (uy0_[i] + th * ux0_[i]) * inv;
+    cells_.x[i] = x0_[k] + yy[3 * k];
+    cells_.y[i] = y0_[k] + yy[3 * k + 1];
+    cells_.ux[i] = (ux0_[k] - th * uy0_[k]) * inv;
+    cells_.uy[i] = (uy0_[k] + th * ux0_[k]) * inv;
     dmax = std::max(dmax, list_.drift_bound(cells_, i));
     bad |= std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv) ? 0 : 1;
   }
@@ -269,13 +280,15 @@ bool Simulation::stiff_step(double& dt_out) {
   // Frozen cells pushed clearly harder than when they froze take part again; their pairs with
   // other frozen cells are not listed, so the list is rebuilt before they move.
   int woke = 0;
-  for (std::size_t i = 0; i < cells_.size(); ++i) {
+  mobile();  // fresh, and with it the frozen cells that can wake
+  for (const std::uint32_t i : watch_) {
     if (cells_.frozen[i] && contacts_.max_overlap[i] > cells_.frozen_overlap[i] + nu.wake_overlap) {
       cells_.frozen[i] = 0;
       ++woke;
     }
   }
   if (woke > 0) {
+    mobile_stale_ = true;
     profile_.wakes += woke;
     rebuild_neighbours();
     start_forces();

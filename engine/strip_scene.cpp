@@ -61,7 +61,7 @@ class StripScene final : public Scene {
   }
 
   std::size_t freeze_behind(Cells& c, const FrontProfile& front,
-                            std::vector<std::uint8_t>& drop) const override {
+                            std::vector<std::uint8_t>& drop, std::size_t& frozen) const override {
     const double line = front.mean - n_.freeze_depth;
     const double backing = 3.0 * p_.l_max() * (1.0 + p_.division_noise);
     std::size_t n_drop = 0;
@@ -71,6 +71,7 @@ class StripScene final : public Scene {
       if (top < line && !c.frozen[i]) {
         c.frozen[i] = 1;
         c.frozen_overlap[i] = 1e300;  // deep behind the front: never woken, dropped later
+        ++frozen;
       }
       if (c.frozen[i] && top < line - backing) { drop[i] = 1; ++n_drop; }
     }

@@ -45,7 +45,7 @@ class VerticalScene final : public Scene {
     field.extend_box_to(have, front.max + n_.nutrient_ahead);
   }
 
-  std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop) const override {
+  std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop, std::size_t&) const override {
     drop.assign(c.size(), 0);
     return 0;
   }

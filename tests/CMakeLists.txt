@@ -13,6 +13,7 @@ add_executable(colony_engine_tests
   engine/test_one_d.cpp
   engine/test_vertical.cpp
   engine/test_scenes.cpp
+  engine/test_freezing.cpp
   engine/test_stiff.cpp
   engine/test_h5_writer.cpp)
 target_link_libraries(colony_engine_tests PRIVATE colony_test_support GTest::gtest_main)

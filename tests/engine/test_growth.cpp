@@ -85,5 +85,30 @@ TEST(Growth, StarvedGridNeverGoesNegative) {
   EXPECT_NEAR(s.biomass_made, p.phi / p.k * s.nutrient_taken, 1e-12 * s.biomass_made);
 }
 
+TEST(Growth, MobileListGivesTheSameGrowthAsCheckingEveryCell) {
+  // The list the simulation keeps (frozen cells left out) must change nothing, to the bit.
+  PhysicsParams p;
+  p.k = 3; p.phi = 10;
+  RowOfCells a, b;
+  for (RowOfCells* r : {&a, &b}) { r->c.frozen[1] = 1; r->c.frozen[3] = 1; r->c.length[4] = 3.99; r->c.mass[4] = rod_area(3.99, 1); }
+  std::vector<std::uint32_t> mobile = {0, 2, 4};
+  Growth ga, gb;
+  const GrowthStep sa = ga.grow(a.c, a.f, p, 2e-3);
+  const GrowthStep sb = gb.grow(b.c, b.f, p, 2e-3, &mobile);
+  EXPECT_EQ(sa.biomass_made, sb.biomass_made);
+  EXPECT_EQ(sa.nutrient_taken, sb.nutrient_taken);
+  EXPECT_EQ(sa.growth_rate_sum, sb.growth_rate_sum);
+  EXPECT_EQ(a.c.mass, b.c.mass);
+  EXPECT_EQ(a.f.values(), b.f.values());
+  EXPECT_EQ(a.c.mass[1], rod_area(2, 1));  // frozen: not grown
+  std::int64_t na = 10, nb = 10;
+  const auto da = ga.divide(a.c, p, 1, na);
+  const auto db = gb.divide(b.c, p, 1, nb, &mobile);
+  ASSERT_EQ(da.size(), 1u);  // cell 4 passed its division length
+  EXPECT_EQ(da, db);
+  EXPECT_EQ(a.c.x, b.c.x);
+  EXPECT_EQ(mobile, (std::vector<std::uint32_t>{0, 2, 4, 5}));  // the daughter appended
+}
+
 }  // namespace
 }  // namespace colony

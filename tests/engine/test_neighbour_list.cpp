@@ -103,5 +103,32 @@ TEST(NeighbourList, FrozenPairsAreLeftOut) {
   EXPECT_EQ(nl.pairs(), 0u);
 }
 
+TEST(NeighbourList, MixedFrozenListsExactlyThePairsWithAMobileCell) {
+  // A frozen cell looks only at mobile ones; the list must still hold every pair within reach
+  // but those of two frozen cells, open and periodic.
+  for (const double period : {0.0, 20.0}) {
+    Cells c = packing(400, 20, 20, 5);
+    for (std::size_t i = 0; i < c.size(); ++i) c.frozen[i] = (i % 10) < 7 ? 1 : 0;
+    NeighbourList nl;
+    const double skin = 0.3;
+    nl.build(c, period, 1.0, skin);
+    PairSet want;
+    for (std::uint32_t i = 0; i < c.size(); ++i)
+      for (std::uint32_t j = i + 1; j < c.size(); ++j) {
+        if (c.frozen[i] && c.frozen[j]) continue;
+        double dx = c.x[i] - c.x[j];
+        if (period > 0) dx -= period * std::nearbyint(dx / period);
+        const auto p = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - 1),
+                                                  c.ux[j], c.uy[j], 0.5 * (c.length[j] - 1), kExactDistance);
+        if (std::hypot(p.dx, p.dy) < 1.0 + skin - 1e-9) want.insert({i, j});
+      }
+    const PairSet have = listed(nl);
+    EXPECT_EQ(have.size(), nl.pairs()) << "duplicate pairs";
+    for (const auto& pr : want) EXPECT_TRUE(have.count(pr)) << pr.first << "," << pr.second;
+    for (const auto& pr : have) EXPECT_FALSE(c.frozen[pr.first] && c.frozen[pr.second]);
+    EXPECT_GT(want.size(), 100u);
+  }
+}
+
 }  // namespace
 }  // namespace colony
