@@ -25,8 +25,9 @@ struct GrowthStep {
 
 class Growth {
  public:
-  // Samples c at every mobile cell (into `c_at_cell`, by cell index; 0 for cells frozen at
-  // the call), takes the uptake from the field and grows the mobile cells over dt (h).
+  // Samples c at every mobile cell (into `c_at_cell`, by cell index; the entries of cells
+  // frozen at the call are left as they were, stale), takes the uptake from the field and
+  // grows the mobile cells over dt (h).
   // `mobile`: the indices of the cells with frozen == 0, ascending (a starved, frozen interior
   // is most of a large colony, and the loops skip it); null: every cell is checked.
   GrowthStep grow(Cells& cells, NutrientField& field, const PhysicsParams& p, double dt,
@@ -40,12 +41,12 @@ class Growth {
                                                              std::int64_t& next_id,
                                                              std::vector<std::uint32_t>* mobile = nullptr);
 
-  const std::vector<double>& c_at_cell() const { return c_; }
+  const std::vector<double>& c_at_cell() const { return c_; }  // valid for the mobile cells
 
  private:
   std::vector<NutrientField::Stencil> stencils_;
   std::vector<double> c_, demand_, granted_, block_;
-  std::vector<std::uint32_t> all_;  // 0 .. n-1, when no mobile list is given
+  std::vector<std::uint32_t> all_;  // the unfrozen cells, when no mobile list is given
 };
 
 // Division length of a newborn cell with this id: l_max (1 + sigma xi), xi ~ U[-1, 1].

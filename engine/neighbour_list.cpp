@@ -269,7 +269,7 @@ void NeighbourList::add_daughters(
   if (divisions.empty()) return;
   std::uint32_t n_new = 0;
   for (const auto& [m, d] : divisions) n_new = std::max(n_new, d + 1);
-  daughter_of_.assign(n_new, -1);
+  daughter_of_.resize(n_new, -1);  // -1 everywhere between calls
   ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
   base_.resize(n_new); bx_.resize(n_new); by_.resize(n_new); bux_.resize(n_new); buy_.resize(n_new);
   ba_.resize(n_new);
@@ -281,10 +281,22 @@ void NeighbourList::add_daughters(
     ref_x0_[d] = ref_x0_[m]; ref_y0_[d] = ref_y0_[m];
     ref_x1_[d] = ref_x1_[m]; ref_y1_[d] = ref_y1_[m];
   }
+  // The mothers' pairs, in pair order: the built ones from each mother's entries (a scan of the
+  // whole list cost ~10 ms per growth step at 1e6 cells), the appended ones by a scan.
   const std::size_t p0 = i_.size();
-  for (std::size_t p = 0; p < p0; ++p) {
+  const std::size_t nb = csr_start_.empty() ? 0 : csr_start_.size() - 1;
+  mother_pairs_.clear();
+  for (const auto& md : divisions) {
+    const std::uint32_t m = md.first;
+    if (m < nb)
+      for (std::uint32_t e = csr_start_[m]; e < csr_start_[m + 1]; ++e) mother_pairs_.push_back(csr_entry_[e] >> 1);
+  }
+  for (std::size_t p = built_; p < p0; ++p)
+    if (daughter_of_[i_[p]] >= 0 || daughter_of_[j_[p]] >= 0) mother_pairs_.push_back(static_cast<std::uint32_t>(p));
+  std::sort(mother_pairs_.begin(), mother_pairs_.end());
+  mother_pairs_.erase(std::unique(mother_pairs_.begin(), mother_pairs_.end()), mother_pairs_.end());
+  for (const std::uint32_t p : mother_pairs_) {
     const std::int32_t di = daughter_of_[i_[p]], dj = daughter_of_[j_[p]];
-    if (di < 0 && dj < 0) continue;
     if (di >= 0) { i_.push_back(static_cast<std::uint32_t>(di)); j_.push_back(j_[p]); }
     if (dj >= 0) { i_.push_back(i_[p]); j_.push_back(static_cast<std::uint32_t>(dj)); }
     if (di >= 0 && dj >= 0) {
@@ -292,6 +304,7 @@ void NeighbourList::add_daughters(
     }
   }
   for (const auto& [m, d] : divisions) { i_.push_back(m); j_.push_back(d); }
+  for (const auto& md : divisions) daughter_of_[md.first] = -1;
 }
 
 }  // namespace colony

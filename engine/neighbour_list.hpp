@@ -80,7 +80,8 @@ class NeighbourList {
   double diameter_ = 1;
   std::int64_t builds_ = 0, sorts_ = 0;
   std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
-  std::vector<std::int32_t> daughter_of_;                  // scratch for add_daughters
+  std::vector<std::int32_t> daughter_of_;                  // scratch for add_daughters (-1 between calls)
+  std::vector<std::uint32_t> mother_pairs_;                // scratch for add_daughters
 };
 
 // A permutation that orders cells by grid bin (row-major, bin size `bin` um), keeping only

@@ -100,11 +100,21 @@ void Simulation::refresh_mobile() {
   const std::size_t n = cells_.size();
   const std::vector<std::uint32_t>& start = list_.cell_start();
   const std::size_t built = start.empty() ? 0 : start.size() - 1;
+  // Pairs appended since the build (daughters') can be a cell's only ones.
+  std::vector<std::uint8_t> appended;
+  if (list_.pairs() > list_.built_pairs()) {
+    appended.assign(n, 0);
+    for (std::size_t p = list_.built_pairs(); p < list_.pairs(); ++p) {
+      if (list_.first()[p] < n) appended[list_.first()[p]] = 1;
+      if (list_.second()[p] < n) appended[list_.second()[p]] = 1;
+    }
+  }
   mobile_.clear();
   watch_.clear();
   for (std::size_t i = 0; i < n; ++i) {
     if (!cells_.frozen[i]) mobile_.push_back(static_cast<std::uint32_t>(i));
-    else if (i >= built || start[i + 1] > start[i]) watch_.push_back(static_cast<std::uint32_t>(i));
+    else if (i >= built || start[i + 1] > start[i] || (!appended.empty() && appended[i]))
+      watch_.push_back(static_cast<std::uint32_t>(i));
   }
   mobile_stale_ = false;
 }
