@@ -54,11 +54,14 @@ class RadialScene final : public Scene {
     // tip, and only cells reaching past kInner of it get the exact radius and angle. That is
     // exact when every bin's maximum is past the cut (checked; otherwise all cells are binned).
     constexpr double kInner = 0.8;
+    struct Tips { double x1, y1, x2, y2; };
+    auto tips = [&](std::size_t i) {
+      const double a = 0.5 * (c.length[i] - d);
+      return Tips{c.x[i] + a * c.ux[i], c.y[i] + a * c.uy[i], c.x[i] - a * c.ux[i], c.y[i] - a * c.uy[i]};
+    };
     double q_max = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      const double a = 0.5 * (c.length[i] - d);
-      const double x1 = c.x[i] + a * c.ux[i], y1 = c.y[i] + a * c.uy[i];
-      const double x2 = c.x[i] - a * c.ux[i], y2 = c.y[i] - a * c.uy[i];
+      const auto [x1, y1, x2, y2] = tips(i);
       q_max = std::max(q_max, std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2));
     }
     const double cut = kInner * (std::sqrt(q_max) + 0.5 * d);
@@ -72,9 +75,7 @@ class RadialScene final : public Scene {
       th.clear();
       double rmax = 0;
       for (std::size_t i = 0; i < n; ++i) {
-        const double a = 0.5 * (c.length[i] - d);
-        const double x1 = c.x[i] + a * c.ux[i], y1 = c.y[i] + a * c.uy[i];
-        const double x2 = c.x[i] - a * c.ux[i], y2 = c.y[i] - a * c.uy[i];
+        const auto [x1, y1, x2, y2] = tips(i);
         if (!all && std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2) < skip_q) continue;
         const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
         const bool first = r1 >= r2;
