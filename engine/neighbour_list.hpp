@@ -40,6 +40,16 @@ class NeighbourList {
     const double du = c.ux[i] - bux_[i], dv = c.uy[i] - buy_[i];
     return base_[i] + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba_[i]);
   }
+  // The same bound's data as raw arrays, for loops that compute it for many cells at once
+  // (rkc2's stage poses): bound = base[i] + |r - (bx, by)| + a |u - (bux, buy)| + |a - ba[i]|,
+  // a = (length - diameter) / 2.
+  struct DriftBase {
+    const double *base, *bx, *by, *bux, *buy, *ba;
+    double diameter;
+  };
+  DriftBase drift_base() const {
+    return {base_.data(), bx_.data(), by_.data(), bux_.data(), buy_.data(), ba_.data(), diameter_};
+  }
   bool needs_rebuild(double max_drift_bound) const { return max_drift_bound > 0.5 * skin_; }
   // Makes every mobile cell's base its exact drift at its current pose; returns the largest.
   double tighten(const Cells& cells);

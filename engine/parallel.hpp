@@ -1,7 +1,10 @@
 // When to split a loop across threads. Below this many items the fork/join costs more than
 // the loop (measured: radial2d from 1 to 1e4 cells ran 2x slower on 2 threads than on 1
-// before loops this small were kept serial). Results never depend on it: every parallel loop
-// is deterministic for any thread count.
+// before loops this small were kept serial). 4096 until rkc2's per-stage loops over the
+// ~1,650 mobile cells of a W = 60 um strip ran serially while the other thread waited: at 1024
+// that strip ran 1.19x faster (0 -> 2.5 h, three runs each alternated: 23.4 s against 27.9 s;
+// 512 gave 25.9 s), and radial2d to 1.4 h the same (12.2 s against 12.4 s). Results never
+// depend on it: every parallel loop is deterministic for any thread count.
 #pragma once
 
 #include <algorithm>
@@ -10,7 +13,7 @@
 #include <vector>
 
 namespace colony {
-inline constexpr std::size_t kParallelMinItems = 4096;
+inline constexpr std::size_t kParallelMinItems = 1024;
 
 // Sum of f(i) over i in [0, n), added in fixed blocks of 2048 and then block by block: the
 // same bits for any thread count.
@@ -19,7 +22,7 @@ double fixed_block_sum(std::size_t n, F&& f) {
   constexpr std::size_t kBlock = 2048;
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   std::vector<double> part(nb, 0.0);
-#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems && nb > 1)
   for (std::size_t b = 0; b < nb; ++b) {
     double s = 0;
     const std::size_t end = std::min(n, (b + 1) * kBlock);
@@ -40,7 +43,7 @@ void parallel_prefix_count(std::size_t n, std::vector<std::uint32_t>& before, F&
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   before.resize(n + 1);
   std::vector<std::uint32_t> base(nb + 1, 0);
-#pragma omp parallel if (n >= kParallelMinItems)
+#pragma omp parallel if (n >= kParallelMinItems && nb > 1)
   {
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < nb; ++b) {

@@ -90,6 +90,10 @@ void Simulation::restore_start() {
 }
 
 bool Simulation::set_pose(const Eigen::VectorXd& Y) {
+  // Called once per stage. The new pose is kept in registers and the drift bound computed from
+  // it (NeighbourList::drift_bound's formula on raw arrays), so that the loop vectorises: written
+  // as member accesses and a call it ran scalar, reloading every pointer per cell, and took 7% of
+  // a W = 60 um strip's samples (one thread, the other waiting).
   const std::size_t m = integrated_.size();
   const double half_skin = 0.5 * config_.numerics.skin;
   double dmax = 0;
@@ -97,18 +101,41 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y) {
   const double* __restrict yy = Y.data();
   const std::uint8_t* __restrict fixed = fixed_.data();
   const std::uint32_t* __restrict at = integrated_.data();
-#pragma omp parallel for schedule(dynamic, 512) reduction(max : dmax) reduction(| : bad) if (m >= kParallelMinItems)
+  const double* __restrict x0 = x0_.data();
+  const double* __restrict y0 = y0_.data();
+  const double* __restrict ux0 = ux0_.data();
+  const double* __restrict uy0 = uy0_.data();
+  const double* __restrict len = cells_.length.data();
+  double* __restrict x = cells_.x.data();
+  double* __restrict y = cells_.y.data();
+  double* __restrict ux = cells_.ux.data();
+  double* __restrict uy = cells_.uy.data();
+  const NeighbourList::DriftBase db = list_.drift_base();
+  const double* __restrict base = db.base;
+  const double* __restrict bx = db.bx;
+  const double* __restrict by = db.by;
+  const double* __restrict bux = db.bux;
+  const double* __restrict buy = db.buy;
+  const double* __restrict ba = db.ba;
+  const double d = db.diameter;
+#pragma omp parallel for simd schedule(static) reduction(max : dmax) reduction(| : bad) if (m >= kParallelMinItems)
   for (std::size_t k = 0; k < m; ++k) {
     const std::size_t i = at[k];
-    if (fixed[i]) continue;
     const double th = yy[3 * k + 2];
     const double inv = 1.0 / std::sqrt(1.0 + th * th);
-    cells_.x[i] = x0_[k] + yy[3 * k];
-    cells_.y[i] = y0_[k] + yy[3 * k + 1];
-    cells_.ux[i] = (ux0_[k] - th * uy0_[k]) * inv;
-    cells_.uy[i] = (uy0_[k] + th * ux0_[k]) * inv;
-    dmax = std::max(dmax, list_.drift_bound(cells_, i));
-    bad |= std::isfinite(cells_.x[i]) && std::isfinite(cells_.y[i]) && std::isfinite(inv) ? 0 : 1;
+    const double nx = x0[k] + yy[3 * k];
+    const double ny = y0[k] + yy[3 * k + 1];
+    const double nux = (ux0[k] - th * uy0[k]) * inv;
+    const double nuy = (uy0[k] + th * ux0[k]) * inv;
+    const bool move = fixed[i] == 0;  // ros2 takes frozen cells into the step; they stay put
+    if (move) {
+      x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
+    }
+    const double a = 0.5 * (len[i] - d);
+    const double dx = nx - bx[i], dy = ny - by[i], du = nux - bux[i], dv = nuy - buy[i];
+    const double drift = base[i] + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba[i]);
+    dmax = std::max(dmax, move ? drift : 0.0);
+    bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
   }
   max_drift_ = dmax;
   return bad == 0 && dmax <= half_skin;
