@@ -140,7 +140,13 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
   if (scene.find("1d") != std::string::npos) patch = {{"stop", {{"time", 0.5}}}, {"params", {{"beta", 0.7}}}};
   if (param.find('/') != std::string::npos) {
     const std::string what = param.substr(param.find('/') + 1);
-    patch["numerics"] = what == "quasi_static" ? json{{"nutrient_model", what}} : json{{"integrator", what}};
+    if (what == "wide") {
+      // ~1,230 mobile cells per step on average (3,564 cells at the end), so that rkc2's
+      // per-stage loops split across threads (kParallelMinItems = 1024).
+      patch = {{"params", {{"width", 120}}}, {"stop", {{"time", 0.6}}}};
+    } else {
+      patch["numerics"] = what == "quasi_static" ? json{{"nutrient_model", what}} : json{{"integrator", what}};
+    }
   }
   const auto cfg = config_for(scene, patch);
   const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
@@ -157,7 +163,8 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
 
 INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d", "vertical2d", "agents1d"));
 INSTANTIATE_TEST_SUITE_P(StiffMethods, Determinism,
-                         ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2", "strip2d/quasi_static"),
+                         ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2", "strip2d/quasi_static",
+                                           "strip2d/wide"),
                          [](const auto& info) {
                            std::string s = info.param;
                            for (char& ch : s) if (ch == '/') ch = '_';
