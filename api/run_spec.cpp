@@ -160,7 +160,7 @@ std::vector<FieldDef> make_fields() {
                         const bool implicit = sc.rfind("continuum1d", 0) == 0 || r["numerics"].value("integrator", "") == "implicit_euler";
                         return implicit ? 0.001 / num(r, "params", "phi") : 0.01 * num(r, "params", "zeta") / num(r, "params", "E");
                       }));
-  v.push_back(only(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured whose strip2d front speed (beta = 0.5) and roughness (beta = 2) agree with explicit Euler at 2.5e-6 h within their seed-to-seed error (0.1 kept the speed but lost 27% of the roughness and 5% of the biomass rate at beta = 2: docs/NUMERICS.md).", 0.0, true, 1.0, 0.03), kAgents2D));
+  v.push_back(only(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured whose strip2d front speed (beta = 0.5), roughness and biomass rate (beta = 2) agree with explicit Euler at 2.5e-6 h within their seed-to-seed error (0.05 kept the roughness but lost 3.8% of the biomass rate at beta = 2; 0.1 kept the speed but lost 27% of the roughness and 5% of the biomass rate: docs/NUMERICS.md).", 0.0, true, 1.0, 0.03), kAgents2D));
   {
     FieldDef f = only(number("numerics", "max_stages", "", "rkc2: most stages per step (a step needing more is shortened).", 2.0, false, 10000.0, 400), kAgents2D);
     f.type = FieldType::Integer;

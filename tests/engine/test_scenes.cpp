@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
 #include "api/run_spec.hpp"
+#include "engine/parallel.hpp"
 #include "engine/run.hpp"
 #include "engine/simulation.hpp"
 #include "tests/support/h5_compare.hpp"
@@ -149,6 +151,15 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
     }
   }
   const auto cfg = config_for(scene, patch);
+  if (param == "strip2d/wide") {  // the case is only worth its time if the loops did split
+    Simulation sim(cfg);
+    std::size_t most = 0;
+    for (double t = 0.05; t <= 0.6 + 1e-9; t += 0.05) {
+      ASSERT_TRUE(sim.advance_to(t)) << sim.message();
+      most = std::max(most, sim.mobile_cells().size());
+    }
+    EXPECT_GE(most, kParallelMinItems);
+  }
   const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
   EXPECT_EQ(test::compare_h5(a, b), "");
   EXPECT_EQ(test::compare_h5(a, c), "");
