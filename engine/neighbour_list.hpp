@@ -36,13 +36,15 @@ class NeighbourList {
   // Unlike a sum of |v| dt it does not grow for a cell that jitters in place.
   double drift_bound(const Cells& c, std::size_t i) const {
     const double a = 0.5 * (c.length[i] - diameter_);
-    const double dx = c.x[i] - bx_[i], dy = c.y[i] - by_[i];
-    const double du = c.ux[i] - bux_[i], dv = c.uy[i] - buy_[i];
-    return base_[i] + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba_[i]);
+    return bound_from(base_[i], c.x[i] - bx_[i], c.y[i] - by_[i], c.ux[i] - bux_[i], c.uy[i] - buy_[i], a, ba_[i]);
+  }
+  // The bound from its parts: the base drift, the moves of the centre (dx, dy) and of the axis
+  // (du, dv) since the base pose, and the half-length a now and then (ba).
+  static double bound_from(double base, double dx, double dy, double du, double dv, double a, double ba) {
+    return base + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba);
   }
   // The same bound's data as raw arrays, for loops that compute it for many cells at once
-  // (rkc2's stage poses): bound = base[i] + |r - (bx, by)| + a |u - (bux, buy)| + |a - ba[i]|,
-  // a = (length - diameter) / 2.
+  // (rkc2's stage poses, with bound_from), a = (length - diameter) / 2.
   struct DriftBase {
     const double *base, *bx, *by, *bux, *buy, *ba;
     double diameter;

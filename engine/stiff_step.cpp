@@ -91,7 +91,7 @@ void Simulation::restore_start() {
 
 bool Simulation::set_pose(const Eigen::VectorXd& Y) {
   // Called once per stage. The new pose is kept in registers and the drift bound computed from
-  // it (NeighbourList::drift_bound's formula on raw arrays), so that the loop vectorises: written
+  // it (NeighbourList::bound_from on raw arrays), so that the loop vectorises: written
   // as member accesses and a call it ran scalar, reloading every pointer per cell, and took 7% of
   // a W = 60 um strip's samples (one thread, the other waiting).
   const std::size_t m = integrated_.size();
@@ -132,8 +132,7 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y) {
       x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
     }
     const double a = 0.5 * (len[i] - d);
-    const double dx = nx - bx[i], dy = ny - by[i], du = nux - bux[i], dv = nuy - buy[i];
-    const double drift = base[i] + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba[i]);
+    const double drift = NeighbourList::bound_from(base[i], nx - bx[i], ny - by[i], nux - bux[i], nuy - buy[i], a, ba[i]);
     dmax = std::max(dmax, move ? drift : 0.0);
     bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
   }
