@@ -40,13 +40,13 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
-      const ContactStats st = light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_);
+      const ContactStats st = light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near);
       if (with_overlaps) stats_near_ = true;
       near_seconds += wall_seconds() - t0;
       return st;
     }
     ++far_passes;
-    const ContactStats st = light_pass(c, all, period_x, E, diameter, wall, adhesion, ph_);
+    const ContactStats st = light_pass(c, all, period_x, E, diameter, wall, adhesion, ph_, split_all);
     if (with_overlaps) stats_near_ = false;
     far_seconds += wall_seconds() - t0;
     return st;
@@ -55,7 +55,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   near_reach_ = reach;  // the full pass marks the pairs within it
   near_skin_ = near_skin;
   stats_near_ = false;
-  const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr);
+  const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full);
   mark_near(c);
   full_seconds += wall_seconds() - t0;
   return st;
@@ -63,9 +63,9 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
 
 ContactStats HertzContacts::light_pass(const Cells& c, const PairView& list, double period_x, double E,
                                        double diameter, const Wall& wall, const Adhesion& adhesion,
-                                       std::vector<double>& overlaps) {
-  if (with_overlaps) return evaluate<false, true>(c, list, period_x, E, diameter, wall, adhesion, &overlaps);
-  return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr);
+                                       std::vector<double>& overlaps, AdaptiveSplit& split) {
+  if (with_overlaps) return evaluate<false, true>(c, list, period_x, E, diameter, wall, adhesion, &overlaps, split);
+  return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr, split);
 }
 
 double HertzContacts::moved_since_full(const Cells& c) const {
@@ -300,7 +300,7 @@ struct PairKernel {
 template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion,
-                                     std::vector<double>* light_h) {
+                                     std::vector<double>* light_h, AdaptiveSplit& split) {
   static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
   const std::size_t np = list.np;
@@ -354,19 +354,27 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const bool pull_on = adhesion.range > 0;
 
   // Each thread owns a run of cells and the built pairs whose first cell is in it (the list's
-  // first() is ascending over the built pairs), split at equal pair counts: a thread gathers
+  // first() is ascending over the built pairs), split where `split` says (equal pair counts at
+  // first, then moved towards equal busy time per thread: any split gives the same forces), so
+  // that a thread gathers
   // mostly what it computed itself, in its own cache. (With the pair and gather loops split
   // separately, the second core read most of its data from the first: 1.1x on two threads.)
   // Every cell's sums run over its entries in ascending pair order, so the forces are the same
   // for any thread count. The wall comes last for each cell, after the pairs appended since the
   // build (daughters), which one thread adds in pair order.
   double hmax = 0, frozen_wall_hmax = 0;
+  busy_.assign(static_cast<std::size_t>(omp_get_max_threads()), 0.0);
+  std::size_t threads = 1;
 #pragma omp parallel reduction(max : hmax, frozen_wall_hmax) if (np >= kParallelMinItems)
   {
+    const double w0 = omp_get_wtime();
     const std::size_t T = static_cast<std::size_t>(omp_get_num_threads());
     const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
     auto cell_cut = [&](std::size_t k) -> std::size_t {
-      return k == 0 ? 0 : (k == T || built == 0) ? n : pi[k * built / T];
+      if (k == 0) return 0;
+      if (k == T || built == 0) return n;
+      const auto at = static_cast<std::size_t>(split.cut(k, T) * static_cast<double>(built));
+      return pi[std::min(at, built - 1)];
     };
     auto first_pair = [&](std::size_t cell) {  // the first built pair whose first cell is >= cell
       return static_cast<std::size_t>(std::lower_bound(pi, pi + built, cell) - pi);
@@ -381,7 +389,9 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     } else {
       h_own = std::max(K.run<kFull, false, kOverlap>(p0, p1, keep), K.run<kFull, false, kOverlap>(a0, a1, keep));
     }
+    const double w1 = omp_get_wtime();
 #pragma omp barrier
+    const double w2 = omp_get_wtime();
     for (std::size_t k = c0; k < c1; ++k) {
       if (!kFull && frozen[k]) continue;
       double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
@@ -403,6 +413,8 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
       if constexpr (kFull) { gk[k] = sk; gr[k] = sr; }
       if constexpr (kFull || kOverlap) gh[k] = sh;
     }
+    busy_[t] = (w1 - w0) + (omp_get_wtime() - w2);  // the time this thread's share took
+    if (t == 0) threads = T;
 #pragma omp barrier
 #pragma omp master
     for (std::size_t p = built; p < np; ++p) {
@@ -450,6 +462,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     }
     hmax = h_own;
   }
+  split.update(busy_.data(), threads);
   if constexpr (kFull) frozen_wall_hmax_ = frozen_wall_hmax;
   else if (wall.enabled) hmax = std::max(hmax, frozen_wall_hmax_);
 

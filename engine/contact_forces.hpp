@@ -12,6 +12,7 @@
 #include "engine/cells.hpp"
 #include "engine/geometry.hpp"
 #include "engine/neighbour_list.hpp"
+#include "engine/parallel.hpp"
 
 namespace colony {
 
@@ -92,6 +93,11 @@ class HertzContacts {
   std::vector<double> wall_k, wall_lever;
   const std::vector<double>& pair_stiffness() const { return pk_; }
 
+  // How each kind of pass splits its pairs between threads: full passes, forces-only passes on
+  // the near pairs and on the whole list. Each moves after every pass towards equal busy time per
+  // thread; the forces do not depend on it (public so that a test can force a split).
+  AdaptiveSplit split_full, split_near, split_all;
+
  private:
   // A list of pairs as the force pass reads it: pairs [0, built) ascend in pi and have per-cell
   // entries (NeighbourList::cell_entries()) for cells [0, nb); pairs [built, np) follow.
@@ -106,9 +112,11 @@ class HertzContacts {
   // kOverlap (forces-only passes only): per-pair overlaps into *light_h, per-cell max_overlap.
   template <bool kFull, bool kOverlap>
   ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
-                        const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h);
+                        const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h,
+                        AdaptiveSplit& split);
   ContactStats light_pass(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
-                          const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps);
+                          const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps,
+                          AdaptiveSplit& split);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
   double moved_since_full(const Cells& cells) const;
@@ -128,6 +136,7 @@ class HertzContacts {
   std::vector<double> ref_x_, ref_y_, ref_ux_, ref_uy_, ref_len_;
   std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
   double frozen_wall_hmax_ = 0;         // largest wall overlap of a frozen cell, at the last full pass
+  std::vector<double> busy_;  // per thread, in the last pass: seconds of its own share of the work
 };
 
 }  // namespace colony

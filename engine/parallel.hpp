@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace colony {
@@ -66,4 +67,57 @@ void parallel_prefix_count(std::size_t n, std::vector<std::uint32_t>& before, F&
   }
   before[n] = base[nb];
 }
+
+// Where a loop splits its range between T threads, as fractions 0 = cut(0) < ... < cut(T) = 1,
+// moved after each run towards equal busy time per thread. For loops whose results do not
+// depend on the split (each item computed by one thread, in a fixed order), so the split can
+// follow the work and the machine: timing moves work between threads, never results. Static
+// halves left the contact passes of a W = 500 um strip's second thread 1.3x busier than the
+// first (the front's cells cost more per pair: docs/BENCHMARKS.md).
+class AdaptiveSplit {
+ public:
+  double cut(std::size_t k, std::size_t T) const {
+    if (cut_.size() != T + 1) return static_cast<double>(k) / static_cast<double>(T);
+    return cut_[k];
+  }
+  // Sets the boundaries (cuts[0] = 0 < ... < cuts[T] = 1), e.g. to test that results do not depend on them.
+  void set(std::vector<double> cuts) { cut_ = std::move(cuts); }
+  // After a run on T threads in which thread t had [cut(t), cut(t + 1)) and was busy busy[t]
+  // seconds: the density of work in each part is taken as uniform, and every boundary moves
+  // half way to where it would give each thread the same time (half way: one run's timing is
+  // noisy). Every thread keeps at least kMinShare / T of the range.
+  void update(const double* busy, std::size_t T) {
+    if (T < 2) return;
+    if (cut_.size() != T + 1) {
+      cut_.resize(T + 1);
+      for (std::size_t k = 0; k <= T; ++k) cut_[k] = static_cast<double>(k) / static_cast<double>(T);
+    }
+    double total = 0;
+    for (std::size_t t = 0; t < T; ++t) {
+      if (!(busy[t] > 0) || !(busy[t] < 1e30)) return;
+      total += busy[t];
+    }
+    std::vector<double> target(T + 1);
+    target[0] = 0;
+    target[T] = 1;
+    std::size_t t = 0;
+    double before = 0;  // work in parts [0, t)
+    for (std::size_t k = 1; k < T; ++k) {
+      const double want = total * static_cast<double>(k) / static_cast<double>(T);
+      while (t + 1 < T && before + busy[t] < want) before += busy[t++];
+      target[k] = cut_[t] + (cut_[t + 1] - cut_[t]) * std::clamp((want - before) / busy[t], 0.0, 1.0);
+    }
+    const double min_width = kMinShare / static_cast<double>(T);
+    for (std::size_t k = 1; k < T; ++k) {
+      const double moved = cut_[k] + 0.5 * (target[k] - cut_[k]);
+      const double lo = cut_[k - 1] + min_width;
+      const double hi = 1.0 - min_width * static_cast<double>(T - k);
+      cut_[k] = std::clamp(moved, lo, std::max(lo, hi));
+    }
+  }
+
+ private:
+  static constexpr double kMinShare = 0.2;
+  std::vector<double> cut_;
+};
 }  // namespace colony

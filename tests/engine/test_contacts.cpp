@@ -210,6 +210,47 @@ void move_mobile_cells(Cells& c, const Cells& start, double reach, std::mt19937_
   }
 }
 
+// The passes split their pairs between threads where an AdaptiveSplit says, moved by timing;
+// the forces must not depend on where: forced splits on two threads give one thread's bits.
+TEST(HertzContacts, ForcesDoNotDependOnWhereThePassSplitsItsPairs) {
+  DividedPacking d = divided_packing(19, 1.0);
+  ASSERT_FALSE(HasFailure());
+  auto& [c, nl, period, wall] = d;
+  std::mt19937_64 rng(5);
+  const Cells start = c;
+  Cells moved = c;
+  move_mobile_cells(moved, start, 0.1, rng);
+  omp_set_num_threads(1);
+  HertzContacts one;
+  one.near_skin = 0.4;
+  one.compute(c, nl, period, kE, kD, wall);
+  one.forces_only = true;
+  one.compute(moved, nl, period, kE, kD, wall);
+  ASSERT_GT(one.near_passes, 0);
+  omp_set_num_threads(2);
+  for (const double cut : {0.1, 0.3, 0.5, 0.9}) {
+    HertzContacts two;
+    two.near_skin = 0.4;
+    two.split_full.set({0.0, cut, 1.0});
+    two.compute(c, nl, period, kE, kD, wall);
+    two.forces_only = true;
+    two.split_near.set({0.0, 1.0 - cut, 1.0});
+    two.compute(moved, nl, period, kE, kD, wall);
+    EXPECT_EQ(two.near_passes, 1);
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      ASSERT_EQ(two.fx[i], one.fx[i]) << cut << " " << i;
+      ASSERT_EQ(two.fy[i], one.fy[i]) << cut << " " << i;
+      ASSERT_EQ(two.torque[i], one.torque[i]) << cut << " " << i;
+      ASSERT_EQ(two.stiffness[i], one.stiffness[i]) << cut << " " << i;
+      ASSERT_EQ(two.rotational_stiffness[i], one.rotational_stiffness[i]) << cut << " " << i;
+      ASSERT_EQ(two.max_overlap[i], one.max_overlap[i]) << cut << " " << i;
+    }
+    // The split moved, inside its bounds (each thread keeps at least a tenth).
+    EXPECT_GE(two.split_near.cut(1, 2), 0.1);
+    EXPECT_LE(two.split_near.cut(1, 2), 0.9);
+  }
+}
+
 TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   DividedPacking d = divided_packing(17, 1.0);
   ASSERT_FALSE(HasFailure());
@@ -391,6 +432,44 @@ TEST(HertzContacts, PeriodicImageIsSeen) {
   EXPECT_EQ(st.contacts, 1);
   EXPECT_GT(hc.fx[0], 0);  // pushed in +x, away from the image at -0.5
   EXPECT_NEAR(hc.fx[0], -hc.fx[1], 1e-9);
+}
+
+// AdaptiveSplit on a synthetic loop whose work per item is 1 on the first half of the range
+// and 3 on the second: the boundaries settle where each thread's share takes the same time.
+double synthetic_work(double a, double b) {
+  auto cum = [](double x) { return x < 0.5 ? x : 0.5 + 3 * (x - 0.5); };
+  return cum(b) - cum(a);
+}
+
+TEST(AdaptiveSplit, SettlesWhereEveryThreadIsBusyAsLong) {
+  for (const std::size_t T : {2u, 3u}) {
+    AdaptiveSplit s;
+    EXPECT_DOUBLE_EQ(s.cut(1, T), 1.0 / T);  // equal shares before any timing
+    for (int run = 0; run < 60; ++run) {
+      std::vector<double> busy(T);
+      for (std::size_t t = 0; t < T; ++t) busy[t] = synthetic_work(s.cut(t, T), s.cut(t + 1, T));
+      s.update(busy.data(), T);
+    }
+    const double total = synthetic_work(0, 1);
+    for (std::size_t t = 0; t < T; ++t)
+      EXPECT_NEAR(synthetic_work(s.cut(t, T), s.cut(t + 1, T)), total / T, 1e-6 * total) << T << " " << t;
+  }
+  AdaptiveSplit two;
+  two.update(std::vector<double>{1.0, 1.0}.data(), 2);
+  EXPECT_DOUBLE_EQ(two.cut(1, 2), 0.5);
+}
+
+TEST(AdaptiveSplit, KeepsEveryThreadAShareAndIgnoresBadTimings) {
+  AdaptiveSplit s;
+  for (int run = 0; run < 40; ++run) s.update(std::vector<double>{1.0, 1e-9}.data(), 2);
+  EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);  // the first thread keeps a tenth however slow its share looks
+  s.update(std::vector<double>{0.0, 1.0}.data(), 2);
+  EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);  // a zero time (a thread that did nothing measurable) is ignored
+  s.update(std::vector<double>{std::nan(""), 1.0}.data(), 2);
+  EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);
+  s.update(std::vector<double>{1.0}.data(), 1);  // one thread: nothing to split
+  EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);
+  EXPECT_DOUBLE_EQ(s.cut(1, 1), 1.0);
 }
 
 }  // namespace
