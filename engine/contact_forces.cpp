@@ -153,21 +153,33 @@ void HertzContacts::gather_near(const PairView& v) {
     const std::size_t m = std::size_t{0} - keep;
     return (at & m) | (dump & ~m);
   };
+  // The cell loops split at equal entry counts: the frozen cells (the first part of a strip's
+  // order) have few entries, so equal cell counts left the second thread ~4x the work.
+  const std::uint32_t* entry_end = start + nb;
 #pragma omp parallel if (np >= kParallelMinItems)
   {
-    const std::size_t pad = kPad * (1 + static_cast<std::size_t>(omp_get_thread_num()));
+    const std::size_t nt = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t t = static_cast<std::size_t>(omp_get_thread_num());
+    const std::size_t pad = kPad * (1 + t);
+    auto cell_cut = [&](std::size_t k) -> std::size_t {
+      if (k == 0 || nb == 0) return 0;
+      if (k == nt) return nb;
+      const std::uint32_t want = static_cast<std::uint32_t>(static_cast<std::uint64_t>(*entry_end) * k / nt);
+      return static_cast<std::size_t>(std::lower_bound(start, entry_end, want) - start);
+    };
+    const std::size_t k0 = cell_cut(t), k1 = cell_cut(t + 1);
 #pragma omp for schedule(static) nowait
     for (std::size_t p = 0; p < np; ++p) {
       const std::size_t at = pick(near[p], slot[p], total + pad);
       ni[at] = pi[p];
       nj[at] = pj[p];
     }
-#pragma omp for schedule(static)
-    for (std::size_t k = 0; k < nb; ++k) {
+    for (std::size_t k = k0; k < k1; ++k) {
       std::uint32_t cnt = 0;
       for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) cnt += near[entry[e] >> 1];
       ns[k + 1] = cnt;
     }
+#pragma omp barrier
 #pragma omp single
     {
       for (std::size_t k = 0; k < nb; ++k) ns[k + 1] += ns[k];
@@ -175,8 +187,7 @@ void HertzContacts::gather_near(const PairView& v) {
     }
     std::uint32_t* __restrict out = near_entry_.data();
     const std::size_t edump = ns[nb] + pad;
-#pragma omp for schedule(static)
-    for (std::size_t k = 0; k < nb; ++k) {
+    for (std::size_t k = k0; k < k1; ++k) {
       std::size_t at = ns[k];
       for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) {
         const std::uint32_t q = entry[e];
