@@ -6,19 +6,22 @@ namespace colony {
 
 namespace {
 template <class T>
-void permute(std::vector<T>& v, const std::vector<std::uint32_t>& perm) {
-  std::vector<T> out(perm.size());
-  for (std::size_t k = 0; k < perm.size(); ++k) out[k] = v[perm[k]];
-  v.swap(out);
+void permute(std::vector<T>& v, const std::vector<std::uint32_t>& perm, std::vector<T>& scratch) {
+  scratch.resize(perm.size());
+  const std::uint32_t* __restrict at = perm.data();
+  const T* __restrict from = v.data();
+  T* __restrict to = scratch.data();
+  for (std::size_t k = 0; k < perm.size(); ++k) to[k] = from[at[k]];
+  v.swap(scratch);
 }
 }  // namespace
 
-void Cells::reorder(const std::vector<std::uint32_t>& perm) {
-  permute(x, perm); permute(y, perm); permute(ux, perm); permute(uy, perm);
-  permute(length, perm); permute(mass, perm); permute(div_length, perm);
-  permute(frozen, perm); permute(id, perm);
-  permute(check_x, perm); permute(check_y, perm); permute(check_ux, perm); permute(check_uy, perm);
-  permute(frozen_overlap, perm);
+void Cells::reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& s) {
+  for (std::vector<double>* v : {&x, &y, &ux, &uy, &length, &mass, &div_length, &check_x, &check_y, &check_ux,
+                                 &check_uy, &frozen_overlap})
+    permute(*v, perm, s.d);
+  permute(frozen, perm, s.u8);
+  permute(id, perm, s.i64);
 }
 
 const char* scene_name(SceneKind s) {

@@ -43,8 +43,20 @@ struct Cells {
     frozen_overlap.push_back(0);
   }
 
-  // New cell k is old cell perm[k]; old cells not listed are dropped.
-  void reorder(const std::vector<std::uint32_t>& perm);
+  // New cell k is old cell perm[k]; old cells not listed are dropped. Each array is permuted
+  // into the scratch and swapped with it, so that the scratch then holds the old buffer for the
+  // next array: with the same scratch, a reorder after the first allocates nothing (fresh
+  // buffers cost more in page faults and zeroing than the copies at 1e6 cells).
+  struct ReorderScratch {
+    std::vector<double> d;
+    std::vector<std::uint8_t> u8;
+    std::vector<std::int64_t> i64;
+  };
+  void reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& scratch);
+  void reorder(const std::vector<std::uint32_t>& perm) {
+    ReorderScratch s;
+    reorder(perm, s);
+  }
 };
 
 }  // namespace colony

@@ -79,19 +79,27 @@ inline double point_segment_distance(double px, double py, double ax, double ay,
 
 }  // namespace
 
-std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double bin,
-                                         const std::vector<std::uint8_t>& keep) {
+void spatial_order(const Cells& c, double period_x, double bin, const std::vector<std::uint8_t>& keep,
+                   std::vector<std::uint32_t>& perm, std::vector<std::uint32_t>& key,
+                   std::vector<std::uint32_t>& count) {
   const Grid g = make_grid(c, period_x, bin, &keep);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
-  std::vector<std::uint32_t> count(nbins + 1, 0), key(c.size());
+  count.assign(nbins + 1, 0);
+  key.resize(c.size());
   for (std::size_t k = 0; k < c.size(); ++k) {
     key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
     if (keep[k]) ++count[key[k] + 1];
   }
   for (std::size_t b = 0; b < nbins; ++b) count[b + 1] += count[b];
-  std::vector<std::uint32_t> perm(count[nbins]);
+  perm.resize(count[nbins]);
   for (std::size_t k = 0; k < c.size(); ++k)
     if (keep[k]) perm[count[key[k]]++] = static_cast<std::uint32_t>(k);
+}
+
+std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double bin,
+                                         const std::vector<std::uint8_t>& keep) {
+  std::vector<std::uint32_t> perm, key, count;
+  spatial_order(c, period_x, bin, keep, perm, key, count);
   return perm;
 }
 
@@ -119,19 +127,28 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   bin = std::max(bin, max_cell_length(c) + skin + range);
   const Grid g = make_grid(c, period_x, bin);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
-  std::vector<std::uint32_t> start(nbins + 1, 0), members(n), key(n);
+  // Scratch kept between builds: fresh vectors of 1e6 entries cost more in page faults and
+  // zeroing than the loops that fill them (a third of a build at 1e6 cells, bench_lists).
+  std::vector<std::uint32_t>& start = scratch_start_;
+  std::vector<std::uint32_t>& members = scratch_members_;
+  std::vector<std::uint32_t>& key = scratch_key_;
+  std::vector<std::uint32_t>& fill = scratch_fill_;
+  start.assign(nbins + 1, 0);
+  members.resize(n);
+  key.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
     key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
     ++start[key[k] + 1];
   }
   for (std::size_t b = 0; b < nbins; ++b) start[b + 1] += start[b];
-  {
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (std::size_t k = 0; k < n; ++k) members[fill[key[k]]++] = static_cast<std::uint32_t>(k);
-  }
+  fill.assign(start.begin(), start.end() - 1);
+  for (std::size_t k = 0; k < n; ++k) members[fill[key[k]]++] = static_cast<std::uint32_t>(k);
   // Each bin's mobile members, as positions in `members` (ascending): a frozen cell is paired
   // with mobile ones only, so it need not look at the frozen rest (most of a large colony).
-  std::vector<std::uint32_t> mstart(nbins + 1, 0), mpos;
+  std::vector<std::uint32_t>& mstart = scratch_mstart_;
+  std::vector<std::uint32_t>& mpos = scratch_mpos_;
+  mstart.assign(nbins + 1, 0);
+  mpos.clear();
   mpos.reserve(n);
   for (std::size_t b = 0; b < nbins; ++b) {
     for (std::uint32_t p = start[b]; p < start[b + 1]; ++p)
@@ -164,6 +181,23 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     oi.clear(); oj.clear();
     for (int rx = 0; rx < g.nx; ++rx) {
       const std::size_t b0 = static_cast<std::size_t>(ry) * g.nx + rx;
+      if (start[b0] == start[b0 + 1]) continue;
+      std::size_t near_bins[4];
+      int nnear = 0;
+      bool mobile_near = mstart[b0 + 1] > mstart[b0];
+      for (const auto& s : kStencil) {
+        int nx = rx + s[0];
+        const int ny = ry + s[1];
+        if (g.nx == 1 && s[0] != 0) continue;  // one wrapped column: only the row above
+        if (g.periodic) nx = (nx + g.nx) % g.nx;
+        if (nx < 0 || nx >= g.nx || ny >= g.ny) continue;
+        near_bins[nnear] = static_cast<std::size_t>(ny) * g.nx + nx;
+        mobile_near |= mstart[near_bins[nnear] + 1] > mstart[near_bins[nnear]];
+        ++nnear;
+      }
+      // A bin of frozen cells with no mobile cell in it or in its stencil has no pairs to list
+      // (the frozen interior: 87% of the cells of a radial colony at 1e6).
+      if (!mobile_near) continue;
       for (std::uint32_t p = start[b0]; p < start[b0 + 1]; ++p) {
         const std::uint32_t a = members[p];
         const bool fa = c.frozen[a] != 0;
@@ -174,13 +208,8 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
         } else {
           for (std::uint32_t q = p + 1; q < start[b0 + 1]; ++q) consider(a, members[q], oi, oj);
         }
-        for (const auto& s : kStencil) {
-          int nx = rx + s[0];
-          const int ny = ry + s[1];
-          if (g.nx == 1 && s[0] != 0) continue;  // one wrapped column: only the row above
-          if (g.periodic) nx = (nx + g.nx) % g.nx;
-          if (nx < 0 || nx >= g.nx || ny >= g.ny) continue;
-          const std::size_t b1 = static_cast<std::size_t>(ny) * g.nx + nx;
+        for (int k = 0; k < nnear; ++k) {
+          const std::size_t b1 = near_bins[k];
           if (fa) {
             for (std::uint32_t q = mstart[b1]; q < mstart[b1 + 1]; ++q) consider(a, members[mpos[q]], oi, oj);
           } else {
@@ -191,6 +220,10 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     }
   }
   // Concatenate in row order: the list (and so every force sum) is the same for any thread count.
+  std::size_t total = 0;
+  for (int ry = 0; ry < g.ny; ++ry) total += row_i_[ry].size();
+  i_.reserve(total + total / 8);  // room for the daughters' pairs until the next build
+  j_.reserve(total + total / 8);
   for (int ry = 0; ry < g.ny; ++ry) {
     i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
     j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());

@@ -92,6 +92,10 @@ class NeighbourList {
   double diameter_ = 1;
   std::int64_t builds_ = 0, sorts_ = 0;
   std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
+  // build()'s bins: per bin the first member and first mobile member, the members by bin, the
+  // mobile ones' positions among them, each cell's bin, and a fill cursor per bin (scratch).
+  std::vector<std::uint32_t> scratch_start_, scratch_mstart_, scratch_members_, scratch_mpos_, scratch_key_,
+      scratch_fill_;
   std::vector<std::int32_t> daughter_of_;                  // scratch for add_daughters (-1 between calls)
   std::vector<std::uint32_t> mother_pairs_;                // scratch for add_daughters
 };
@@ -100,5 +104,10 @@ class NeighbourList {
 // cells with keep[i] != 0. Applied before a build, it keeps neighbours close in memory.
 std::vector<std::uint32_t> spatial_order(const Cells& cells, double period_x, double bin,
                                          const std::vector<std::uint8_t>& keep);
+// The same into perm, with scratch for the per-cell bins (kept by the caller: nothing allocated
+// once they have grown to the colony's size).
+void spatial_order(const Cells& cells, double period_x, double bin, const std::vector<std::uint8_t>& keep,
+                   std::vector<std::uint32_t>& perm, std::vector<std::uint32_t>& key_scratch,
+                   std::vector<std::uint32_t>& count_scratch);
 
 }  // namespace colony

@@ -70,7 +70,8 @@ void Simulation::rebuild_neighbours() {
   StageTimer timer{profile_.neighbours};
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
-  std::vector<std::uint8_t> keep(cells_.size(), 1);
+  std::vector<std::uint8_t>& keep = keep_;
+  keep.assign(cells_.size(), 1);
   if (pending_drops_ > 0) {
     drop_.resize(cells_.size(), 0);  // cells born since the marking are kept
     for (std::size_t i = 0; i < cells_.size(); ++i)
@@ -83,7 +84,8 @@ void Simulation::rebuild_neighbours() {
   for (double l : cells_.length) longest = std::max(longest, l);
   // The build's own bin (it adds the adhesion range): the order must be the build's bin order.
   const double bin = longest + config_.numerics.skin + adhesion().range;
-  cells_.reorder(spatial_order(cells_, period, bin, keep));
+  spatial_order(cells_, period, bin, keep, order_, order_key_, order_count_);
+  cells_.reorder(order_, reorder_scratch_);
   if (period > 0) {
     for (double& x : cells_.x) x -= period * std::floor(x / period);
   }

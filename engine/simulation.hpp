@@ -167,6 +167,10 @@ class Simulation final : public Model {
   ContactStats stats_;
   StepProfile profile_;
   std::vector<std::uint8_t> drop_;
+  // rebuild_neighbours()'s scratch: which cells stay, their bin order, and the reorder's buffers.
+  std::vector<std::uint8_t> keep_;
+  std::vector<std::uint32_t> order_, order_key_, order_count_;
+  Cells::ReorderScratch reorder_scratch_;
   std::size_t pending_drops_ = 0;
   std::size_t frozen_since_build_ = 0;
   FrontProfile front_;
