@@ -17,11 +17,16 @@ void permute(std::vector<T>& v, const std::vector<std::uint32_t>& perm, std::vec
 }  // namespace
 
 void Cells::reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& s) {
-  for (std::vector<double>* v : {&x, &y, &ux, &uy, &length, &mass, &div_length, &check_x, &check_y, &check_ux,
-                                 &check_uy, &frozen_overlap})
-    permute(*v, perm, s.d);
-  permute(frozen, perm, s.u8);
-  permute(id, perm, s.i64);
+  std::vector<double>* const arrays[] = {&x, &y, &ux, &uy, &length, &mass, &div_length, &check_x, &check_y,
+                                         &check_ux, &check_uy, &frozen_overlap};
+  constexpr int kArrays = sizeof arrays / sizeof arrays[0];
+  // Two halves of the arrays, one per thread (copies: the result is the same either way).
+#pragma omp parallel for schedule(static) if (perm.size() >= 65536)
+  for (int h = 0; h < 2; ++h) {
+    for (int k = h * kArrays / 2; k < (h + 1) * kArrays / 2; ++k) permute(*arrays[k], perm, s.d[h]);
+    if (h == 0) permute(frozen, perm, s.u8);
+    else permute(id, perm, s.i64);
+  }
 }
 
 const char* scene_name(SceneKind s) {

@@ -48,7 +48,7 @@ struct Cells {
   // next array: with the same scratch, a reorder after the first allocates nothing (fresh
   // buffers cost more in page faults and zeroing than the copies at 1e6 cells).
   struct ReorderScratch {
-    std::vector<double> d;
+    std::vector<double> d[2];  // one per thread: the double arrays are split between two
     std::vector<std::uint8_t> u8;
     std::vector<std::int64_t> i64;
   };

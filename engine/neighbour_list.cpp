@@ -32,8 +32,12 @@ struct Grid {
 Grid make_grid(const Cells& c, double period_x, double bin, const std::vector<std::uint8_t>* keep = nullptr) {
   Grid g;
   double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
-  for (std::size_t k = 0; k < c.size(); ++k) {
-    if (keep && !(*keep)[k]) continue;
+  const std::size_t n = c.size();
+  const std::uint8_t* kept = keep ? keep->data() : nullptr;
+#pragma omp parallel for schedule(static) reduction(min : xmin, ymin) reduction(max : xmax, ymax) \
+    if (n >= kParallelMinItems)
+  for (std::size_t k = 0; k < n; ++k) {
+    if (kept && !kept[k]) continue;
     xmin = std::min(xmin, c.x[k]); xmax = std::max(xmax, c.x[k]);
     ymin = std::min(ymin, c.y[k]); ymax = std::max(ymax, c.y[k]);
   }
@@ -86,10 +90,11 @@ void spatial_order(const Cells& c, double period_x, double bin, const std::vecto
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
   count.assign(nbins + 1, 0);
   key.resize(c.size());
-  for (std::size_t k = 0; k < c.size(); ++k) {
-    key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
+  const std::size_t n = c.size();
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
+  for (std::size_t k = 0; k < n; ++k) key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
+  for (std::size_t k = 0; k < n; ++k)
     if (keep[k]) ++count[key[k] + 1];
-  }
   for (std::size_t b = 0; b < nbins; ++b) count[b + 1] += count[b];
   perm.resize(count[nbins]);
   for (std::size_t k = 0; k < c.size(); ++k)
@@ -110,13 +115,14 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   ++builds_;
   const std::size_t n = c.size();
   ref_x0_.resize(n); ref_y0_.resize(n); ref_x1_.resize(n); ref_y1_.resize(n);
+  base_.resize(n); bx_.resize(n); by_.resize(n); bux_.resize(n); buy_.resize(n); ba_.resize(n);
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t k = 0; k < n; ++k) {
     const double a = 0.5 * (c.length[k] - diameter);
     ref_x0_[k] = c.x[k] - a * c.ux[k]; ref_y0_[k] = c.y[k] - a * c.uy[k];
     ref_x1_[k] = c.x[k] + a * c.ux[k]; ref_y1_[k] = c.y[k] + a * c.uy[k];
+    rebase(c, k, 0.0);
   }
-  base_.resize(n); bx_.resize(n); by_.resize(n); bux_.resize(n); buy_.resize(n); ba_.resize(n);
-  for (std::size_t k = 0; k < n; ++k) rebase(c, k, 0.0);
   i_.clear(); j_.clear();
   built_ = 0;
   csr_start_.assign(n + 1, 0);
@@ -136,10 +142,9 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   start.assign(nbins + 1, 0);
   members.resize(n);
   key.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
-    ++start[key[k] + 1];
-  }
+#pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
+  for (std::size_t k = 0; k < n; ++k) key[k] = static_cast<std::uint32_t>(g.by(c.y[k]) * g.nx + g.bx(c.x[k]));
+  for (std::size_t k = 0; k < n; ++k) ++start[key[k] + 1];
   for (std::size_t b = 0; b < nbins; ++b) start[b + 1] += start[b];
   fill.assign(start.begin(), start.end() - 1);
   for (std::size_t k = 0; k < n; ++k) members[fill[key[k]]++] = static_cast<std::uint32_t>(k);

@@ -1,10 +1,13 @@
-// bench_lists: the neighbour-list rebuild (Simulation::rebuild_neighbours: bin order, reorder,
-// build) on a saved colony, phase by phase: the last snapshot of a run's HDF5 file, frozen
-// flags included, so that the build of a 1e6-cell radial colony (12% of it mobile) can be timed
-// in seconds instead of a 40-minute growth run. Each round rebuilds from the state the round
-// before left (the order is then already the bin order, as it nearly is between a run's builds).
+// bench_snapshot: on a saved colony (the last snapshot of a run's HDF5 file, frozen flags
+// included), the neighbour-list rebuild (Simulation::rebuild_neighbours: bin order, reorder,
+// build) phase by phase, then the contact passes rkc2 makes (a full pass with marking the near
+// pairs, forces-only passes on the near pairs and on the whole list), so that a 1e6-cell radial
+// colony (12% of it mobile) can be timed in seconds instead of a 40-minute growth run. Each
+// rebuild round starts from the state the round before left (the order is then already the bin
+// order, as it nearly is between a run's builds). The contact passes see the cells as saved,
+// at rest: the pairs and the work are a run's, the forces not its moving state.
 //
-//   bench_lists FILE.h5 [--repeats 10] [--threads 2]
+//   bench_snapshot FILE.h5 [--repeats 10] [--threads 2]
 #include <omp.h>
 
 #include <algorithm>
@@ -18,6 +21,7 @@
 
 #include "bench/peak_memory.hpp"
 #include "engine/cells.hpp"
+#include "engine/contact_forces.hpp"
 #include "engine/neighbour_list.hpp"
 #include "engine/support.hpp"
 #include "validation/h5read.hpp"
@@ -30,7 +34,7 @@ struct Args {
 };
 
 [[noreturn]] void usage(const std::string& why) {
-  std::fprintf(stderr, "bench_lists: %s\nusage: bench_lists FILE.h5 [--repeats 10] [--threads 2]\n", why.c_str());
+  std::fprintf(stderr, "bench_snapshot: %s\nusage: bench_snapshot FILE.h5 [--repeats 10] [--threads 2]\n", why.c_str());
   std::exit(2);
 }
 
@@ -64,7 +68,7 @@ int main(int argc, char** argv) {
   const Args a = parse(argc, argv);
   omp_set_num_threads(a.threads);
   colony::Cells c;
-  double diameter = 1, skin = 1, period = 0, l_max = 0, noise = 0;
+  double diameter = 1, skin = 1, period = 0, l_max = 0, noise = 0, E = 0, blend = 0;
   try {
     const colony::validation::H5File f(a.file);
     const nlohmann::json spec = nlohmann::json::parse(f.string_dataset("/parameters/resolved_spec"));
@@ -72,6 +76,8 @@ int main(int argc, char** argv) {
     skin = spec.at("numerics").at("skin").get<double>();
     l_max = spec.at("params").at("aspect_ratio").get<double>() * diameter;
     noise = spec.at("params").at("division_noise").get<double>();
+    E = spec.at("params").at("E").get<double>();
+    blend = spec.at("params").at("parallel_blend_sine").get<double>();
     if (spec.at("scene") == "strip2d") period = spec.at("params").at("width").get<double>();
     const std::size_t last = f.dims("/particles/cells/position/value").at(0) - 1;
     const auto pos = f.frame("/particles/cells/position/value", last);
@@ -86,7 +92,7 @@ int main(int argc, char** argv) {
       c.frozen.back() = frozen[k] != 0 ? 1 : 0;
     }
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "bench_lists: %s: %s\n", a.file.c_str(), e.what());
+    std::fprintf(stderr, "bench_snapshot: %s: %s\n", a.file.c_str(), e.what());
     return 2;
   }
   std::size_t mobile = 0;
@@ -116,6 +122,34 @@ int main(int argc, char** argv) {
   std::printf("median of %d rounds (ms): bin order %.2f, reorder %.2f, build %.2f, total %.2f; %zu pairs\n",
               a.repeats, 1e3 * median(t_order), 1e3 * median(t_reorder), 1e3 * median(t_build),
               1e3 * (median(t_order) + median(t_reorder) + median(t_build)), list.pairs());
+
+  // The contact passes, on the list just built, in rkc2's configuration (near_skin 0.4 d).
+  colony::HertzContacts hc;
+  hc.near_skin = 0.4 * diameter;
+  hc.parallel_blend_sin2 = blend * blend;
+  const colony::Wall wall{};
+  std::vector<double> t_full, t_near, t_all;
+  for (int r = 0; r <= a.repeats; ++r) {
+    hc.forces_only = false;
+    const double t0 = colony::wall_seconds();
+    hc.compute(c, list, period, E, diameter, wall);
+    const double t1 = colony::wall_seconds();
+    hc.forces_only = true;
+    hc.compute(c, list, period, E, diameter, wall);  // gathers the near pairs
+    const double t2 = colony::wall_seconds();
+    hc.compute(c, list, period, E, diameter, wall);
+    const double t3 = colony::wall_seconds();
+    // The whole list, forces only: with near_skin 0 the pass cannot use the near pairs.
+    hc.near_skin = 0;
+    hc.compute(c, list, period, E, diameter, wall);
+    const double t4 = colony::wall_seconds();
+    hc.near_skin = 0.4 * diameter;
+    if (r == 0) continue;
+    t_full.push_back(t1 - t0); t_near.push_back(t3 - t2); t_all.push_back(t4 - t3);
+    (void)t2;
+  }
+  std::printf("contact passes, median (ms): full with marking %.2f, near pairs %.2f (%zu pairs), whole list forces-only %.2f\n",
+              1e3 * median(t_full), 1e3 * median(t_near), hc.near_pairs(), 1e3 * median(t_all));
   std::printf("peak RSS %.0f MiB\n", colony::bench::peak_rss_mib());
   return 0;
 }
