@@ -1,5 +1,8 @@
 // Whole-scene tests: conservation (P10), determinism, growth law, instability detection.
 #include <gtest/gtest.h>
+
+#include <array>
+#include <map>
 #include <omp.h>
 
 #include <algorithm>
@@ -146,6 +149,10 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
       // ~1,230 mobile cells per step on average (3,564 cells at the end), so that rkc2's
       // per-stage loops split across threads (kParallelMinItems = 1024).
       patch = {{"params", {{"width", 120}}}, {"stop", {{"time", 0.6}}}};
+    } else if (what == "wide_ros2") {
+      // ros2 integrates every cell and holds the frozen ones (the stage pose loop's mask): 1,808
+      // cells at the end, the first frozen from ~0.5 h (228 at the end).
+      patch = {{"params", {{"width", 60}}}, {"numerics", {{"integrator", "ros2"}}}, {"stop", {{"time", 0.6}}}};
     } else {
       patch["numerics"] = what == "quasi_static" ? json{{"nutrient_model", what}} : json{{"integrator", what}};
     }
@@ -159,6 +166,35 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
       most = std::max(most, sim.mobile_cells().size());
     }
     EXPECT_GE(most, kParallelMinItems);
+  }
+  if (param == "strip2d/wide_ros2") {  // covers the mask only if the loop splits while cells are frozen
+    Simulation sim(cfg);
+    bool split_with_frozen = false;
+    // Frozen cells by id: their pose, and their overlap when they froze (a cell that woke and
+    // froze again between two samples has a new one, and may have moved).
+    std::map<std::int64_t, std::array<double, 5>> held;
+    std::size_t kept_still = 0, refrozen = 0;
+    for (double t = 0.05; t <= 0.6 + 1e-9; t += 0.05) {
+      ASSERT_TRUE(sim.advance_to(t)) << sim.message();
+      const Cells& c = sim.cells();
+      const std::size_t n = c.size();
+      split_with_frozen |= n >= kParallelMinItems && sim.mobile_cells().size() < n;
+      // A cell frozen at two samples (and not woken between them) did not move, bit for bit.
+      std::map<std::int64_t, std::array<double, 5>> now;
+      for (std::size_t i = 0; i < n; ++i) {
+        if (!c.frozen[i]) continue;
+        now[c.id[i]] = {c.x[i], c.y[i], c.ux[i], c.uy[i], c.frozen_overlap[i]};
+        const auto was = held.find(c.id[i]);
+        if (was == held.end()) continue;
+        if (was->second[4] != c.frozen_overlap[i]) { ++refrozen; continue; }
+        EXPECT_EQ(was->second, now[c.id[i]]) << "cell " << c.id[i] << " at t = " << t;
+        ++kept_still;
+      }
+      held.swap(now);
+    }
+    EXPECT_TRUE(split_with_frozen);
+    EXPECT_GT(kept_still, 20u);
+    EXPECT_LE(refrozen, static_cast<std::size_t>(sim.profile().wakes));
   }
   const std::string a = run_file(cfg, 2, "a.h5"), b = run_file(cfg, 2, "b.h5"), c = run_file(cfg, 1, "c.h5");
   EXPECT_EQ(test::compare_h5(a, b), "");
@@ -175,7 +211,7 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
 INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d", "vertical2d", "agents1d"));
 INSTANTIATE_TEST_SUITE_P(StiffMethods, Determinism,
                          ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2", "strip2d/quasi_static",
-                                           "strip2d/wide"),
+                                           "strip2d/wide", "strip2d/wide_ros2"),
                          [](const auto& info) {
                            std::string s = info.param;
                            for (char& ch : s) if (ch == '/') ch = '_';
