@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -80,8 +81,14 @@ class AdaptiveSplit {
     if (cut_.size() != T + 1) return static_cast<double>(k) / static_cast<double>(T);
     return cut_[k];
   }
-  // Sets the boundaries (cuts[0] = 0 < ... < cuts[T] = 1), e.g. to test that results do not depend on them.
-  void set(std::vector<double> cuts) { cut_ = std::move(cuts); }
+  // Sets the boundaries (cuts[0] = 0 < ... < cuts[T] = 1), e.g. to test that results do not
+  // depend on them. Anything else is refused: a cut out of order would leave cells to no thread.
+  void set(std::vector<double> cuts) {
+    bool ok = cuts.size() >= 2 && cuts.front() == 0.0 && cuts.back() == 1.0;
+    for (std::size_t k = 1; ok && k < cuts.size(); ++k) ok = cuts[k - 1] < cuts[k];
+    if (!ok) throw std::invalid_argument("AdaptiveSplit::set: cuts must rise from 0 to 1");
+    cut_ = std::move(cuts);
+  }
   // After a run on T threads in which thread t had [cut(t), cut(t + 1)) and was busy busy[t]
   // seconds: the density of work in each part is taken as uniform, and every boundary moves
   // half way to where it would give each thread the same time (half way: one run's timing is

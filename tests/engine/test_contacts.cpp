@@ -245,9 +245,18 @@ TEST(HertzContacts, ForcesDoNotDependOnWhereThePassSplitsItsPairs) {
       ASSERT_EQ(two.rotational_stiffness[i], one.rotational_stiffness[i]) << cut << " " << i;
       ASSERT_EQ(two.max_overlap[i], one.max_overlap[i]) << cut << " " << i;
     }
-    // The split moved, inside its bounds (each thread keeps at least a tenth).
-    EXPECT_GE(two.split_near.cut(1, 2), 0.1);
-    EXPECT_LE(two.split_near.cut(1, 2), 0.9);
+    // The whole list, forces only (near_skin 0: no near pairs), split there too.
+    HertzContacts all_two = two, all_one = one;
+    all_two.near_skin = all_one.near_skin = 0;
+    all_two.split_all.set({0.0, cut, 1.0});
+    all_two.compute(moved, nl, period, kE, kD, wall);
+    omp_set_num_threads(1);
+    all_one.compute(moved, nl, period, kE, kD, wall);
+    omp_set_num_threads(2);
+    EXPECT_EQ(all_two.far_passes, two.far_passes + 1);
+    EXPECT_EQ(all_two.fx, all_one.fx) << cut;
+    EXPECT_EQ(all_two.fy, all_one.fy) << cut;
+    EXPECT_EQ(all_two.torque, all_one.torque) << cut;
   }
 }
 
@@ -467,6 +476,10 @@ TEST(AdaptiveSplit, KeepsEveryThreadAShareAndIgnoresBadTimings) {
   EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);  // a zero time (a thread that did nothing measurable) is ignored
   s.update(std::vector<double>{std::nan(""), 1.0}.data(), 2);
   EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);
+  EXPECT_THROW(s.set({0.0, 0.6, 0.4, 1.0}), std::invalid_argument);
+  EXPECT_THROW(s.set({0.0, -0.1, 1.0}), std::invalid_argument);
+  EXPECT_THROW(s.set({0.1, 1.0}), std::invalid_argument);
+  EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);  // refused: unchanged
   s.update(std::vector<double>{1.0}.data(), 1);  // one thread: nothing to split
   EXPECT_DOUBLE_EQ(s.cut(1, 2), 0.1);
   EXPECT_DOUBLE_EQ(s.cut(1, 1), 1.0);

@@ -130,5 +130,72 @@ TEST(NeighbourList, MixedFrozenListsExactlyThePairsWithAMobileCell) {
   }
 }
 
+TEST(NeighbourList, FrozenBlockListsExactlyThePairsWithAMobileCell) {
+  // A solid frozen block: the build skips bins of frozen cells with no mobile cell in reach, and
+  // must still list every pair within reach but those of two frozen cells, and nothing farther.
+  for (const double period : {0.0, 40.0}) {
+    Cells c = packing(1600, 40, 40, 7);
+    for (std::size_t i = 0; i < c.size(); ++i) c.frozen[i] = c.x[i] < 25 ? 1 : 0;
+    NeighbourList nl;
+    const double skin = 0.3, reach = 1.0 + skin;
+    nl.build(c, period, 1.0, skin);
+    PairSet want;
+    auto dist = [&](std::uint32_t i, std::uint32_t j) {
+      double dx = c.x[i] - c.x[j];
+      if (period > 0) dx -= period * std::nearbyint(dx / period);
+      const auto p = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - 1),
+                                                c.ux[j], c.uy[j], 0.5 * (c.length[j] - 1), kExactDistance);
+      return std::hypot(p.dx, p.dy);
+    };
+    for (std::uint32_t i = 0; i < c.size(); ++i)
+      for (std::uint32_t j = i + 1; j < c.size(); ++j)
+        if (!(c.frozen[i] && c.frozen[j]) && dist(i, j) < reach - 1e-9) want.insert({i, j});
+    const PairSet have = listed(nl);
+    EXPECT_EQ(have.size(), nl.pairs()) << "duplicate pairs";
+    for (const auto& pr : want) EXPECT_TRUE(have.count(pr)) << pr.first << "," << pr.second << " period " << period;
+    for (const auto& pr : have) {
+      EXPECT_FALSE(c.frozen[pr.first] && c.frozen[pr.second]);
+      EXPECT_LT(dist(pr.first, pr.second), reach + 1e-9);
+    }
+    std::size_t frozen_mobile = 0;
+    for (const auto& pr : want) frozen_mobile += c.frozen[pr.first] != c.frozen[pr.second];
+    EXPECT_GT(frozen_mobile, 30u);  // the block's face is in the list
+  }
+}
+
+TEST(Cells, ReorderPermutesEveryArrayAndDropsTheUnlisted) {
+  // Big enough for the copies to split across threads (65,536 cells), with a reused scratch.
+  Cells c;
+  const std::size_t n = 70000;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double v = static_cast<double>(i);
+    c.add(v, 2 * v, 3 * v, 4 * v, 5 * v, 6 * v, 7 * v, static_cast<std::int64_t>(i) + 100);
+    c.frozen.back() = i % 3 == 0 ? 1 : 0;
+    c.check_x.back() = 8 * v; c.check_y.back() = 9 * v; c.check_ux.back() = 10 * v; c.check_uy.back() = 11 * v;
+    c.frozen_overlap.back() = 12 * v;
+  }
+  std::vector<std::uint32_t> perm;  // reversed, every fifth cell dropped
+  for (std::size_t k = n; k-- > 0;)
+    if (k % 5 != 2) perm.push_back(static_cast<std::uint32_t>(k));
+  Cells::ReorderScratch scratch;
+  for (int round = 0; round < 2; ++round) {
+    const Cells before = c;
+    c.reorder(perm, scratch);
+    ASSERT_EQ(c.size(), perm.size());
+    for (std::size_t k = 0; k < perm.size(); ++k) {
+      const std::uint32_t o = perm[k];
+      ASSERT_EQ(c.x[k], before.x[o]); ASSERT_EQ(c.y[k], before.y[o]); ASSERT_EQ(c.ux[k], before.ux[o]);
+      ASSERT_EQ(c.uy[k], before.uy[o]); ASSERT_EQ(c.length[k], before.length[o]); ASSERT_EQ(c.mass[k], before.mass[o]);
+      ASSERT_EQ(c.div_length[k], before.div_length[o]); ASSERT_EQ(c.frozen[k], before.frozen[o]);
+      ASSERT_EQ(c.id[k], before.id[o]); ASSERT_EQ(c.check_x[k], before.check_x[o]);
+      ASSERT_EQ(c.check_y[k], before.check_y[o]); ASSERT_EQ(c.check_ux[k], before.check_ux[o]);
+      ASSERT_EQ(c.check_uy[k], before.check_uy[o]); ASSERT_EQ(c.frozen_overlap[k], before.frozen_overlap[o]);
+    }
+    // The second round keeps the cells (perm over the smaller colony: reversed again).
+    perm.clear();
+    for (std::size_t k = c.size(); k-- > 0;) perm.push_back(static_cast<std::uint32_t>(k));
+  }
+}
+
 }  // namespace
 }  // namespace colony
