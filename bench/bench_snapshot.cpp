@@ -146,7 +146,6 @@ int main(int argc, char** argv) {
     hc.near_skin = 0.4 * diameter;
     if (r == 0) continue;
     t_full.push_back(t1 - t0); t_near.push_back(t3 - t2); t_all.push_back(t4 - t3);
-    (void)t2;
   }
   std::printf("contact passes, median (ms): full with marking %.2f, near pairs %.2f (%zu pairs), whole list forces-only %.2f\n",
               1e3 * median(t_full), 1e3 * median(t_near), hc.near_pairs(), 1e3 * median(t_all));

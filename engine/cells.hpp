@@ -53,10 +53,6 @@ struct Cells {
     std::vector<std::int64_t> i64;
   };
   void reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& scratch);
-  void reorder(const std::vector<std::uint32_t>& perm) {
-    ReorderScratch s;
-    reorder(perm, s);
-  }
 };
 
 }  // namespace colony

@@ -101,13 +101,6 @@ void spatial_order(const Cells& c, double period_x, double bin, const std::vecto
     if (keep[k]) perm[count[key[k]]++] = static_cast<std::uint32_t>(k);
 }
 
-std::vector<std::uint32_t> spatial_order(const Cells& c, double period_x, double bin,
-                                         const std::vector<std::uint8_t>& keep) {
-  std::vector<std::uint32_t> perm, key, count;
-  spatial_order(c, period_x, bin, keep, perm, key, count);
-  return perm;
-}
-
 void NeighbourList::build(const Cells& c, double period_x, double diameter, double skin,
                           double bin, double range) {
   skin_ = skin;
@@ -134,7 +127,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   const Grid g = make_grid(c, period_x, bin);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
   // Scratch kept between builds: fresh vectors of 1e6 entries cost more in page faults and
-  // zeroing than the loops that fill them (a third of a build at 1e6 cells, bench_lists).
+  // zeroing than the loops that fill them (a third of a build at 1e6 cells, bench_snapshot).
   std::vector<std::uint32_t>& start = scratch_start_;
   std::vector<std::uint32_t>& members = scratch_members_;
   std::vector<std::uint32_t>& key = scratch_key_;

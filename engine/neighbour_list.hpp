@@ -100,12 +100,10 @@ class NeighbourList {
   std::vector<std::uint32_t> mother_pairs_;                // scratch for add_daughters
 };
 
-// A permutation that orders cells by grid bin (row-major, bin size `bin` um), keeping only
-// cells with keep[i] != 0. Applied before a build, it keeps neighbours close in memory.
-std::vector<std::uint32_t> spatial_order(const Cells& cells, double period_x, double bin,
-                                         const std::vector<std::uint8_t>& keep);
-// The same into perm, with scratch for the per-cell bins (kept by the caller: nothing allocated
-// once they have grown to the colony's size).
+// Into perm, a permutation that orders cells by grid bin (row-major, bin size `bin` um), keeping
+// only cells with keep[i] != 0. Applied before a build, it keeps neighbours close in memory. The
+// per-cell bins and per-bin counts go to scratch the caller keeps (nothing allocated once they
+// have grown to the colony's size).
 void spatial_order(const Cells& cells, double period_x, double bin, const std::vector<std::uint8_t>& keep,
                    std::vector<std::uint32_t>& perm, std::vector<std::uint32_t>& key_scratch,
                    std::vector<std::uint32_t>& count_scratch);

@@ -1,13 +1,13 @@
 // Whole-scene tests: conservation (P10), determinism, growth law, instability detection.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <map>
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
+#include <map>
 
 #include "api/run_spec.hpp"
 #include "engine/parallel.hpp"
