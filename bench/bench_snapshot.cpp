@@ -7,7 +7,10 @@
 // order, as it nearly is between a run's builds). The contact passes see the cells as saved,
 // at rest: the pairs and the work are a run's, the forces not its moving state.
 //
-//   bench_snapshot FILE.h5 [--repeats 10] [--threads 2]
+//   bench_snapshot FILE.h5 [--repeats 10] [--pass-repeats R] [--near-skin 0.2] [--threads 2]
+//
+// --pass-repeats: rounds of the contact passes (default: --repeats); many, with --repeats 1, to
+// profile the passes alone.
 #include <omp.h>
 
 #include <algorithm>
@@ -30,11 +33,12 @@ namespace {
 
 struct Args {
   std::string file;
-  int repeats = 10, threads = 2;
+  int repeats = 10, threads = 2, pass_repeats = 0;  // 0: as repeats
+  double near_skin = 0.2;                            // d, as Simulation sets it for rkc2
 };
 
 [[noreturn]] void usage(const std::string& why) {
-  std::fprintf(stderr, "bench_snapshot: %s\nusage: bench_snapshot FILE.h5 [--repeats 10] [--threads 2]\n", why.c_str());
+  std::fprintf(stderr, "bench_snapshot: %s\nusage: bench_snapshot FILE.h5 [--repeats 10] [--pass-repeats R] [--near-skin 0.2] [--threads 2]\n", why.c_str());
   std::exit(2);
 }
 
@@ -50,10 +54,17 @@ Args parse(int argc, char** argv) {
     };
     if (k == "--repeats") a.repeats = value();
     else if (k == "--threads") a.threads = value();
+    else if (k == "--pass-repeats") a.pass_repeats = value();
+    else if (k == "--near-skin") {
+      if (i + 1 >= argc) usage(k + " needs a value");
+      a.near_skin = std::atof(argv[++i]);
+      if (!(a.near_skin > 0)) usage(k + " must be a positive number (in diameters)");
+    }
     else if (!k.empty() && k[0] == '-') usage("unknown option " + k);
     else a.file = k;
   }
   if (a.file.empty()) usage("no file given");
+  if (a.pass_repeats == 0) a.pass_repeats = a.repeats;
   return a;
 }
 
@@ -123,13 +134,13 @@ int main(int argc, char** argv) {
               a.repeats, 1e3 * median(t_order), 1e3 * median(t_reorder), 1e3 * median(t_build),
               1e3 * (median(t_order) + median(t_reorder) + median(t_build)), list.pairs());
 
-  // The contact passes, on the list just built, in rkc2's configuration (near_skin 0.4 d).
+  // The contact passes, on the list just built, in rkc2's configuration (near_skin 0.2 d unless --near-skin says).
   colony::HertzContacts hc;
-  hc.near_skin = 0.4 * diameter;
+  hc.near_skin = a.near_skin * diameter;
   hc.parallel_blend_sin2 = blend * blend;
   const colony::Wall wall{};
   std::vector<double> t_full, t_near, t_all;
-  for (int r = 0; r <= a.repeats; ++r) {
+  for (int r = 0; r <= a.pass_repeats; ++r) {
     hc.forces_only = false;
     const double t0 = colony::wall_seconds();
     hc.compute(c, list, period, E, diameter, wall);
@@ -143,7 +154,7 @@ int main(int argc, char** argv) {
     hc.near_skin = 0;
     hc.compute(c, list, period, E, diameter, wall);
     const double t4 = colony::wall_seconds();
-    hc.near_skin = 0.4 * diameter;
+    hc.near_skin = a.near_skin * diameter;
     if (r == 0) continue;
     t_full.push_back(t1 - t0); t_near.push_back(t3 - t2); t_all.push_back(t4 - t3);
   }

@@ -13,7 +13,15 @@ namespace colony {
 
 namespace {
 constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of thread count
+
+// How far any point of a cell's axis can have moved since a reference pose: |dr| + a |du| +
+// |da| bounds both end points, and so every point between them (a = l / 2 >= the axis
+// half-length); (dx, dy), (du, dv): the moves of the centre and the axis, l and l_ref the
+// lengths now and then.
+inline double moved_bound(double dx, double dy, double du, double dv, double l, double l_ref) {
+  return std::sqrt(dx * dx + dy * dy) + 0.5 * l * std::sqrt(du * du + dv * dv) + 0.5 * std::fabs(l - l_ref);
 }
+}  // namespace
 
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
                                     double E, double diameter, const Wall& wall,
@@ -32,7 +40,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     // (a cell woken since was not in the pose copy, so its movement is unknown). The 1e-9 keeps
     // rounding in the distances from mattering.
     if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
-        c.frozen == near_frozen_ && moved_since_full(c) <= 0.5 * near_skin * (1 - 1e-9)) {
+        c.frozen == near_frozen_ && moved_cells_apart(c, all, period_x, E, diameter, adhesion)) {
       if (near_stale_) {
         gather_near(all);
         near_gather_seconds += wall_seconds() - t0;
@@ -68,8 +76,10 @@ ContactStats HertzContacts::light_pass(const Cells& c, const PairView& list, dou
   return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr, split);
 }
 
-double HertzContacts::moved_since_full(const Cells& c) const {
+double HertzContacts::moved_since_full(const Cells& c, double limit) {
   const std::size_t m = ref_cell_.size();
+  ref_fast_.resize(m);
+  std::uint8_t* __restrict fast = ref_fast_.data();
   const std::uint32_t* __restrict at = ref_cell_.data();
   const double* __restrict rx = ref_x_.data();
   const double* __restrict ry = ref_y_.data();
@@ -82,15 +92,13 @@ double HertzContacts::moved_since_full(const Cells& c) const {
   const double* __restrict uy = c.uy.data();
   const double* __restrict len = c.length.data();
   double worst = 0;
-  // How far any point of a cell's axis can have moved since the full pass: |dr| + a |du| + |da|
-  // bounds both end points, and so every point between them (a = l / 2 >= the axis half-length).
 #pragma omp parallel for simd schedule(static) reduction(max : worst) if (m >= kParallelMinItems)
   for (std::size_t k = 0; k < m; ++k) {
     const std::uint32_t i = at[k];
     const double dx = x[i] - rx[k], dy = y[i] - ry[k], du = ux[i] - rux[k], dv = uy[i] - ruy[k];
-    const double a = 0.5 * len[i];
-    worst = std::max(worst, std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) +
-                                0.5 * std::fabs(len[i] - rl[k]));
+    const double moved = moved_bound(dx, dy, du, dv, len[i], rl[k]);
+    fast[k] = moved > limit ? 1 : 0;
+    worst = std::max(worst, moved);
   }
   return worst;
 }
@@ -306,7 +314,75 @@ struct PairKernel {
     return hmax;
   }
 };
+
+// The kernel for pairs (pi[p], pj[p]) of cells c, outputs unset (null).
+PairKernel pair_kernel(const Cells& c, const std::uint32_t* pi, const std::uint32_t* pj, double period_x, double E,
+                       double diameter, const Adhesion& adhesion, double blend_sin2) {
+  PairKernel K{};
+  K.pi = pi; K.pj = pj;
+  K.x = c.x.data(); K.y = c.y.data(); K.ux = c.ux.data(); K.uy = c.uy.data(); K.len = c.length.data();
+  K.period_x = period_x;
+  K.inv_period = period_x > 0 ? 1.0 / period_x : 0.0;
+  K.esd = E * std::sqrt(diameter);
+  K.diameter = diameter;
+  K.half_d = 0.5 * diameter;
+  K.inv_d = 1.0 / diameter;
+  K.adh = adhesion.range > 0 ? adhesion.cell : 0.0;
+  K.adh_reach = diameter + adhesion.range;
+  K.blend = blend_sin2;
+  K.inv_blend_sine = 1.0 / std::sqrt(blend_sin2);
+  return K;
+}
 }  // namespace
+
+bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, double period_x, double E,
+                                      double diameter, const Adhesion& adhesion) {
+  const double limit = 0.5 * near_skin * (1 - 1e-9);
+  if (moved_since_full(c, limit) <= limit) return true;
+  // Some cell moved past near_skin / 2 (in a 1e6-cell colony some cell of the ~1.3e5 mobile
+  // ones nearly always does, late in a step: a daughter springing off its sister, a cell turning).
+  // Only a pair with such a cell can have come into contact from outside the near pairs: those
+  // pairs are evaluated here, and if none of them touches (or pulls), the near pairs alone give
+  // the whole list's forces, bit for bit (the others add +-0). Otherwise, or when the moved
+  // cells are many, the whole list is cheaper and exact.
+  const std::size_t n = c.size();
+  fast_.resize(n, 0);  // all 0 between calls
+  fast_cells_.clear();
+  for (std::size_t k = 0; k < ref_cell_.size(); ++k)
+    if (ref_fast_[k]) fast_cells_.push_back(ref_cell_[k]);
+  if (fast_cells_.size() * 16 > ref_cell_.size()) return false;
+  for (const std::uint32_t i : fast_cells_) fast_[i] = 1;
+  const std::uint8_t* near = pnear_.data();
+  extra_i_.clear(); extra_j_.clear();
+  auto consider = [&](std::size_t p) {
+    if (near[p]) return;
+    extra_i_.push_back(all.pi[p]);
+    extra_j_.push_back(all.pj[p]);
+  };
+  for (const std::uint32_t i : fast_cells_) {
+    if (i >= all.nb) continue;  // born since the build: all its pairs are appended ones
+    for (std::uint32_t e = all.start[i]; e < all.start[i + 1]; ++e) {
+      const std::uint32_t q = all.entry[e], p = q >> 1;
+      const std::uint32_t other = (q & 1u) ? all.pi[p] : all.pj[p];
+      if (fast_[other] && other < i) continue;  // counted from the other cell
+      consider(p);
+    }
+  }
+  for (std::size_t p = all.built; p < all.np; ++p)
+    if (fast_[all.pi[p]] || fast_[all.pj[p]]) consider(p);
+  for (const std::uint32_t i : fast_cells_) fast_[i] = 0;
+  const std::size_t ne = extra_i_.size();
+  if (ne * 8 > all.np) return false;
+  efx_.resize(ne); efy_.resize(ne); et_.resize(2 * ne); eh_.resize(ne);
+  PairKernel K = pair_kernel(c, extra_i_.data(), extra_j_.data(), period_x, E, diameter, adhesion, parallel_blend_sin2);
+  K.ofx = efx_.data(); K.ofy = efy_.data(); K.ot = et_.data(); K.oh = eh_.data();
+  K.run<false, false, true>(0, ne, false);
+  for (std::size_t k = 0; k < ne; ++k)
+    if (efx_[k] != 0 || efy_[k] != 0 || eh_[k] != 0) return false;
+  ++moved_cell_checks;
+  return true;
+}
+
 
 template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
@@ -315,7 +391,9 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
   const std::size_t np = list.np;
-  pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np);
+  // Grown, never shrunk: the near-pair passes use a prefix, and resizing back up for every full
+  // pass zero-filled the rest (1 ms per full pass on a W = 500 um strip, the other thread idle).
+  if (pfx_.size() < np) { pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); }
   if constexpr (kFull) { pk_.resize(np); pr_.resize(np); ph_.resize(np); }  // a forces-only pass keeps them
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
   rotational_stiffness.resize(n);
@@ -327,15 +405,16 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const bool mark = kFull && near_skin > 0;
   if (mark) pnear_.resize(np);
   if constexpr (kOverlap) light_h->resize(np);
-  PairKernel K{list.pi, list.pj, c.x.data(), c.y.data(), c.ux.data(), c.uy.data(),
-               c.length.data(), pfx_.data(), pfy_.data(), pt_.data(), pk_.data(),
-               kOverlap ? light_h->data() : ph_.data(), pr_.data(),
-               keep ? pair_nx.data() : nullptr, keep ? pair_ny.data() : nullptr,
-               keep ? pair_lever_i.data() : nullptr, keep ? pair_lever_j.data() : nullptr,
-               keep ? pair_gap.data() : nullptr, mark ? pnear_.data() : nullptr, near_reach_,
-               period_x, period_x > 0 ? 1.0 / period_x : 0.0, E * std::sqrt(diameter), diameter,
-               0.5 * diameter, 1.0 / diameter, adhesion.range > 0 ? adhesion.cell : 0.0,
-               diameter + adhesion.range, parallel_blend_sin2, 1.0 / std::sqrt(parallel_blend_sin2)};
+  PairKernel K = pair_kernel(c, list.pi, list.pj, period_x, E, diameter, adhesion, parallel_blend_sin2);
+  K.ofx = pfx_.data(); K.ofy = pfy_.data(); K.ot = pt_.data(); K.ok = pk_.data();
+  K.oh = kOverlap ? light_h->data() : ph_.data();
+  K.orot = pr_.data();
+  if (keep) {
+    K.jnx = pair_nx.data(); K.jny = pair_ny.data(); K.jli = pair_lever_i.data(); K.jlj = pair_lever_j.data();
+    K.jgap = pair_gap.data();
+  }
+  if (mark) K.near = pnear_.data();
+  K.near_reach = near_reach_;
 
   const std::uint32_t* __restrict pi = list.pi;
   const std::uint32_t* __restrict pj = list.pj;

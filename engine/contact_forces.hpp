@@ -59,13 +59,17 @@ class HertzContacts {
   // a full pass: a pair left out of the near pairs does not touch.
   bool with_overlaps = false;
   // A forces-only pass evaluates only the pairs whose exact gap was below near_skin (um) at the
-  // last full pass, while no cell's axis has moved more than near_skin / 2 since (and the whole
-  // list otherwise). A pair left out has h = 0 at every such pose (the exact segment distance
-  // falls by at most what the two axes moved, and the blended one is never shorter), so the
-  // forces are the same as the whole list's. 0: off (the default; Simulation turns it on for
-  // rkc2, whose inner stages are forces-only passes).
+  // last full pass, while no cell's axis has moved more than near_skin / 2 since. A pair left
+  // out then has h = 0 (the exact segment distance falls by at most what the two axes moved, and
+  // the blended one is never shorter), so the forces are the same as the whole list's. When a
+  // few cells have moved more, their pairs outside the near ones are evaluated too, and the near
+  // pairs still serve if none of those touches; otherwise the pass takes the whole list. 0: off
+  // (the default; Simulation turns it on for rkc2, whose inner stages are forces-only passes).
   double near_skin = 0;
   std::int64_t near_passes = 0, far_passes = 0;  // forces-only passes on the near pairs / on all
+  // Of the near passes, those made although some cell had moved past near_skin / 2 (its pairs
+  // outside the near ones were evaluated and found apart).
+  std::int64_t moved_cell_checks = 0;
   // Wall time of compute() by kind of pass (s): full passes (with marking the near pairs),
   // forces-only passes on the near pairs (with gathering them, also counted apart in
   // near_gather_seconds), forces-only passes on the whole list.
@@ -119,7 +123,14 @@ class HertzContacts {
                           AdaptiveSplit& split);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
-  double moved_since_full(const Cells& cells) const;
+  // The largest drift bound of a mobile cell since the last full pass; flags in ref_fast_ the
+  // cells past `limit`.
+  double moved_since_full(const Cells& cells, double limit);
+  // Whether the near pairs give the whole list's forces at this pose: every cell moved at most
+  // near_skin / 2 since the full pass, or the pairs outside the near ones of the cells that
+  // moved more do not touch here (evaluated to see).
+  bool moved_cells_apart(const Cells& cells, const PairView& all, double period_x, double E, double diameter,
+                         const Adhesion& adhesion);
   std::vector<double> pfx_, pfy_, pt_, pk_, ph_, pr_;
   std::vector<std::uint8_t> pnear_;  // per pair, at the last full pass: exact gap < near_skin
   std::vector<std::uint32_t> near_i_, near_j_, near_start_, near_entry_;
@@ -137,6 +148,11 @@ class HertzContacts {
   std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
   double frozen_wall_hmax_ = 0;         // largest wall overlap of a frozen cell, at the last full pass
   std::vector<double> busy_;  // per thread, in the last pass: seconds of its own share of the work
+  std::vector<std::uint8_t> fast_;            // per cell, in moved_cells_apart: moved past near_skin / 2
+  std::vector<std::uint32_t> fast_cells_;     // those cells
+  std::vector<std::uint8_t> ref_fast_;        // per ref_cell_: moved past the limit (moved_since_full)
+  std::vector<std::uint32_t> extra_i_, extra_j_;  // their pairs outside the near ones
+  std::vector<double> efx_, efy_, et_, eh_;       // and what those pairs give
 };
 
 }  // namespace colony

@@ -23,12 +23,14 @@ struct StageTimer {
 };
 
 // rkc2's inner stages evaluate only the pairs within this gap of touching at the last full pass
-// (HertzContacts::near_skin; the forces are the same). Measured on strip2d W = 200 um to 1.5 h:
-// 0.2 d holds 48% of the listed pairs and fell back to the whole list in 16% of the passes
-// (some cell moved past 0.1 d), 0.4 d holds 62% and fell back in 0.5%; contacts cost the same
-// (39-42 s against 40 s), and the wider one does not depend on every cell staying slow.
+// (HertzContacts::near_skin; the forces are the same for any value). The pass used to fall back
+// to the whole list whenever any cell had moved past near_skin / 2, which at 0.2 d happened in
+// 16% of the passes (W = 200 um), so 0.4 d was the default. Since the pairs of such cells are
+// checked instead (HertzContacts::moved_cells_apart), the narrower skin pays: on strip2d W = 500
+// um to 0.8 h the near-pair passes cost 14.0-14.8 s at 0.2 d against 16.8-18.2 s at 0.4 d (0.1-0.15
+// d: no better, and more fallbacks), with 48% of the listed pairs against 62%.
 double near_skin(const Numerics& n, const PhysicsParams& p) {
-  return n.integrator == IntegratorKind::Rkc2 ? 0.4 * p.diameter : 0.0;
+  return n.integrator == IntegratorKind::Rkc2 ? 0.2 * p.diameter : 0.0;
 }
 }  // namespace
 

@@ -326,6 +326,72 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
   EXPECT_GT(changed, 1000);
 }
 
+// A few cells moved past near_skin / 2 (late in a step of a 1e6-cell colony some cell nearly
+// always has) need not send the pass to the whole list: their pairs outside the near ones are
+// evaluated, and while none of them touches, the near pairs give the whole list's forces. When
+// one does touch, the pass falls back to the whole list. Bit for bit either way, 1 and 2 threads.
+TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
+  DividedPacking d = divided_packing(29, 1.0);
+  ASSERT_FALSE(HasFailure());
+  auto& [c, nl, period, wall] = d;
+  const double skin = 0.2;
+  const Cells start = c;
+  std::mt19937_64 rng(11);
+  // A listed pair with a mobile cell, apart by more than the near skin at the start: moving the
+  // mobile one straight at the other (by less than the list's half skin) makes it touch.
+  std::size_t far_pair = nl.pairs();
+  for (std::size_t p = 0; p < nl.built_pairs() && far_pair == nl.pairs(); ++p) {
+    const std::uint32_t i = nl.first()[p], j = nl.second()[p];
+    if (c.frozen[i]) continue;
+    double dx = c.x[i] - c.x[j];
+    dx -= period * std::nearbyint(dx / period);
+    const SegmentPair sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD),
+                                                      c.ux[j], c.uy[j], 0.5 * (c.length[j] - kD), kExactDistance);
+    const double dist = std::hypot(sp.dx, sp.dy);
+    if (dist > kD + skin + 0.1 && dist < kD + 0.4) far_pair = p;
+  }
+  ASSERT_LT(far_pair, nl.pairs());
+  for (const int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    HertzContacts near, whole;
+    near.near_skin = skin;
+    near.compute(start, nl, period, kE, kD, wall);
+    whole.compute(start, nl, period, kE, kD, wall);
+    near.forces_only = whole.forces_only = true;
+    for (const bool touch : {false, true}) {
+      // Every mobile cell moves by up to a quarter of the skin; 40 of them also shrink by 0.3 um
+      // (past the half skin by the drift bound, but a shorter axis comes no closer to anything).
+      move_mobile_cells(c, start, 0.25 * skin, rng);
+      int shrunk = 0;
+      for (std::size_t i = 1; i < c.size() && shrunk < 40; i += 97)
+        if (!c.frozen[i]) { c.length[i] -= 0.3; ++shrunk; }
+      if (touch) {
+        const std::uint32_t i = nl.first()[far_pair], j = nl.second()[far_pair];
+        double dx = c.x[i] - c.x[j];
+        dx -= period * std::nearbyint(dx / period);
+        const SegmentPair sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD),
+                                                          c.ux[j], c.uy[j], 0.5 * (c.length[j] - kD), kExactDistance);
+        const double dist = std::hypot(sp.dx, sp.dy), step = dist - kD + 0.05;
+        c.x[i] -= step * sp.dx / dist;
+        c.y[i] -= step * sp.dy / dist;
+      }
+      const std::int64_t checks = near.moved_cell_checks, far = near.far_passes;
+      const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
+      const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);
+      EXPECT_EQ(near.moved_cell_checks - checks, touch ? 0 : 1) << threads;
+      EXPECT_EQ(near.far_passes - far, touch ? 1 : 0) << threads;
+      EXPECT_EQ(sn.max_overlap, sw.max_overlap);
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.frozen[i]) continue;
+        ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " touch " << touch << " threads " << threads;
+        ASSERT_EQ(near.fy[i], whole.fy[i]) << i;
+        ASSERT_EQ(near.torque[i], whole.torque[i]) << i;
+      }
+    }
+  }
+  omp_set_num_threads(2);
+}
+
 TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
   // rkc2's last stage before growth: forces, the mobile cells' largest overlaps and the overlap
   // statistics must be those of a full pass, bit for bit, on the near pairs and on the whole
