@@ -97,7 +97,7 @@ double HertzContacts::moved_since_full(const Cells& c, double limit) {
     const std::uint32_t i = at[k];
     const double dx = x[i] - rx[k], dy = y[i] - ry[k], du = ux[i] - rux[k], dv = uy[i] - ruy[k];
     const double moved = moved_bound(dx, dy, du, dv, len[i], rl[k]);
-    fast[k] = moved > limit ? 1 : 0;
+    fast[k] = !(moved <= limit) ? 1 : 0;  // a non-finite pose counts as moved
     worst = std::max(worst, moved);
   }
   return worst;

@@ -328,64 +328,99 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
 
 // A few cells moved past near_skin / 2 (late in a step of a 1e6-cell colony some cell nearly
 // always has) need not send the pass to the whole list: their pairs outside the near ones are
-// evaluated, and while none of them touches, the near pairs give the whole list's forces. When
-// one does touch, the pass falls back to the whole list. Bit for bit either way, 1 and 2 threads.
+// evaluated, and while none of them touches or pulls, the near pairs give the whole list's
+// forces. When one does, the pass falls back to the whole list. Bit for bit either way, with
+// overlaps and their statistics too, on 1 and 2 threads, with cell-cell adhesion.
+// The exact axis distance of pair (i, j), and the unit vector from j's closest point to i's.
+double exact_distance(const Cells& c, std::uint32_t i, std::uint32_t j, double period, double& nx, double& ny) {
+  double dx = c.x[i] - c.x[j];
+  dx -= period * std::nearbyint(dx / period);
+  const SegmentPair sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD),
+                                                    c.ux[j], c.uy[j], 0.5 * (c.length[j] - kD), kExactDistance);
+  const double dist = std::hypot(sp.dx, sp.dy);
+  nx = sp.dx / dist; ny = sp.dy / dist;
+  return dist;
+}
+
 TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
   DividedPacking d = divided_packing(29, 1.0);
   ASSERT_FALSE(HasFailure());
   auto& [c, nl, period, wall] = d;
   const double skin = 0.2;
+  const Adhesion adhesion{0.02 * kE, 0.0, 0.1};  // a pull within 0.1 um of touching
   const Cells start = c;
   std::mt19937_64 rng(11);
-  // A listed pair with a mobile cell, apart by more than the near skin at the start: moving the
-  // mobile one straight at the other (by less than the list's half skin) makes it touch.
-  std::size_t far_pair = nl.pairs();
-  for (std::size_t p = 0; p < nl.built_pairs() && far_pair == nl.pairs(); ++p) {
-    const std::uint32_t i = nl.first()[p], j = nl.second()[p];
-    if (c.frozen[i]) continue;
-    double dx = c.x[i] - c.x[j];
-    dx -= period * std::nearbyint(dx / period);
-    const SegmentPair sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD),
-                                                      c.ux[j], c.uy[j], 0.5 * (c.length[j] - kD), kExactDistance);
-    const double dist = std::hypot(sp.dx, sp.dy);
-    if (dist > kD + skin + 0.1 && dist < kD + 0.4) far_pair = p;
-  }
-  ASSERT_LT(far_pair, nl.pairs());
+  // Listed pairs of two mobile cells, apart by more than the near skin (and the adhesion range)
+  // at the start: one built, one appended (a daughter's). Moving a cell straight at the other
+  // makes them touch, or only pull.
+  auto far_pair = [&](std::size_t p0, std::size_t p1) {
+    for (std::size_t p = p0; p < p1; ++p) {
+      const std::uint32_t i = nl.first()[p], j = nl.second()[p];
+      double nx, ny;
+      const double dist = exact_distance(c, i, j, period, nx, ny);
+      if (!c.frozen[i] && !c.frozen[j] && dist > kD + adhesion.range + skin + 0.1 && dist < kD + 0.9) return p;
+    }
+    return nl.pairs();
+  };
+  const std::size_t built_far = far_pair(0, nl.built_pairs()), appended_far = far_pair(nl.built_pairs(), nl.pairs());
+  ASSERT_LT(built_far, nl.pairs());
+  ASSERT_LT(appended_far, nl.pairs());
+  const std::size_t nb = nl.cell_start().size() - 1;  // cells known at the build
+  ASSERT_TRUE(nl.first()[appended_far] >= nb || nl.second()[appended_far] >= nb);  // a daughter's pair
+  enum class Case { kApart, kTouch, kTouchBothShrunk, kTouchAppended, kPull };
   for (const int threads : {1, 2}) {
     omp_set_num_threads(threads);
     HertzContacts near, whole;
     near.near_skin = skin;
-    near.compute(start, nl, period, kE, kD, wall);
-    whole.compute(start, nl, period, kE, kD, wall);
-    near.forces_only = whole.forces_only = true;
-    for (const bool touch : {false, true}) {
+    near.compute(start, nl, period, kE, kD, wall, adhesion);
+    whole.compute(start, nl, period, kE, kD, wall, adhesion);
+    for (const Case k : {Case::kApart, Case::kTouch, Case::kTouchBothShrunk, Case::kTouchAppended, Case::kPull}) {
       // Every mobile cell moves by up to a quarter of the skin; 40 of them also shrink by 0.3 um
       // (past the half skin by the drift bound, but a shorter axis comes no closer to anything).
       move_mobile_cells(c, start, 0.25 * skin, rng);
       int shrunk = 0;
       for (std::size_t i = 1; i < c.size() && shrunk < 40; i += 97)
         if (!c.frozen[i]) { c.length[i] -= 0.3; ++shrunk; }
-      if (touch) {
-        const std::uint32_t i = nl.first()[far_pair], j = nl.second()[far_pair];
-        double dx = c.x[i] - c.x[j];
-        dx -= period * std::nearbyint(dx / period);
-        const SegmentPair sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - kD),
-                                                          c.ux[j], c.uy[j], 0.5 * (c.length[j] - kD), kExactDistance);
-        const double dist = std::hypot(sp.dx, sp.dy), step = dist - kD + 0.05;
-        c.x[i] -= step * sp.dx / dist;
-        c.y[i] -= step * sp.dy / dist;
+      if (k != Case::kApart) {
+        const std::size_t p = k == Case::kTouchAppended ? appended_far : built_far;
+        const std::uint32_t i = nl.first()[p], j = nl.second()[p];
+        if (k == Case::kTouchBothShrunk) c.length[j] -= 0.3;  // both cells of the pair past the limit
+        double nx, ny;
+        const double dist = exact_distance(c, i, j, period, nx, ny);
+        const double step = dist - kD + (k == Case::kPull ? -0.05 : 0.05);  // pull: a 0.05 um gap
+        c.x[i] -= step * nx;
+        c.y[i] -= step * ny;
       }
-      const std::int64_t checks = near.moved_cell_checks, far = near.far_passes;
-      const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
-      const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);
-      EXPECT_EQ(near.moved_cell_checks - checks, touch ? 0 : 1) << threads;
-      EXPECT_EQ(near.far_passes - far, touch ? 1 : 0) << threads;
-      EXPECT_EQ(sn.max_overlap, sw.max_overlap);
-      for (std::size_t i = 0; i < c.size(); ++i) {
-        if (c.frozen[i]) continue;
-        ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " touch " << touch << " threads " << threads;
-        ASSERT_EQ(near.fy[i], whole.fy[i]) << i;
-        ASSERT_EQ(near.torque[i], whole.torque[i]) << i;
+      const bool use_near = k == Case::kApart;
+      for (const bool overlaps : {false, true}) {
+        const std::int64_t checks = near.moved_cell_checks, far = near.far_passes;
+        near.forces_only = true;
+        near.with_overlaps = overlaps;
+        const ContactStats sn = near.compute(c, nl, period, kE, kD, wall, adhesion);
+        near.forces_only = near.with_overlaps = false;
+        const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall, adhesion);  // a full pass
+        const auto what = ::testing::Message() << "case " << static_cast<int>(k) << " overlaps " << overlaps
+                                               << " threads " << threads;
+        EXPECT_EQ(near.moved_cell_checks - checks, use_near ? 1 : 0) << what;
+        EXPECT_EQ(near.far_passes - far, use_near ? 0 : 1) << what;
+        EXPECT_EQ(sn.max_overlap, sw.max_overlap) << what;
+        if (overlaps) {
+          const ContactStats a = near.overlap_stats(), b = whole.overlap_stats();
+          EXPECT_EQ(a.sum_overlap, b.sum_overlap) << what;
+          EXPECT_EQ(a.contacts, b.contacts) << what;
+          EXPECT_EQ(a.max_overlap, b.max_overlap) << what;
+        }
+        for (std::size_t i = 0; i < c.size(); ++i) {
+          if (c.frozen[i]) continue;
+          ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " " << what;
+          ASSERT_EQ(near.fy[i], whole.fy[i]) << i << " " << what;
+          ASSERT_EQ(near.torque[i], whole.torque[i]) << i << " " << what;
+          if (overlaps) {
+            ASSERT_EQ(near.max_overlap[i], whole.max_overlap[i]) << i << " " << what;
+          }
+        }
+        // The near pass's marks are those of the start pose; the next pass starts from them again.
+        near.compute(start, nl, period, kE, kD, wall, adhesion);
       }
     }
   }
