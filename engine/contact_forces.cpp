@@ -383,7 +383,6 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   return true;
 }
 
-
 template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion,
