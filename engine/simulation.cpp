@@ -176,7 +176,11 @@ bool Simulation::step() {
   if (!mechanics_step(dt)) return false;
   // A step cut to land on the limit lands on it exactly (time_ + (limit - time_) can miss it by
   // an ulp when time_ < limit / 2).
-  time_ = std::fabs(time_ + dt - limit) <= 4 * std::numeric_limits<double>::epsilon() * limit ? limit : time_ + dt;
+  // Past stop.time the limit is the horizon, infinite outside advance_to: no landing then (the
+  // test below holds for an infinite limit, and set the clock to infinity).
+  time_ = std::isfinite(limit) && std::fabs(time_ + dt - limit) <= 4 * std::numeric_limits<double>::epsilon() * limit
+              ? limit
+              : time_ + dt;
   last_dt_ = dt;
   ++steps_;
 

@@ -118,6 +118,18 @@ TEST(Strip2D, RunningDriftBoundCoversTheExactDrift) {
   EXPECT_GT(sim.neighbour_list().builds(), 2);
 }
 
+TEST(Strip2D, StepsPastTheStopTimeKeepAFiniteClock) {
+  // step() past stop.time (the runner stops there; a driver need not): the clock once landed on
+  // the infinite horizon, time became infinite and the next growth step made every cell NaN.
+  Simulation sim(config_for("strip2d", {{"stop", {{"time", 0.05}}}}));
+  while (sim.time() < 0.05) ASSERT_TRUE(sim.step()) << sim.message();
+  EXPECT_EQ(sim.time(), 0.05);
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(sim.step()) << sim.message();
+  EXPECT_GT(sim.time(), 0.05);
+  EXPECT_TRUE(std::isfinite(sim.time()));
+  for (std::size_t i = 0; i < sim.cells().size(); ++i) ASSERT_TRUE(std::isfinite(sim.cells().x[i])) << i;
+}
+
 TEST(Strip2D, ExplicitStepInsideTheLimitIsStable) {
   Simulation sim(config_for("strip2d", {{"numerics", {{"integrator", "explicit_euler"}, {"dt", 2e-6}}}}));
   EXPECT_TRUE(sim.advance_to(0.1)) << sim.message();
