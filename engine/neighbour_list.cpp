@@ -11,20 +11,7 @@ namespace colony {
 
 namespace {
 
-struct Grid {
-  double x0 = 0, y0 = 0, bin_x = 1, bin_y = 1;
-  int nx = 1, ny = 1;
-  bool periodic = false;
-
-  int bx(double x) const {
-    int b = static_cast<int>(std::floor((x - x0) / bin_x));
-    if (periodic) { b %= nx; if (b < 0) b += nx; }
-    return std::clamp(b, 0, nx - 1);
-  }
-  int by(double y) const {
-    return std::clamp(static_cast<int>(std::floor((y - y0) / bin_y)), 0, ny - 1);
-  }
-};
+using Grid = NeighbourGrid;
 
 // The grid over the cells with keep[k] != 0 (all cells if keep is null): spatial_order must see
 // the same grid as the build that follows it, which no longer has the dropped cells, or the
@@ -120,12 +107,22 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   built_ = 0;
   csr_start_.assign(n + 1, 0);
   csr_entry_.clear();
+  bins_ready_ = false;
+  moved_.clear();
+  moved_flag_.assign(n, 0);
+  ref_bin_.resize(n);
+  built_cells_ = n;
   if (n < 2) return;
 
   // Two cells can touch only if their centres are closer than (l_i + l_j)/2 (+ skin).
   bin = std::max(bin, max_cell_length(c) + skin + range);
   const Grid g = make_grid(c, period_x, bin);
   const std::size_t nbins = static_cast<std::size_t>(g.nx) * g.ny;
+  bins_ = g;
+  bins_ready_ = true;
+  period_x_ = period_x;
+  range_ = range;
+  bin_ = bin;
   // Scratch kept between builds: fresh vectors of 1e6 entries cost more in page faults and
   // zeroing than the loops that fill them (a third of a build at 1e6 cells, bench_snapshot).
   std::vector<std::uint32_t>& start = scratch_start_;
@@ -304,8 +301,14 @@ void NeighbourList::add_daughters(
   ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
   base_.resize(n_new); bx_.resize(n_new); by_.resize(n_new); bux_.resize(n_new); buy_.resize(n_new);
   ba_.resize(n_new);
+  moved_flag_.resize(n_new, 0);
+  ref_bin_.resize(n_new);
   for (std::size_t k = 0; k < divisions.size(); ++k) {
     const auto [m, d] = divisions[k];
+    if (bins_ready_) {  // the daughter's reference is its mother's: the same bin
+      ref_bin_[d] = moved_flag_[m] ? ref_bin_[m] : scratch_key_[m];
+      if (!moved_flag_[d]) { moved_flag_[d] = 1; moved_.push_back(d); }
+    }
     daughter_of_[m] = static_cast<std::int32_t>(d);
     rebase(cells, m, mother_bound[k] + turn_bound);
     rebase(cells, d, mother_bound[k] + turn_bound);
@@ -336,6 +339,130 @@ void NeighbourList::add_daughters(
   }
   for (const auto& [m, d] : divisions) { i_.push_back(m); j_.push_back(d); }
   for (const auto& md : divisions) daughter_of_[md.first] = -1;
+}
+
+namespace {
+// Distance between the segments p0-p1 and q0-q1 (2D): zero if they cross, else the least of the
+// four end point to segment distances.
+double segment_distance(double p0x, double p0y, double p1x, double p1y, double q0x, double q0y, double q1x,
+                        double q1y) {
+  auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
+  };
+  const double o1 = orient(p0x, p0y, p1x, p1y, q0x, q0y), o2 = orient(p0x, p0y, p1x, p1y, q1x, q1y);
+  const double o3 = orient(q0x, q0y, q1x, q1y, p0x, p0y), o4 = orient(q0x, q0y, q1x, q1y, p1x, p1y);
+  if (((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0))) return 0;
+  return std::min(std::min(point_segment_distance(p0x, p0y, q0x, q0y, q1x, q1y),
+                           point_segment_distance(p1x, p1y, q0x, q0y, q1x, q1y)),
+                  std::min(point_segment_distance(q0x, q0y, p0x, p0y, p1x, p1y),
+                           point_segment_distance(q1x, q1y, p0x, p0y, p1x, p1y)));
+}
+}  // namespace
+
+bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest) {
+  const std::size_t n = c.size();
+  if (!bins_ready_ || ref_x0_.size() != n || moved_flag_.size() != n || base_.size() != n) return false;
+  // The bins find every pair within reach only for references no longer than the build's bins
+  // allow (cells grow): a_i + a_j + reach <= one bin.
+  const double reach = diameter_ + skin_ + range_;
+  const double bin_min = std::min(bins_.bin_x, bins_.bin_y);
+  const double a_max = 0.5 * (bin_min - reach);
+  std::vector<std::uint32_t> batch;
+  double rest = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (c.frozen[k]) continue;
+    const double b = drift_bound(c, k);
+    if (!(b <= threshold)) batch.push_back(static_cast<std::uint32_t>(k));
+    else rest = std::max(rest, b);
+  }
+  if (batch.empty()) { largest = rest; return true; }
+  // Pairs appended since the build are summed by one thread: keep them a small share.
+  if (batch.size() > max_cells || moved_.size() + batch.size() > std::max<std::size_t>(4096, built_cells_ / 8) ||
+      i_.size() - built_ > std::max<std::size_t>(4096, built_ / 8))
+    return false;
+  for (const std::uint32_t i : batch) {
+    if (!(0.5 * (c.length[i] - diameter_) <= a_max) || !std::isfinite(c.x[i]) || !std::isfinite(c.y[i]) ||
+        !std::isfinite(c.ux[i]) || !std::isfinite(c.uy[i]))
+      return false;
+  }
+  // New references at the current poses, and their bins.
+  for (const std::uint32_t i : batch) {
+    const double a = 0.5 * (c.length[i] - diameter_);
+    ref_x0_[i] = c.x[i] - a * c.ux[i]; ref_y0_[i] = c.y[i] - a * c.uy[i];
+    ref_x1_[i] = c.x[i] + a * c.ux[i]; ref_y1_[i] = c.y[i] + a * c.uy[i];
+    rebase(c, i, 0.0);
+    ref_bin_[i] = static_cast<std::uint32_t>(bins_.by(c.y[i]) * bins_.nx + bins_.bx(c.x[i]));
+    if (!moved_flag_[i]) { moved_flag_[i] = 1; moved_.push_back(i); }
+  }
+  // The moved cells by bin (the build's bins skip them).
+  moved_by_bin_.clear();
+  for (const std::uint32_t k : moved_) moved_by_bin_.push_back(static_cast<std::uint64_t>(ref_bin_[k]) << 32 | k);
+  std::sort(moved_by_bin_.begin(), moved_by_bin_.end());
+  // The pairs the batch already has: from the build's per-cell entries and the appended pairs.
+  batch_slot_.resize(n, -1);
+  for (std::size_t s = 0; s < batch.size(); ++s) batch_slot_[batch[s]] = static_cast<std::int32_t>(s);
+  partners_.clear();
+  const std::size_t nb = csr_start_.empty() ? 0 : csr_start_.size() - 1;
+  for (std::size_t s = 0; s < batch.size(); ++s) {
+    const std::uint32_t i = batch[s];
+    if (i < nb)
+      for (std::uint32_t e = csr_start_[i]; e < csr_start_[i + 1]; ++e) {
+        const std::uint32_t p = csr_entry_[e] >> 1;
+        partners_.push_back(static_cast<std::uint64_t>(s) << 32 | (i_[p] == i ? j_[p] : i_[p]));
+      }
+  }
+  for (std::size_t p = built_; p < i_.size(); ++p) {
+    if (batch_slot_[i_[p]] >= 0) partners_.push_back(static_cast<std::uint64_t>(batch_slot_[i_[p]]) << 32 | j_[p]);
+    if (batch_slot_[j_[p]] >= 0) partners_.push_back(static_cast<std::uint64_t>(batch_slot_[j_[p]]) << 32 | i_[p]);
+  }
+  std::sort(partners_.begin(), partners_.end());
+  const std::uint32_t* members = scratch_members_.data();
+  const std::uint32_t* start = scratch_start_.data();
+  const int nx = bins_.nx, ny = bins_.ny;
+  std::vector<std::uint32_t> cand;
+  for (std::size_t s = 0; s < batch.size(); ++s) {
+    const std::uint32_t i = batch[s];
+    const int bx = static_cast<int>(ref_bin_[i] % static_cast<std::uint32_t>(nx));
+    const int by = static_cast<int>(ref_bin_[i] / static_cast<std::uint32_t>(nx));
+    cand.clear();
+    for (int oy = -1; oy <= 1; ++oy) {
+      const int y = by + oy;
+      if (y < 0 || y >= ny) continue;
+      for (int ox = -1; ox <= 1; ++ox) {
+        if (nx == 1 && ox != 0) continue;  // one wrapped column
+        int x = bx + ox;
+        if (bins_.periodic) x = (x + nx) % nx;
+        if (x < 0 || x >= nx) continue;
+        const std::uint32_t b = static_cast<std::uint32_t>(y * nx + x);
+        for (std::uint32_t q = start[b]; q < start[b + 1]; ++q)
+          if (!moved_flag_[members[q]]) cand.push_back(members[q]);
+        const auto lo = std::lower_bound(moved_by_bin_.begin(), moved_by_bin_.end(), static_cast<std::uint64_t>(b) << 32);
+        for (auto it = lo; it != moved_by_bin_.end() && (*it >> 32) == b; ++it) cand.push_back(static_cast<std::uint32_t>(*it));
+      }
+    }
+    std::sort(cand.begin(), cand.end());  // pair order independent of the bins' layout
+    const double ix = 0.5 * (ref_x0_[i] + ref_x1_[i]);
+    const std::uint64_t key = static_cast<std::uint64_t>(s) << 32;
+    const auto plo = std::lower_bound(partners_.begin(), partners_.end(), key);
+    const auto phi = std::lower_bound(plo, partners_.end(), key + (std::uint64_t{1} << 32));
+    for (const std::uint32_t j : cand) {
+      if (j == i) continue;
+      if (batch_slot_[j] >= 0 && j < i) continue;  // both re-referenced: the pair is i's to add when i < j
+      if (c.frozen[j] && c.frozen[i]) continue;
+      if (std::binary_search(plo, phi, key | j)) continue;
+      // j's reference, moved to the image nearest i's (periodic x).
+      const double jx = 0.5 * (ref_x0_[j] + ref_x1_[j]);
+      const double shift = wrap(jx - ix, period_x_) - (jx - ix);
+      const double dist = segment_distance(ref_x0_[i], ref_y0_[i], ref_x1_[i], ref_y1_[i], ref_x0_[j] + shift, ref_y0_[j],
+                                           ref_x1_[j] + shift, ref_y1_[j]);
+      if (!(dist >= reach)) { i_.push_back(i); j_.push_back(j); }
+    }
+  }
+  for (const std::uint32_t i : batch) batch_slot_[i] = -1;
+  ++refreshes_;
+  refreshed_cells_ += static_cast<std::int64_t>(batch.size());
+  largest = rest;
+  return true;
 }
 
 }  // namespace colony

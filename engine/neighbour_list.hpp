@@ -18,6 +18,23 @@
 
 namespace colony {
 
+// A grid of square-ish bins over the cells (x periodic or not), as build() lays it out.
+struct NeighbourGrid {
+  double x0 = 0, y0 = 0, bin_x = 1, bin_y = 1;
+  int nx = 1, ny = 1;
+  bool periodic = false;
+
+  int bx(double x) const {
+    int b = static_cast<int>(std::floor((x - x0) / bin_x));
+    if (periodic) { b %= nx; if (b < 0) b += nx; }
+    return b < 0 ? 0 : b >= nx ? nx - 1 : b;
+  }
+  int by(double y) const {
+    const int b = static_cast<int>(std::floor((y - y0) / bin_y));
+    return b < 0 ? 0 : b >= ny ? ny - 1 : b;
+  }
+};
+
 class NeighbourList {
  public:
   // period_x > 0: the x direction is periodic with that period (um). bin: grid bin size (um),
@@ -64,6 +81,19 @@ class NeighbourList {
   void add_daughters(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& divisions,
                      const Cells& cells, const std::vector<double>& mother_bound, double turn_bound);
 
+  // Re-references the mobile cells whose drift (base_, exact after tighten) exceeds `threshold`
+  // (um) at their current pose, and appends every pair those cells lack with a cell whose
+  // reference lies within d + skin (+ range) of it, so that the list stays valid while every
+  // cell keeps within skin / 2 of its own reference: a partial rebuild for the few cells that
+  // moved fastest, between full builds. The pairs already listed stay (a pair now far apart
+  // only costs its evaluation). Returns false, and changes nothing, when a full build is the
+  // better or the only way: more than max_cells cells past the threshold, too many cells or
+  // pairs added since the build, a cell longer than the build's bins allow, or no build yet.
+  // On success `largest` is the largest drift bound left.
+  bool refresh(const Cells& cells, double threshold, std::size_t max_cells, double& largest);
+  std::int64_t refreshes() const { return refreshes_; }
+  std::int64_t refreshed_cells() const { return refreshed_cells_; }
+
   std::size_t pairs() const { return i_.size(); }
   // Pairs [0, built_pairs()) come from the last build, in ascending first() (the force pass
   // splits them between threads by first cell); later ones were appended by add_daughters.
@@ -90,7 +120,21 @@ class NeighbourList {
   std::vector<std::uint32_t> csr_start_, csr_entry_;
   double skin_ = 0;
   double diameter_ = 1;
-  std::int64_t builds_ = 0, sorts_ = 0;
+  std::int64_t builds_ = 0, sorts_ = 0, refreshes_ = 0, refreshed_cells_ = 0;
+  // The last build's grid, kept for refresh(): its bins hold the cells by their reference
+  // centres at the build (scratch_start_, scratch_members_, scratch_key_). Cells re-referenced
+  // since, and daughters, are "moved": listed in moved_ with the bin of their reference now
+  // (ref_bin_), and skipped where the build's bins still hold them.
+  NeighbourGrid bins_;
+  bool bins_ready_ = false;
+  double period_x_ = 0, range_ = 0, bin_ = 0;
+  std::size_t built_cells_ = 0;                 // cells at the build (the bins' members)
+  std::vector<std::uint32_t> ref_bin_;          // bin of each moved cell's reference centre
+  std::vector<std::uint8_t> moved_flag_;        // 1: the cell is in moved_
+  std::vector<std::uint32_t> moved_;
+  std::vector<std::int32_t> batch_slot_;        // scratch for refresh (-1 between calls)
+  std::vector<std::uint64_t> moved_by_bin_;     // scratch: (bin << 32 | cell) of the moved cells, sorted
+  std::vector<std::uint64_t> partners_;         // scratch: (slot << 32 | partner) of the batch's listed pairs
   std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
   // build()'s bins: per bin the first member and first mobile member, the members by bin, the
   // mobile ones' positions among them, each cell's bin, and a fill cursor per bin (scratch).

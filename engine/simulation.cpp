@@ -100,6 +100,27 @@ void Simulation::rebuild_neighbours() {
   mobile_stale_ = true;  // reordered
 }
 
+bool Simulation::refresh_neighbours(double threshold, double ahead) {
+  StageTimer timer{profile_.neighbours};
+  const double half_skin = 0.5 * config_.numerics.skin;
+  max_drift_ = list_.tighten(cells_);
+  ++profile_.drift_checks;
+  if (max_drift_ + ahead <= half_skin) return true;
+  // When a few cells moved most of that far, re-reference only them (their missing pairs are
+  // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
+  // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
+  if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
+  double left = 0;
+  const std::size_t pairs = list_.pairs();
+  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left)) return false;
+  max_drift_ = left;
+  if (list_.pairs() != pairs) {
+    forces_current_ = false;
+    mobile_stale_ = true;  // a frozen cell with a new pair can now be pushed awake
+  }
+  return true;
+}
+
 void Simulation::refresh_mobile() {
   const std::size_t n = cells_.size();
   const std::vector<std::uint32_t>& start = list_.cell_start();
@@ -206,11 +227,14 @@ bool Simulation::mechanics_step(double& dt) {
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
 
-  if (!force_rebuild_ && list_.needs_rebuild(max_drift_)) {
-    StageTimer timer{profile_.neighbours};
-    max_drift_ = list_.tighten(cells_);
-    ++profile_.drift_checks;
-  }
+  // The list must hold until the step ends: rkc2 looks a step ahead (the drift its last step
+  // made, as stiff_step checks it), the fixed-step methods check after each step.
+  const Numerics& nu = config_.numerics;
+  const double half_skin = 0.5 * nu.skin;
+  const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Ros2;
+  const double ahead = stiff ? 1.2 * drift_rate_ * std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max) : 0.0;
+  if (!force_rebuild_ && max_drift_ + ahead > half_skin && !refresh_neighbours(0.5 * half_skin, ahead))
+    force_rebuild_ = true;
   if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
   if (!forces_current_) {
@@ -462,6 +486,8 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"growth_seconds", pr.growth},
           {"nutrient_seconds", pr.nutrient},
           {"list_builds", static_cast<double>(pr.list_builds)},
+          {"list_refreshes", static_cast<double>(list_.refreshes())},
+          {"list_refreshed_cells", static_cast<double>(list_.refreshed_cells())},
           {"force_evaluations", static_cast<double>(pr.force_evals)},
           {"near_pair_evaluations", static_cast<double>(contacts_.near_passes)},
           {"all_pair_light_evaluations", static_cast<double>(contacts_.far_passes)},

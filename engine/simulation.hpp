@@ -96,6 +96,9 @@ class Simulation final : public Model {
 
  private:
   void rebuild_neighbours();
+  // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
+  // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
+  bool refresh_neighbours(double threshold, double ahead);
   Adhesion adhesion() const;
   void nutrient_update();
   bool steady_nutrient();  // the quasi-static solve (strip2d); false when it did not converge

@@ -368,7 +368,10 @@ bool Simulation::stiff_step(double& dt_out) {
       save_start();
     }
     if (a == Attempt::ListInvalid && !fresh) {
-      rebuild_neighbours();  // may reorder and drop cells: start again from the new order
+      // Re-reference the cells that moved most at the start pose, or rebuild (which may
+      // reorder and drop cells): start again either way.
+      const double half_skin = 0.5 * nu.skin;
+      if (!refresh_neighbours(0.25 * half_skin, 0.75 * half_skin)) rebuild_neighbours();
       fresh = true;
       start_forces();
       save_start();

@@ -163,6 +163,104 @@ TEST(NeighbourList, FrozenBlockListsExactlyThePairsWithAMobileCell) {
   }
 }
 
+TEST(NeighbourList, RefreshKeepsTheListCompleteWhileCellsMoveManySkins) {
+  // A quarter of the cells travel several skins (and some turn) while the rest jitter, a block
+  // of cells is frozen, and a third of the cells divide half way. Whenever a cell has drifted
+  // past half of its allowance, refresh re-references the cells that did, as Simulation does.
+  // At every step the list must hold every pair (with a mobile cell) closer than
+  // d + skin - 2 x (largest drift): what the references guarantee, and more than touching.
+  for (const double period : {0.0, 25.0, 11.0}) {  // 11 um: fewer than 3 bin columns
+    Cells c = packing(300, period > 0 ? period : 25, 25, 11);
+    for (std::size_t i = 0; i < c.size(); ++i) c.frozen[i] = c.y[i] < 6 ? 1 : 0;
+    const double d = 1.0, skin = 0.4, half = 0.5 * skin;
+    NeighbourList nl;
+    nl.build(c, period, d, skin, 4.4 + skin);
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
+    std::normal_distribution<double> jitter(0, 0.002);
+    std::vector<double> vx, vy, w;
+    auto velocities = [&] {
+      for (std::size_t i = vx.size(); i < c.size(); ++i) {
+        const double t = ang(rng), fast = i % 4 == 0 ? 0.015 : 0.0;
+        vx.push_back(fast * std::cos(t)); vy.push_back(fast * std::sin(t));
+        w.push_back(i % 8 == 0 ? 0.004 : 0.0);
+      }
+    };
+    velocities();
+    std::size_t checked = 0;
+    for (int it = 0; it < 500; ++it) {
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.frozen[i]) continue;
+        c.x[i] += vx[i] + jitter(rng); c.y[i] += vy[i] + jitter(rng);
+        const double cs = std::cos(w[i]), sn = std::sin(w[i]), ux = c.ux[i], uy = c.uy[i];
+        c.ux[i] = cs * ux - sn * uy; c.uy[i] = sn * ux + cs * uy;
+      }
+      if (it == 250) {  // a third of the mobile cells divide; their daughters move too
+        std::vector<double> bounds;
+        for (std::size_t i = 0; i < c.size(); ++i)
+          if (!c.frozen[i] && i % 3 == 0) {
+            c.length[i] = c.div_length[i];
+            c.mass[i] = rod_area(c.length[i], d);
+            bounds.push_back(nl.drift_bound(c, i));
+          }
+        PhysicsParams p;
+        std::int64_t next_id = 10000;
+        Growth g;
+        const auto div = g.divide(c, p, 1, next_id);
+        ASSERT_EQ(div.size(), bounds.size());
+        nl.add_daughters(div, c, bounds, 0.5 * 4.4 * p.division_angle_noise);
+        velocities();
+      }
+      if (nl.tighten(c) > 0.5 * half) {
+        double left = 0;
+        // It declines once the appended pairs pass 4,096 (cells here pass through each other
+        // and gain new neighbours all the time): then a build, as Simulation does.
+        if (nl.refresh(c, 0.5 * half, c.size(), left)) EXPECT_LE(left, 0.5 * half);
+        else nl.build(c, period, d, skin, 4.4 + skin);
+      }
+      const double drift = nl.max_drift(c);
+      ASSERT_LT(drift, half);
+      if (it % 25 != 24) continue;
+      const double reach = d + skin - 2 * drift - 1e-9;
+      const PairSet have = listed(nl);
+      EXPECT_EQ(have.size(), nl.pairs()) << "duplicate pairs";
+      for (std::uint32_t i = 0; i < c.size(); ++i)
+        for (std::uint32_t j = i + 1; j < c.size(); ++j) {
+          if (c.frozen[i] && c.frozen[j]) continue;
+          double dx = c.x[i] - c.x[j];
+          if (period > 0) dx -= period * std::nearbyint(dx / period);
+          const auto sp = closest_points_on_segments(dx, c.y[i] - c.y[j], c.ux[i], c.uy[i], 0.5 * (c.length[i] - d),
+                                                     c.ux[j], c.uy[j], 0.5 * (c.length[j] - d), kExactDistance);
+          if (std::hypot(sp.dx, sp.dy) < reach) {
+            ++checked;
+            EXPECT_TRUE(have.count({i, j})) << i << "," << j << " period " << period << " step " << it;
+          }
+        }
+    }
+    EXPECT_LE(nl.builds(), 3);
+    EXPECT_GT(nl.refreshes(), 20 * nl.builds());
+    EXPECT_GT(checked, 2000u);
+  }
+}
+
+TEST(NeighbourList, RefreshDeclinesWhenTooManyCellsMovedAndLeavesTheListAsItWas) {
+  Cells c = packing(300, 25, 25, 12);
+  NeighbourList nl;
+  nl.build(c, 0, 1.0, 0.4, 4.8);
+  for (std::size_t i = 0; i < c.size(); ++i) c.x[i] += 0.15;  // every cell past 0.1 um
+  nl.tighten(c);
+  const std::size_t pairs = nl.pairs();
+  double left = -1;
+  EXPECT_FALSE(nl.refresh(c, 0.1, 100, left));
+  EXPECT_EQ(nl.pairs(), pairs);
+  EXPECT_EQ(nl.refreshes(), 0);
+  EXPECT_NEAR(nl.max_drift(c), 0.15, 1e-12);  // the references did not move either
+  EXPECT_TRUE(nl.refresh(c, 0.1, 300, left));
+  EXPECT_EQ(left, 0.0);
+  EXPECT_LT(nl.max_drift(c), 1e-12);
+  expect_complete(c, nl, 0);
+}
+
 TEST(Cells, ReorderPermutesEveryArrayAndDropsTheUnlisted) {
   // Big enough for the copies to split across threads (65,536 cells), with a reused scratch.
   Cells c;
