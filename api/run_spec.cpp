@@ -53,6 +53,14 @@ bool stiff_integrator(const json& r) {
   return integ == "rkc2" || integ == "ros2";
 }
 
+// The default numerics.tolerance (rkc2): the loose one wherever it was measured to hold.
+constexpr double kLooseTolerance = 0.1, kTightTolerance = 0.03, kLooseToleranceBetaMax = 0.9;
+bool loose_tolerance_holds(const json& r) {
+  const std::string sc = r.at("scene");
+  return (sc == "strip2d" || sc == "radial2d") && r["numerics"].value("integrator", "") == "rkc2" &&
+         num(r, "params", "beta") <= kLooseToleranceBetaMax;
+}
+
 FieldDef number(std::string section, std::string name, std::string unit, std::string desc,
                 std::optional<double> lo, bool lo_excl, std::optional<double> hi, json def) {
   FieldDef f;
@@ -160,7 +168,10 @@ std::vector<FieldDef> make_fields() {
                         const bool implicit = sc.rfind("continuum1d", 0) == 0 || r["numerics"].value("integrator", "") == "implicit_euler";
                         return implicit ? 0.001 / num(r, "params", "phi") : 0.01 * num(r, "params", "zeta") / num(r, "params", "E");
                       }));
-  v.push_back(only(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured whose strip2d front speed (beta = 0.5), roughness and biomass rate (beta = 2) agree with explicit Euler at 2.5e-6 h within their seed-to-seed error (0.05 kept the roughness but lost 3.8% of the biomass rate at beta = 2; 0.1 kept the speed but lost 27% of the roughness and 5% of the biomass rate: docs/NUMERICS.md).", 0.0, true, 1.0, 0.03), kAgents2D));
+  v.push_back(only(derived(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured to keep the front speed within 1% and the roughness and biomass rate within their seed-to-seed error, for the front the spec's beta gives (derived.tolerance_reason; docs/NUMERICS.md).", 0.0, true, 1.0, json()),
+                           "0.1 for rkc2 in strip2d and radial2d when params.beta <= 0.9 (smooth fronts: strip2d front speed -0.2% at beta = 0.5 and +0.6% at beta = 0.9 against tighter tolerances, roughness within its error bar); 0.03 otherwise (at beta = 2 tolerance 0.1 lost 27% of the roughness and 5% of the biomass rate, 0.05 3.8% of the biomass rate)",
+                           [](const json& r) { return json(loose_tolerance_holds(r) ? kLooseTolerance : kTightTolerance); }),
+                   kAgents2D));
   {
     FieldDef f = only(number("numerics", "max_stages", "", "rkc2: most stages per step (a step needing more is shortened).", 2.0, false, 10000.0, 400), kAgents2D);
     f.type = FieldType::Integer;
@@ -571,6 +582,25 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
     }
     r["derived"]["nutrient_model"] = model;
     r["derived"]["nutrient_model_reason"] = why;
+  }
+  if (r["numerics"].contains("tolerance")) {
+    const std::string integ = r["numerics"].value("integrator", "");
+    // A function of the resolved values only, so that a resolved spec resolves to itself.
+    const double beta = num(r, "params", "beta");
+    const bool loose = loose_tolerance_holds(r);
+    const double tol = num(r, "numerics", "tolerance");
+    std::string why;
+    if (tol != (loose ? kLooseTolerance : kTightTolerance))
+      why = "set by the spec (the default here: " + fmt_num(loose ? kLooseTolerance : kTightTolerance) + ")";
+    else if (loose)
+      why = "0.1: beta = " + fmt_num(beta) + " <= 0.9, a smooth front, where rkc2 at 0.1 kept the strip2d front speed within 1% "
+            "(-0.2% at beta = 0.5, +0.6% at beta = 0.9) and the roughness within its error bar, 1.8x faster than 0.03";
+    else if (integ == "rkc2")
+      why = "0.03: " + std::string(r.at("scene") == "vertical2d" ? "vertical2d was not measured at 0.1" :
+            "beta = " + fmt_num(beta) + " > 0.9, where fronts branch and 0.1 lost 27% of the roughness and 5% of the biomass rate (beta = 2)");
+    else
+      why = "0.03: ros2 at 0.1 let growth outrun its long steps (unstable in the growing strip)";
+    if (integ == "rkc2" || integ == "ros2") r["derived"]["tolerance_reason"] = why;
   }
   if (r["params"].contains("E")) {
     const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");

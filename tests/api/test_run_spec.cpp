@@ -76,6 +76,27 @@ TEST(RunSpec, StiffIntegratorsAndTheirTolerance) {
   expect_error({{"numerics", {{"integrator", "rk4"}}}}, "numerics.integrator", "rkc2");
 }
 
+TEST(RunSpec, ToleranceDefaultFollowsTheFrontTheSpecGives) {
+  auto tol = [](const json& spec) { return resolve_spec(spec).resolved["numerics"]["tolerance"].get<double>(); };
+  auto why = [](const json& spec) { return resolve_spec(spec).resolved["derived"]["tolerance_reason"].get<std::string>(); };
+  // Smooth fronts (beta <= 0.9), rkc2 in strip2d and radial2d: the loose tolerance measured to hold.
+  EXPECT_EQ(tol({{"scene", "strip2d"}}), 0.1);
+  EXPECT_EQ(tol({{"scene", "radial2d"}, {"params", {{"beta", 0.9}}}}), 0.1);
+  EXPECT_NE(why({{"scene", "strip2d"}}).find("beta = 0.5 <= 0.9"), std::string::npos);
+  // Branching fronts, ros2, and vertical2d (not measured at 0.1) keep the tight one.
+  EXPECT_EQ(tol({{"scene", "strip2d"}, {"params", {{"beta", 0.95}}}}), 0.03);
+  EXPECT_NE(why({{"scene", "strip2d"}, {"params", {{"beta", 2.0}}}}).find("branch"), std::string::npos);
+  EXPECT_EQ(tol({{"scene", "strip2d"}, {"numerics", {{"integrator", "ros2"}}}}), 0.03);
+  EXPECT_EQ(tol({{"scene", "vertical2d"}, {"numerics", {{"integrator", "rkc2"}}}}), 0.03);
+  // A tolerance given is kept, and the reason says so.
+  const json given = {{"scene", "strip2d"}, {"numerics", {{"tolerance", 0.02}}}};
+  EXPECT_EQ(tol(given), 0.02);
+  EXPECT_NE(why(given).find("set by the spec (the default here: 0.1)"), std::string::npos);
+  // No reason where the method has no tolerance.
+  EXPECT_FALSE(resolve_spec({{"scene", "strip2d"}, {"numerics", {{"integrator", "explicit_euler"}}}})
+                   .resolved["derived"].contains("tolerance_reason"));
+}
+
 TEST(RunSpec, NutrientModelAndItsCriterion) {
   // Defaults: neither ratio is small, the field is time-stepped, and the resolved spec says why.
   const auto d = api::resolve_spec({{"scene", "strip2d"}});
