@@ -359,7 +359,8 @@ double segment_distance(double p0x, double p0y, double p1x, double p1y, double q
 }
 }  // namespace
 
-bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest) {
+bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest,
+                            const std::vector<std::uint32_t>* also) {
   const std::size_t n = c.size();
   if (!bins_ready_ || ref_x0_.size() != n || moved_flag_.size() != n || base_.size() != n) return false;
   // The bins find every pair within reach only for references no longer than the build's bins
@@ -369,12 +370,19 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
   const double a_max = 0.5 * (bin_min - reach);
   std::vector<std::uint32_t> batch;
   double rest = 0;
+  also_flag_.resize(n, 0);
+  if (also)
+    for (const std::uint32_t k : *also)
+      if (k < n) also_flag_[k] = 1;
   for (std::size_t k = 0; k < n; ++k) {
     if (c.frozen[k]) continue;
     const double b = drift_bound(c, k);
-    if (!(b <= threshold)) batch.push_back(static_cast<std::uint32_t>(k));
+    if (!(b <= threshold) || also_flag_[k]) batch.push_back(static_cast<std::uint32_t>(k));
     else rest = std::max(rest, b);
   }
+  if (also)
+    for (const std::uint32_t k : *also)
+      if (k < n) also_flag_[k] = 0;
   if (batch.empty()) { largest = rest; return true; }
   // Pairs appended since the build are summed by one thread: keep them a small share.
   if (batch.size() > max_cells || moved_.size() + batch.size() > std::max<std::size_t>(4096, built_cells_ / 8) ||

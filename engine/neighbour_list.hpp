@@ -89,8 +89,10 @@ class NeighbourList {
   // only costs its evaluation). Returns false, and changes nothing, when a full build is the
   // better or the only way: more than max_cells cells past the threshold, too many cells or
   // pairs added since the build, a cell longer than the build's bins allow, or no build yet.
-  // On success `largest` is the largest drift bound left.
-  bool refresh(const Cells& cells, double threshold, std::size_t max_cells, double& largest);
+  // On success `largest` is the largest drift bound left. `also`: mobile cells to re-reference
+  // whatever their drift (the ones that ran past half the skin in an attempt thrown away).
+  bool refresh(const Cells& cells, double threshold, std::size_t max_cells, double& largest,
+               const std::vector<std::uint32_t>* also = nullptr);
   std::int64_t refreshes() const { return refreshes_; }
   std::int64_t refreshed_cells() const { return refreshed_cells_; }
 
@@ -133,6 +135,7 @@ class NeighbourList {
   std::vector<std::uint8_t> moved_flag_;        // 1: the cell is in moved_
   std::vector<std::uint32_t> moved_;
   std::vector<std::int32_t> batch_slot_;        // scratch for refresh (-1 between calls)
+  std::vector<std::uint8_t> also_flag_;         // scratch for refresh (0 between calls)
   std::vector<std::uint64_t> moved_by_bin_;     // scratch: (bin << 32 | cell) of the moved cells, sorted
   std::vector<std::uint64_t> partners_;         // scratch: (slot << 32 | partner) of the batch's listed pairs
   std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch

@@ -100,19 +100,20 @@ void Simulation::rebuild_neighbours() {
   mobile_stale_ = true;  // reordered
 }
 
-bool Simulation::refresh_neighbours(double threshold, double ahead) {
+bool Simulation::refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also) {
   StageTimer timer{profile_.neighbours};
   const double half_skin = 0.5 * config_.numerics.skin;
   max_drift_ = list_.tighten(cells_);
   ++profile_.drift_checks;
-  if (max_drift_ + ahead <= half_skin) return true;
+  const bool forced = also && !also->empty();
+  if (max_drift_ + ahead <= half_skin && !forced) return true;
   // When a few cells moved most of that far, re-reference only them (their missing pairs are
   // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
   // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
   if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
   double left = 0;
   const std::size_t pairs = list_.pairs();
-  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left)) return false;
+  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also)) return false;
   max_drift_ = left;
   if (list_.pairs() != pairs) {
     forces_current_ = false;
@@ -233,7 +234,10 @@ bool Simulation::mechanics_step(double& dt) {
   const double half_skin = 0.5 * nu.skin;
   const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Ros2;
   const double ahead = stiff ? 1.2 * drift_rate_ * std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max) : 0.0;
-  if (!force_rebuild_ && max_drift_ + ahead > half_skin && !refresh_neighbours(0.5 * half_skin, ahead))
+  // The cells past half their allowance, or past what leaves room for the next step if that is
+  // less, are re-referenced; a build when even that would leave under a fifth.
+  if (!force_rebuild_ && max_drift_ + ahead > half_skin &&
+      !refresh_neighbours(std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - ahead)), ahead))
     force_rebuild_ = true;
   if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
 
@@ -499,6 +503,8 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"retried_steps", static_cast<double>(pr.retries)},
           {"rkc_stages", static_cast<double>(pr.stages)},
           {"cg_iterations", static_cast<double>(pr.cg_iterations)},
+          {"rho_calibrations", static_cast<double>(pr.rho_calibrations)},
+          {"power_iterations", static_cast<double>(pr.power_iterations)},
           {"steady_newton_iterations", static_cast<double>(pr.steady_newton)},
           {"steady_linear_iterations", static_cast<double>(pr.steady_linear)},
           {"wakes", static_cast<double>(pr.wakes)}};

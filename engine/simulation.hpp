@@ -46,6 +46,7 @@ struct StepProfile {
   std::int64_t retries = 0;       // attempts redone for a list rebuild, a failed solve or an overlap
   std::int64_t stages = 0;        // rkc2: stages over accepted and rejected attempts
   std::int64_t cg_iterations = 0; // ros2
+  std::int64_t rho_calibrations = 0, power_iterations = 0;  // rkc2: measured spectral radius
   // quasi-static nutrient: Newton iterations and linear-solver iterations over all solves
   std::int64_t steady_newton = 0, steady_linear = 0;
 };
@@ -76,6 +77,10 @@ class Simulation final : public Model {
   const Scene& scene() const { return *scene_; }
   double time() const override { return time_; }
   std::int64_t steps() const override { return steps_; }
+  // rkc2: the per-cell spectral radius estimate at the last step start (1/h), and the measured
+  // radius over it (0 until measured): the stages are sized for 1.2 x their product.
+  double spectral_radius_estimate() const { return rho_; }
+  double measured_radius_ratio() const { return rho_ratio_; }
   std::int64_t cell_count() const override { return static_cast<std::int64_t>(cells_.size()); }
   double cell_steps() const override { return profile_.cell_steps; }
   void write_metadata(ResultWriter& w) const override;
@@ -98,7 +103,9 @@ class Simulation final : public Model {
   void rebuild_neighbours();
   // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
-  bool refresh_neighbours(double threshold, double ahead);
+  // `also`: cells to re-reference in any case (NeighbourList::refresh).
+  bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
+  std::vector<std::uint32_t> ran_far_;  // rkc2: the cells that ran past half the skin in a failed attempt
   Adhesion adhesion() const;
   void nutrient_update();
   bool steady_nutrient();  // the quasi-static solve (strip2d); false when it did not converge
@@ -131,6 +138,9 @@ class Simulation final : public Model {
   void compute_contacts();            // contacts_ at the current pose (counted, timed)
   double error_norm(const Eigen::VectorXd& e) const;
   double spectral_radius() const;
+  // rkc2: the largest eigenvalue of the step's Jacobian (Z^-1 df/dy) over spectral_radius(), by
+  // nonlinear power iteration at the start pose (as rkc.f estimates it); 0 if it failed.
+  double measured_rho_ratio();
 
   // stiff-step state
   std::vector<double> x0_, y0_, ux0_, uy0_;
@@ -159,6 +169,12 @@ class Simulation final : public Model {
   bool end_light_ = false;
   double drift_rate_ = 0;  // growth of the largest drift bound over the last step, um/h
   double rho_ = 0;  // spectral radius estimate at the step start, 1/h
+  // rkc2 takes rho_ x rho_ratio_ x kPowerSafety (at most rho_ / stability_safety) for its stages:
+  // the per-cell estimate overstates the true radius (by ~1.8x in a growing strip), so its
+  // ratio to the measured radius is measured every kRhoCalibrationSteps steps, and after a
+  // rejected attempt. 0: not measured.
+  double rho_ratio_ = 0;
+  std::int64_t rho_calibrated_at_ = -1;
   double next_dt_ = 0;
   RunConfig config_;
   std::shared_ptr<const Scene> scene_;  // immutable: copies of a Simulation share it

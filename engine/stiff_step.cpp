@@ -27,6 +27,24 @@ constexpr double kMinDt = 1e-12;                             // h
 constexpr double kNearContactOverlap = 0.01;                 // ros2: h/d of the stiffness floor
 constexpr double kFloorReach = 0.1;  // ros2: gap / d within which a pair gets the floor (plus what the step closes)
 constexpr double kFilterTolerance = 1e-2;                    // ros2: CG residual of the error filter
+// rkc2's measured spectral radius: power iterations of at most this many evaluations, stopped
+// when the estimate moves by less than kPowerConvergence; the stages are sized for
+// kPowerSafety times it (rkc.f's 1.2); the measurement is renewed every kRhoCalibrationSteps.
+constexpr int kPowerIterations = 30;
+constexpr double kPowerConvergence = 0.01;
+constexpr double kPowerSafety = 1.2;
+constexpr std::int64_t kRhoCalibrationSteps = 50;
+constexpr double kPowerStep = 1e-6;  // um (rad for angles): the largest entry of a perturbation
+
+// rkc2's light passes: forces only (and overlaps if asked), restored on leaving.
+struct ForcesOnly {
+  HertzContacts& h;
+  ForcesOnly(HertzContacts& c, bool on, bool overlaps) : h(c) {
+    h.forces_only = on;
+    h.with_overlaps = overlaps;
+  }
+  ~ForcesOnly() { h.forces_only = false; h.with_overlaps = false; }
+};
 
 struct Timer {
   double& acc;
@@ -197,9 +215,56 @@ double Simulation::spectral_radius() const {
   return lmax;
 }
 
+double Simulation::measured_rho_ratio() {
+  const Eigen::Index m = f0_.size();
+  if (m == 0 || !(rho_ > 0)) return 0;
+  ++profile_.rho_calibrations;
+  // J v ~ (F(y0 + v) - F(y0)) for a small v: the start velocities F0 are the first v (rkc.f
+  // starts from them too), each J v the next. A frozen row stays 0.
+  const Eigen::VectorXd F0 = f0_.cwiseQuotient(z_);
+  Eigen::VectorXd v = F0, w(m);
+  double lam = 0;
+  bool ok = false;
+  for (int it = 0; it < kPowerIterations; ++it) {
+    double vmax = 0;
+    for (Eigen::Index k = 0; k < m; ++k) vmax = std::max(vmax, std::fabs(v[k]));
+    if (!(vmax > 0) || !std::isfinite(vmax)) break;
+    v *= kPowerStep / vmax;
+    yb_ = v;
+    if (!set_pose(yb_)) break;
+    {
+      const ForcesOnly light(contacts_, true, false);
+      if (!evaluate(fa_)) break;
+    }
+    ++profile_.power_iterations;
+    double vv = 0, ww = 0;
+    for (Eigen::Index k = 0; k < m; ++k) {
+      w[k] = fa_[k] / z_[k] - F0[k];
+      vv += v[k] * v[k];
+      ww += w[k] * w[k];
+    }
+    const double next = std::sqrt(ww / vv);
+    if (!std::isfinite(next)) break;
+    ok = true;
+    const bool settled = it >= 2 && std::fabs(next - lam) <= kPowerConvergence * next;
+    lam = next;
+    if (settled) break;
+    v.swap(w);
+  }
+  restore_start();
+  return ok ? lam / rho_ : 0.0;
+}
+
 Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   const Numerics& nu = config_.numerics;
-  const double rho = rho_ / nu.stability_safety;
+  // The stages are sized for the measured radius (times a safety), never for more than the
+  // per-cell estimate allows.
+  if (rho_calibrated_at_ < 0 || steps_ - rho_calibrated_at_ >= kRhoCalibrationSteps) {
+    rho_ratio_ = measured_rho_ratio();
+    rho_calibrated_at_ = steps_;
+  }
+  const double rho = rho_ratio_ > 0 ? rho_ * std::min(1.0 / nu.stability_safety, kPowerSafety * rho_ratio_)
+                                    : rho_ / nu.stability_safety;
   int s = rkc2_stages(dt * rho);
   if (s > nu.max_stages) return Attempt::Failed;  // the caller shortens dt
   if (static_cast<int>(rkc_.size()) <= s) rkc_.resize(s + 1);
@@ -217,14 +282,6 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   // The inner stages need forces only. The last evaluation is a full one when no growth follows
   // (the next step starts from it: stiffness for rho, per-cell overlaps for waking, statistics
   // for measurements), else forces-only with overlaps (below).
-  struct ForcesOnly {
-    HertzContacts& h;
-    ForcesOnly(HertzContacts& c, bool on, bool overlaps) : h(c) {
-      h.forces_only = on;
-      h.with_overlaps = overlaps;
-    }
-    ~ForcesOnly() { h.forces_only = false; h.with_overlaps = false; }
-  };
   for (int j = 2; j <= s; ++j) {
     if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
     {
@@ -361,6 +418,13 @@ bool Simulation::stiff_step(double& dt_out) {
       profile_.cell_steps += static_cast<double>(mobile_count_);
       return true;
     }
+    if (a == Attempt::ListInvalid && !fresh) {
+      // The cells that ran past half the skin (the attempt stopped at their stage pose).
+      ran_far_.clear();
+      const double far = 0.25 * nu.skin;
+      for (const std::uint32_t i : integrated_)
+        if (!fixed_[i] && !(list_.drift_bound(cells_, i) <= far)) ran_far_.push_back(i);
+    }
     restore_start();
     if (ros && !(a == Attempt::ListInvalid && !fresh)) {
       // The attempt's evaluations overwrote the start normals the operator reads.
@@ -368,10 +432,10 @@ bool Simulation::stiff_step(double& dt_out) {
       save_start();
     }
     if (a == Attempt::ListInvalid && !fresh) {
-      // Re-reference the cells that moved most at the start pose, or rebuild (which may
-      // reorder and drop cells): start again either way.
+      // Re-reference, at the start pose, the cells that ran far and those that had drifted most,
+      // or rebuild (which may reorder and drop cells): start again either way.
       const double half_skin = 0.5 * nu.skin;
-      if (!refresh_neighbours(0.25 * half_skin, 0.75 * half_skin)) rebuild_neighbours();
+      if (!refresh_neighbours(0.5 * half_skin, 0.5 * half_skin, &ran_far_)) rebuild_neighbours();
       fresh = true;
       start_forces();
       save_start();
@@ -382,6 +446,7 @@ bool Simulation::stiff_step(double& dt_out) {
     proposal = 0;
     if (a == Attempt::Done) {
       ++profile_.rejected;
+      rho_calibrated_at_ = -1;  // measure the radius again before the next attempt
       dt *= std::clamp(0.9 * std::pow(err, -1.0 / (order + 1.0)), 0.2, 0.9);
       last_reason = "the error estimate exceeded numerics.tolerance";
     } else {

@@ -289,6 +289,21 @@ TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRkc2AndRos2AreStableAt100xThatStep
   }
   const double bad = hi;
   std::printf("explicit Euler: 2 / lambda_est = %.3g h, stable at %.3g h, blown up at %.3g h\n", safe, lo, hi);
+  {
+    // rkc2 sizes its stages for 1.2 x the radius it measures by power iteration, between what
+    // explicit Euler's blow-up shows (2 / hi: the blow-up needs a linearly unstable mode; it
+    // comes at a larger step than the linear radius says, as the Hertz force saturates where an
+    // oscillating pair parts) and the per-cell estimate (an upper bound), and below the
+    // estimate / 1.2 that sized the stages before.
+    auto sim = relax({{"integrator", "rkc2"}});
+    ASSERT_TRUE(sim->step()) << sim->message();
+    const double measured = sim->measured_radius_ratio() * sim->spectral_radius_estimate();
+    std::printf("rkc2: per-cell estimate %.3g /h, measured %.3g /h, explicit Euler's blow-up 2 / dt = %.3g-%.3g /h\n",
+                sim->spectral_radius_estimate(), measured, 2 / hi, 2 / lo);
+    EXPECT_GT(measured, 2 / hi);
+    EXPECT_LE(measured, sim->spectral_radius_estimate());
+    EXPECT_LT(sim->measured_radius_ratio(), 1 / 1.2);
+  }
   const double T = 500 * bad;
   auto ref = relax({{"integrator", "explicit_euler"}, {"dt", 0.1 * safe}});
   const double t0 = ref->time();
