@@ -375,6 +375,7 @@ bool Simulation::stiff_step(double& dt_out) {
     profile_.wakes += woke;
     rebuild_neighbours();
     start_forces();
+    rho_calibrated_at_ = -1;  // new mobile cells: measure the radius again
   }
   if (next_dt_ <= 0) next_dt_ = nu.dt;
   const double stop = step_limit();
@@ -388,7 +389,7 @@ bool Simulation::stiff_step(double& dt_out) {
     start_forces();
     fresh = true;
   }
-  const double drift_start = max_drift_;
+  double drift_start = max_drift_;  // after any refresh or rebuild for this step (below too)
   save_start();
   const char* last_reason = "";
   // integrate_seconds: the step's own work, without its force evaluations and list builds
@@ -439,6 +440,7 @@ bool Simulation::stiff_step(double& dt_out) {
       fresh = true;
       start_forces();
       save_start();
+      drift_start = max_drift_;  // else the drift rate it leaves the next step reads as ~0
       ++profile_.retries;
       last_reason = "a stage drifted past half the neighbour-list skin";
       continue;
@@ -446,7 +448,9 @@ bool Simulation::stiff_step(double& dt_out) {
     proposal = 0;
     if (a == Attempt::Done) {
       ++profile_.rejected;
-      rho_calibrated_at_ = -1;  // measure the radius again before the next attempt
+      // Measure the radius again before the next attempt, unless it was measured at this very
+      // start pose (the same pose and forces give the same numbers).
+      if (rho_calibrated_at_ != steps_) rho_calibrated_at_ = -1;
       dt *= std::clamp(0.9 * std::pow(err, -1.0 / (order + 1.0)), 0.2, 0.9);
       last_reason = "the error estimate exceeded numerics.tolerance";
     } else {

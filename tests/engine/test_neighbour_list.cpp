@@ -259,6 +259,15 @@ TEST(NeighbourList, RefreshDeclinesWhenTooManyCellsMovedAndLeavesTheListAsItWas)
   EXPECT_EQ(left, 0.0);
   EXPECT_LT(nl.max_drift(c), 1e-12);
   expect_complete(c, nl, 0);
+  // `also`: cells re-referenced whatever their drift (a retried attempt's far runners).
+  c.x[5] += 0.05;
+  c.x[7] += 0.04;
+  nl.tighten(c);
+  const std::vector<std::uint32_t> also = {5};
+  EXPECT_TRUE(nl.refresh(c, 1.0, 300, left, &also));
+  EXPECT_NEAR(left, 0.04, 1e-12);                    // cell 7 kept its reference
+  EXPECT_NEAR(nl.max_drift(c), 0.04, 1e-12);
+  EXPECT_LT(nl.drift_bound(c, 5), 1e-12);
 }
 
 TEST(Cells, ReorderPermutesEveryArrayAndDropsTheUnlisted) {
