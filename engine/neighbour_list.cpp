@@ -122,7 +122,6 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   bins_ready_ = true;
   period_x_ = period_x;
   range_ = range;
-  bin_ = bin;
   // Scratch kept between builds: fresh vectors of 1e6 entries cost more in page faults and
   // zeroing than the loops that fill them (a third of a build at 1e6 cells, bench_snapshot).
   std::vector<std::uint32_t>& start = scratch_start_;
@@ -341,23 +340,15 @@ void NeighbourList::add_daughters(
   for (const auto& md : divisions) daughter_of_[md.first] = -1;
 }
 
-namespace {
-// Distance between the segments p0-p1 and q0-q1 (2D): zero if they cross, else the least of the
-// four end point to segment distances.
-double segment_distance(double p0x, double p0y, double p1x, double p1y, double q0x, double q0y, double q1x,
-                        double q1y) {
-  auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
-  };
-  const double o1 = orient(p0x, p0y, p1x, p1y, q0x, q0y), o2 = orient(p0x, p0y, p1x, p1y, q1x, q1y);
-  const double o3 = orient(q0x, q0y, q1x, q1y, p0x, p0y), o4 = orient(q0x, q0y, q1x, q1y, p1x, p1y);
-  if (((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0))) return 0;
-  return std::min(std::min(point_segment_distance(p0x, p0y, q0x, q0y, q1x, q1y),
-                           point_segment_distance(p1x, p1y, q0x, q0y, q1x, q1y)),
-                  std::min(point_segment_distance(q0x, q0y, p0x, p0y, p1x, p1y),
-                           point_segment_distance(q1x, q1y, p0x, p0y, p1x, p1y)));
+NeighbourList::Ref NeighbourList::ref(std::size_t k) const {
+  Ref r;
+  const double ex = ref_x1_[k] - ref_x0_[k], ey = ref_y1_[k] - ref_y0_[k], len = std::sqrt(ex * ex + ey * ey);
+  r.x = 0.5 * (ref_x0_[k] + ref_x1_[k]);
+  r.y = 0.5 * (ref_y0_[k] + ref_y1_[k]);
+  r.a = 0.5 * len;
+  if (len > 0) { r.ux = ex / len; r.uy = ey / len; }
+  return r;
 }
-}  // namespace
 
 bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest,
                             const std::vector<std::uint32_t>* also) {
@@ -449,21 +440,19 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
       }
     }
     std::sort(cand.begin(), cand.end());  // pair order independent of the bins' layout
-    const double ix = 0.5 * (ref_x0_[i] + ref_x1_[i]);
+    const Ref ri = ref(i);
     const std::uint64_t key = static_cast<std::uint64_t>(s) << 32;
     const auto plo = std::lower_bound(partners_.begin(), partners_.end(), key);
     const auto phi = std::lower_bound(plo, partners_.end(), key + (std::uint64_t{1} << 32));
     for (const std::uint32_t j : cand) {
       if (j == i) continue;
       if (batch_slot_[j] >= 0 && j < i) continue;  // both re-referenced: the pair is i's to add when i < j
-      if (c.frozen[j] && c.frozen[i]) continue;
       if (std::binary_search(plo, phi, key | j)) continue;
-      // j's reference, moved to the image nearest i's (periodic x).
-      const double jx = 0.5 * (ref_x0_[j] + ref_x1_[j]);
-      const double shift = wrap(jx - ix, period_x_) - (jx - ix);
-      const double dist = segment_distance(ref_x0_[i], ref_y0_[i], ref_x1_[i], ref_y1_[i], ref_x0_[j] + shift, ref_y0_[j],
-                                           ref_x1_[j] + shift, ref_y1_[j]);
-      if (!(dist >= reach)) { i_.push_back(i); j_.push_back(j); }
+      // The references' exact distance, as build() measures poses (nearest periodic image).
+      const Ref rj = ref(j);
+      const SegmentPair sp = closest_points_on_segments(wrap(ri.x - rj.x, period_x_), ri.y - rj.y, ri.ux, ri.uy, ri.a,
+                                                        rj.ux, rj.uy, rj.a, kExactDistance);
+      if (!(sp.dx * sp.dx + sp.dy * sp.dy >= reach * reach)) { i_.push_back(i); j_.push_back(j); }
     }
   }
   for (const std::uint32_t i : batch) batch_slot_[i] = -1;

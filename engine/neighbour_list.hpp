@@ -128,8 +128,10 @@ class NeighbourList {
   // since, and daughters, are "moved": listed in moved_ with the bin of their reference now
   // (ref_bin_), and skipped where the build's bins still hold them.
   NeighbourGrid bins_;
+  struct Ref { double x = 0, y = 0, ux = 1, uy = 0, a = 0; };  // a reference segment: centre, axis, half-length
+  Ref ref(std::size_t k) const;
   bool bins_ready_ = false;
-  double period_x_ = 0, range_ = 0, bin_ = 0;
+  double period_x_ = 0, range_ = 0;
   std::size_t built_cells_ = 0;                 // cells at the build (the bins' members)
   std::vector<std::uint32_t> ref_bin_;          // bin of each moved cell's reference centre
   std::vector<std::uint8_t> moved_flag_;        // 1: the cell is in moved_
