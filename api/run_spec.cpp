@@ -177,6 +177,7 @@ std::vector<FieldDef> make_fields() {
     f.type = FieldType::Integer;
     v.push_back(f);
   }
+  v.push_back(only(number("numerics", "rkc_damping", "", "rkc2: damping eps of the Chebyshev stability polynomial (w0 = 1 + eps / s^2). Larger damps stiff modes harder per step (the amplification away from z = 0 is at most 0.95 at Sommeijer's 2/13, 0.86 at 0.5, 0.75 at 1) for a slightly shorter stability interval per stage (0.650, 0.623, 0.589 s^2). The default is the one measured fastest on strip2d W = 500 um with the front speed within its seed-to-seed error (docs/NUMERICS.md).", 0.0, true, 4.0, 0.5), kAgents2D));
   v.push_back(only(number("numerics", "cg_tolerance", "", "ros2: relative residual at which the conjugate-gradient solves stop.", 0.0, true, 0.1, 1e-3), kAgents2D));
   {
     FieldDef f = only(number("numerics", "cg_max_iterations", "", "ros2: a linear solve needing more iterations fails the attempt (the step is shortened).", 1.0, false, 100000.0, 300), kAgents2D);
@@ -390,6 +391,7 @@ RunConfig to_config(const json& r) {
   get(n, "domain_length", nu.domain_length); get(n, "domain_margin", nu.domain_margin);
   get(n, "initial_length", nu.initial_length); get(n, "newton_tolerance", nu.newton_tolerance);
   get(n, "tolerance", nu.tolerance); get(n, "max_stages", nu.max_stages);
+  get(n, "rkc_damping", nu.rkc_damping);
   get(n, "cg_tolerance", nu.cg_tolerance); get(n, "cg_max_iterations", nu.cg_max_iterations);
   const json& s = r.at("stop");
   c.stop.time = s.at("time");

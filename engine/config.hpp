@@ -92,6 +92,8 @@ struct Numerics {
   // |error of the centre| + (half-length) x |error of the angle|, stays below `tolerance` (um).
   double tolerance = 0.03;
   int max_stages = 400;           // rkc2: a step needing more stages is shortened
+  // rkc2: the damping eps of its stability polynomial (w0 = 1 + eps / s^2; engine/stiff.hpp).
+  double rkc_damping = 0.5;
   double cg_tolerance = 1e-3;     // ros2: relative residual of the linear solves
   int cg_max_iterations = 300;    // ros2: a solve needing more fails the attempt (step shortened)
 };

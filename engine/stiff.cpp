@@ -15,13 +15,14 @@ namespace {
 constexpr double kAnticipation = 10.0;
 }  // namespace
 
-RkcCoefficients rkc2_coefficients(int s) {
+RkcCoefficients rkc2_coefficients(int s, double damping) {
   // Sommeijer, Shampine & Verwer (1998), J. Comput. Appl. Math. 88, 315, Eqs. (2.4)-(2.8):
-  // damping eps = 2/13, w0 = 1 + eps/s^2, w1 = T_s'(w0)/T_s''(w0), b_j = T_j''/T_j'^2 (j >= 2),
+  // damping eps (theirs 2/13), w0 = 1 + eps/s^2, w1 = T_s'(w0)/T_s''(w0), b_j = T_j''/T_j'^2 (j >= 2),
   // b_0 = b_1 = b_2, a_j = 1 - b_j T_j(w0).
   RkcCoefficients c;
   c.stages = s;
-  const double w0 = 1.0 + (2.0 / 13.0) / (static_cast<double>(s) * s);
+  c.damping = damping;
+  const double w0 = 1.0 + damping / (static_cast<double>(s) * s);
   std::vector<double> T(s + 1), dT(s + 1), d2T(s + 1);
   T[0] = 1; dT[0] = 0; d2T[0] = 0;
   T[1] = w0; dT[1] = 1; d2T[1] = 0;
@@ -48,11 +49,13 @@ RkcCoefficients rkc2_coefficients(int s) {
   return c;
 }
 
-int rkc2_stages(double dt_rho) {
-  // beta(s) ~ 0.653 s^2; start from that estimate and correct with the exact bound.
-  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / 0.653))));
-  while (s > 2 && rkc2_coefficients(s - 1).stability_bound >= dt_rho) --s;
-  while (rkc2_coefficients(s).stability_bound < dt_rho) ++s;
+int rkc2_stages(double dt_rho, double damping) {
+  // beta(s) / s^2 is 0.650 at eps = 2/13, 0.623 at 0.5, 0.589 at 1, 0.535 at 2 (for s = 15);
+  // start from a fit to that and correct with the exact bound.
+  const double per_s2 = std::max(0.3, 0.667 - 0.055 * damping);
+  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
+  while (s > 2 && rkc2_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
+  while (rkc2_coefficients(s, damping).stability_bound < dt_rho) ++s;
   return s;
 }
 

@@ -31,12 +31,17 @@ namespace colony {
 // + gt_j dt F_0 (displacements from Y_0 = 0, so the (1 - mu - nu) Y_0 term vanishes).
 struct RkcCoefficients {
   int stages = 0;
+  double damping = 0;                   // eps
   std::vector<double> mu, nu, mut, gt;  // index j = 1..s (index 0 unused)
   double stability_bound = 0;           // the real interval [-bound, 0] is stable
 };
-RkcCoefficients rkc2_coefficients(int s);
+// Damping eps: w0 = 1 + eps / s^2. Sommeijer et al. take eps = 2/13; a larger eps damps stiff
+// modes harder per step (|R(z)| <= a_s + b_s away from z = 0: 0.95 at 2/13, 0.86 at 0.5) at a
+// slightly shorter interval per stage (beta ~ 0.65 s^2 at 2/13, 0.62 s^2 at 0.5): docs/NUMERICS.md.
+inline constexpr double kRkcDampingSommeijer = 2.0 / 13.0;
+RkcCoefficients rkc2_coefficients(int s, double damping = kRkcDampingSommeijer);
 // Fewest stages (>= 2) whose stability interval covers dt * rho, rho the spectral radius.
-int rkc2_stages(double dt_rho);
+int rkc2_stages(double dt_rho, double damping = kRkcDampingSommeijer);
 
 // The SPD matrix A = Z + c K (c = gamma dt) on the 3 n generalised coordinates, K the
 // Gauss-Newton contact Hessian from HertzContacts' per-pair data (compute() with keep_jacobian).

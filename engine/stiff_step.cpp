@@ -265,10 +265,10 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   }
   const double rho = rho_ratio_ > 0 ? rho_ * std::min(1.0 / nu.stability_safety, kPowerSafety * rho_ratio_)
                                     : rho_ / nu.stability_safety;
-  int s = rkc2_stages(dt * rho);
+  int s = rkc2_stages(dt * rho, nu.rkc_damping);
   if (s > nu.max_stages) return Attempt::Failed;  // the caller shortens dt
   if (static_cast<int>(rkc_.size()) <= s) rkc_.resize(s + 1);
-  if (rkc_[s].stages != s) rkc_[s] = rkc2_coefficients(s);
+  if (rkc_[s].stages != s || rkc_[s].damping != nu.rkc_damping) rkc_[s] = rkc2_coefficients(s, nu.rkc_damping);
   const RkcCoefficients& c = rkc_[s];
   profile_.stages += s;
   // Velocities F = Z^-1 f. ya_ = Y_(j-2), yb_ = Y_(j-1), yc_ = Y_j. The stage combinations

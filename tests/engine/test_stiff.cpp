@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -49,10 +50,40 @@ TEST(Rkc2, StableOnTheWholeIntervalAndSecondOrder) {
 }
 
 TEST(Rkc2, FewestStagesThatCoverTheStep) {
-  for (double dt_rho : {0.1, 1.0, 5.0, 37.0, 1000.0, 1e5}) {
-    const int s = rkc2_stages(dt_rho);
-    EXPECT_GE(rkc2_coefficients(s).stability_bound, dt_rho);
-    if (s > 2) { EXPECT_LT(rkc2_coefficients(s - 1).stability_bound, dt_rho); }
+  for (double eps : {kRkcDampingSommeijer, 0.5, 2.0, 4.0})
+    for (double dt_rho : {0.1, 1.0, 5.0, 37.0, 1000.0, 1e5}) {
+      const int s = rkc2_stages(dt_rho, eps);
+      EXPECT_GE(rkc2_coefficients(s, eps).stability_bound, dt_rho) << eps;
+      if (s > 2) { EXPECT_LT(rkc2_coefficients(s - 1, eps).stability_bound, dt_rho) << eps; }
+    }
+}
+
+// numerics.rkc_damping: any damping keeps the method stable on its interval and second order;
+// more damping shrinks the stiff modes' amplification away from z = 0 (the figures the spec field
+// quotes, at s = 15) and costs some interval per stage.
+TEST(Rkc2, DampingTradesIntervalForHowHardStiffModesDecay) {
+  struct Row { double eps, stiff_max, per_s2; };
+  const Row rows[] = {{kRkcDampingSommeijer, 0.951, 0.650}, {0.5, 0.856, 0.623}, {1.0, 0.747, 0.589}};
+  double last_bound = 1e300, last_stiff = 1;
+  for (const Row& r : rows) {
+    const int s = 15;
+    const RkcCoefficients c = rkc2_coefficients(s, r.eps);
+    EXPECT_NEAR(c.stability_bound / (s * s), r.per_s2, 0.001) << r.eps;
+    EXPECT_LT(c.stability_bound, last_bound);
+    last_bound = c.stability_bound;
+    double stiff = 0;
+    for (int k = 0; k <= 4000; ++k) {
+      const double z = -5.0 - (c.stability_bound - 5.0) * k / 4000.0;
+      const double R = rkc2_amplification(c, z);
+      ASSERT_LE(std::fabs(R), 1.0) << "eps = " << r.eps << ", z = " << z;
+      stiff = std::max(stiff, std::fabs(R));
+    }
+    EXPECT_NEAR(stiff, r.stiff_max, 0.002) << r.eps;
+    EXPECT_LT(stiff, last_stiff);
+    last_stiff = stiff;
+    const double e1 = std::fabs(rkc2_amplification(c, -0.02) - std::exp(-0.02));
+    const double e2 = std::fabs(rkc2_amplification(c, -0.01) - std::exp(-0.01));
+    EXPECT_NEAR(std::log2(e1 / e2), 3.0, 0.2) << r.eps;
   }
 }
 
