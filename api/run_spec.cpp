@@ -191,8 +191,11 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(number("numerics", "max_displacement", "um", "adaptive_euler: largest distance any cell tip moves in one step.", 0.0, true, 1.0, 0.05), kAgents2D));
   v.push_back(only(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_est, lambda_est = 4 sum(dF/dh) / (zeta l) over each cell's contacts (explicit Euler blew up between 2x and 4x the safety-1 step in radial2d at 2e4 cells: docs/MODEL_NOTES.md).", 0.0, true, 4.0, 1.2), kAgents2D));
   v.push_back(only(derived(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2 (rkc2 and ros2 also redo a step whose stages drift past it).", 0.0, true, 5.0, json()),
-                           "1.0 for rkc2 and ros2 (their steps are ~30x longer), 0.3 otherwise",
-                           [](const json& r) { return stiff_integrator(r) ? 1.0 : 0.3; }), kAgents2D));
+                           "1.6 for rkc2 (radial2d to 1e6 cells: 1,363 list builds and 645 retried steps against 5,892 and 1,830 at 1.0, 16 min 7 s against 21 min 1 s, 745 against 661 MiB; on a W = 500 um strip 1.6 beat 0.8, 1.0, 1.3 and 2.0), 1.0 for ros2 (its steps are ~30x longer than the explicit ones), 0.3 otherwise",
+                           [](const json& r) {
+                             const std::string integ = r["numerics"].value("integrator", "");
+                             return integ == "rkc2" ? 1.6 : integ == "ros2" ? 1.0 : 0.3;
+                           }), kAgents2D));
   v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
   v.push_back(only(derived(number("numerics", "growth_dt", "h", "Interval between growth updates (uptake, growth, division) over the mechanics steps taken meanwhile: "
                              "growth needs phi dt << 1, the contact mechanics far smaller steps.", 0.0, true, 1.0, json()),

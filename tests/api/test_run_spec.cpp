@@ -97,6 +97,17 @@ TEST(RunSpec, ToleranceDefaultFollowsTheFrontTheSpecGives) {
                    .resolved["derived"].contains("tolerance_reason"));
 }
 
+// The skin default per method (the engine's list and retries depend on it; the physics does not).
+TEST(RunSpec, SkinDefaultFollowsTheMethod) {
+  auto skin = [](const json& numerics) {
+    return resolve_spec({{"scene", "radial2d"}, {"numerics", numerics}}).config.numerics.skin;
+  };
+  EXPECT_EQ(skin(json::object()), 1.6);  // rkc2, the default there
+  EXPECT_EQ(skin({{"integrator", "ros2"}}), 1.0);
+  EXPECT_EQ(skin({{"integrator", "explicit_euler"}}), 0.3);
+  EXPECT_EQ(skin({{"integrator", "rkc2"}, {"skin", 0.7}}), 0.7);
+}
+
 TEST(RunSpec, NutrientModelAndItsCriterion) {
   // Defaults: neither ratio is small, the field is time-stepped, and the resolved spec says why.
   const auto d = api::resolve_spec({{"scene", "strip2d"}});
