@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <omp.h>
 
@@ -48,22 +49,35 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
-      const ContactStats st = light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near);
+      // The cells mobile at the full pass are the mobile ones now (the flags are the same).
+      const ContactStats st =
+          light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near, &ref_cell_);
       if (with_overlaps) stats_near_ = true;
       near_seconds += wall_seconds() - t0;
       return st;
     }
     ++far_passes;
-    const ContactStats st = light_pass(c, all, period_x, E, diameter, wall, adhesion, ph_, split_all);
+    const ContactStats st = light_pass(c, all, period_x, E, diameter, wall, adhesion, ph_, split_all, nullptr);
     if (with_overlaps) stats_near_ = false;
     far_seconds += wall_seconds() - t0;
     return st;
   }
+  // A cell without pairs in the list has zero sums; the first full pass on a list writes them,
+  // and later ones on the same list skip such cells (a radial colony at 1e6 has ~870,000, and
+  // writing their six sums was ~a third of a full pass). The wall adds to every cell's sums,
+  // so not with a wall.
+  const bool skip_idle = !wall.enabled && idle_list_ == &list && idle_builds_ == list.builds() &&
+                         idle_built_ == list.built_pairs() && idle_nb_ == nb && fx.size() >= nb;
+  idle_list_ = wall.enabled ? nullptr : &list;
+  idle_builds_ = list.builds();
+  idle_built_ = list.built_pairs();
+  idle_nb_ = nb;
   full_list_builds_ = list.builds();
   near_reach_ = reach;  // the full pass marks the pairs within it
   near_skin_ = near_skin;
   stats_near_ = false;
-  const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full);
+  const ContactStats st =
+      evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full, nullptr, skip_idle);
   mark_near(c);
   full_seconds += wall_seconds() - t0;
   return st;
@@ -71,12 +85,14 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
 
 ContactStats HertzContacts::light_pass(const Cells& c, const PairView& list, double period_x, double E,
                                        double diameter, const Wall& wall, const Adhesion& adhesion,
-                                       std::vector<double>& overlaps, AdaptiveSplit& split) {
-  if (with_overlaps) return evaluate<false, true>(c, list, period_x, E, diameter, wall, adhesion, &overlaps, split);
-  return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr, split);
+                                       std::vector<double>& overlaps, AdaptiveSplit& split,
+                                       const std::vector<std::uint32_t>* mobile) {
+  if (with_overlaps)
+    return evaluate<false, true>(c, list, period_x, E, diameter, wall, adhesion, &overlaps, split, mobile);
+  return evaluate<false, false>(c, list, period_x, E, diameter, wall, adhesion, nullptr, split, mobile);
 }
 
-double HertzContacts::moved_since_full(const Cells& c, double limit) {
+double HertzContacts::moved_since_full(const Cells& c, double limit, std::size_t& past) {
   const std::size_t m = ref_cell_.size();
   ref_fast_.resize(m);
   std::uint8_t* __restrict fast = ref_fast_.data();
@@ -92,14 +108,18 @@ double HertzContacts::moved_since_full(const Cells& c, double limit) {
   const double* __restrict uy = c.uy.data();
   const double* __restrict len = c.length.data();
   double worst = 0;
-#pragma omp parallel for simd schedule(static) reduction(max : worst) if (m >= kParallelMinItems)
+  std::size_t count = 0;
+#pragma omp parallel for simd schedule(static) reduction(max : worst) reduction(+ : count) if (m >= kParallelMinItems)
   for (std::size_t k = 0; k < m; ++k) {
     const std::uint32_t i = at[k];
     const double dx = x[i] - rx[k], dy = y[i] - ry[k], du = ux[i] - rux[k], dv = uy[i] - ruy[k];
     const double moved = moved_bound(dx, dy, du, dv, len[i], rl[k]);
-    fast[k] = !(moved <= limit) ? 1 : 0;  // a non-finite pose counts as moved
+    const bool far = !(moved <= limit);  // a non-finite pose counts as moved
+    fast[k] = far ? 1 : 0;
+    count += far ? 1 : 0;
     worst = std::max(worst, moved);
   }
+  past = count;
   return worst;
 }
 
@@ -338,7 +358,9 @@ PairKernel pair_kernel(const Cells& c, const std::uint32_t* pi, const std::uint3
 bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, double period_x, double E,
                                       double diameter, const Adhesion& adhesion) {
   const double limit = 0.5 * near_skin * (1 - 1e-9);
-  if (moved_since_full(c, limit) <= limit) return true;
+  std::size_t past = 0;
+  if (moved_since_full(c, limit, past) <= limit) return true;
+  if (past * 16 > ref_cell_.size()) return false;
   // Some cell moved past near_skin / 2 (in a 1e6-cell colony some cell of the ~1.3e5 mobile
   // ones nearly always does, late in a step: a daughter springing off its sister, a cell turning).
   // Only a pair with such a cell can have come into contact from outside the near pairs: those
@@ -347,10 +369,19 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   // cells are many, the whole list is cheaper and exact.
   const std::size_t n = c.size();
   fast_.resize(n, 0);  // all 0 between calls
+  // The flags are few (at most 1 in 16): skip them eight at a time where all are clear.
   fast_cells_.clear();
-  for (std::size_t k = 0; k < ref_cell_.size(); ++k)
+  const std::size_t m = ref_cell_.size();
+  std::size_t k = 0;
+  for (; k + 8 <= m; k += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, ref_fast_.data() + k, sizeof word);
+    if (word == 0) continue;
+    for (std::size_t q = k; q < k + 8; ++q)
+      if (ref_fast_[q]) fast_cells_.push_back(ref_cell_[q]);
+  }
+  for (; k < m; ++k)
     if (ref_fast_[k]) fast_cells_.push_back(ref_cell_[k]);
-  if (fast_cells_.size() * 16 > ref_cell_.size()) return false;
   for (const std::uint32_t i : fast_cells_) fast_[i] = 1;
   const std::uint8_t* near = pnear_.data();
   extra_i_.clear(); extra_j_.clear();
@@ -386,7 +417,8 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
 template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion,
-                                     std::vector<double>* light_h, AdaptiveSplit& split) {
+                                     std::vector<double>* light_h, AdaptiveSplit& split,
+                                     const std::vector<std::uint32_t>* mobile, bool skip_idle) {
   static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
   const std::size_t np = list.np;
@@ -441,6 +473,8 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const double esd = K.esd, half_d = K.half_d, inv_d = K.inv_d;
   const double inv_wall_blend = K.inv_blend_sine;
   const bool pull_on = adhesion.range > 0;
+  const std::uint32_t* mob = mobile ? mobile->data() : nullptr;
+  const std::size_t nmob = mobile ? mobile->size() : 0;
 
   // Each thread owns a run of cells and the built pairs whose first cell is in it (the list's
   // first() is ascending over the built pairs), split where `split` says (equal pair counts at
@@ -453,6 +487,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   // build (daughters), which one thread adds in pair order.
   double hmax = 0, frozen_wall_hmax = 0;
   busy_.assign(static_cast<std::size_t>(omp_get_max_threads()), 0.0);
+  deferred_.resize(static_cast<std::size_t>(omp_get_max_threads()));
   std::size_t threads = 1;
 #pragma omp parallel reduction(max : hmax, frozen_wall_hmax) if (np >= kParallelMinItems)
   {
@@ -473,21 +508,23 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     const std::size_t appended = np - built;
     const std::size_t a0 = built + t * appended / T, a1 = built + (t + 1) * appended / T;
     double h_own = 0;
-    if (mark) {
-      h_own = std::max(K.run<kFull, true>(p0, p1, keep), K.run<kFull, true>(a0, a1, keep));
-    } else {
-      h_own = std::max(K.run<kFull, false, kOverlap>(p0, p1, keep), K.run<kFull, false, kOverlap>(a0, a1, keep));
-    }
-    const double w1 = omp_get_wtime();
-#pragma omp barrier
-    const double w2 = omp_get_wtime();
-    for (std::size_t k = c0; k < c1; ++k) {
-      if (!kFull && frozen[k]) continue;
+    auto run_pairs = [&](std::size_t q0, std::size_t q1) {
+      if (q0 >= q1) return;
+      if (mark) h_own = std::max(h_own, K.run<kFull, true>(q0, q1, keep));
+      else h_own = std::max(h_own, K.run<kFull, false, kOverlap>(q0, q1, keep));
+    };
+    // A forces-only pass given the mobile cells (ascending) visits only those of its range: in a
+    // large colony most cells are frozen.
+    const bool by_list = !kFull && mob != nullptr;
+    const std::size_t m0 = by_list ? static_cast<std::size_t>(std::lower_bound(mob, mob + nmob, c0) - mob) : c0;
+    const std::size_t m1 = by_list ? static_cast<std::size_t>(std::lower_bound(mob, mob + nmob, c1) - mob) : c1;
+    auto cell_at = [&](std::size_t q) -> std::size_t { return by_list ? mob[q] : q; };
+    auto gather = [&](std::size_t k) {
       double sx = 0, sy = 0, st = 0, sk = 0, sh = 0, sr = 0;
       if (k < nb) {
         for (std::uint32_t e = start[k]; e < start[k + 1]; ++e) {
           const std::uint32_t q = entry[e], p = q >> 1;
-          const double sign = (q & 1u) ? -1.0 : 1.0;
+          const double sign = 1.0 - 2.0 * static_cast<double>(q & 1u);  // branch-free: half the entries are seconds
           sx += sign * ofx[p];
           sy += sign * ofy[p];
           st += ot[q];
@@ -501,11 +538,62 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
       gfx[k] = sx; gfy[k] = sy; gt[k] = st;
       if constexpr (kFull) { gk[k] = sk; gr[k] = sr; }
       if constexpr (kFull || kOverlap) gh[k] = sh;
+    };
+    // Whether all of cell k's built pairs lie in [lo, hi) (its entries ascend in pair index).
+    auto pairs_within = [&](std::size_t k, std::size_t lo, std::size_t hi) {
+      if (k >= nb || start[k] == start[k + 1]) return true;
+      return (entry[start[k]] >> 1) >= lo && (entry[start[k + 1] - 1] >> 1) < hi;
+    };
+    // The pairs in chunks of about kChunkPairs, each followed by the sums of the cells whose
+    // pairs are all done, so that a cell reads its pair terms from cache, not memory (the
+    // gather was a third of a near-pair pass when it followed all the pairs). A cell with pairs
+    // outside this thread's range (the other thread's, across the cut; a periodic strip's
+    // wrapped ones) waits for the barrier. Each sum runs over the cell's entries in pair order
+    // either way, so the forces are the same.
+    constexpr std::size_t kChunkPairs = 2048;
+    std::vector<std::uint32_t>& later = deferred_[t];
+    later.clear();
+    std::size_t pa = p0, q = m0;
+    while (pa < p1) {
+      std::size_t pb = p1, cell_b = c1;
+      if (p1 - pa > kChunkPairs) {
+        cell_b = std::max<std::size_t>(pi[pa + kChunkPairs], pi[pa] + 1);
+        pb = static_cast<std::size_t>(std::lower_bound(pi + pa, pi + p1, cell_b) - pi);
+        if (pb >= p1) cell_b = c1;
+      }
+      run_pairs(pa, pb);
+      for (; q < m1 && cell_at(q) < cell_b; ++q) {
+        const std::size_t k = cell_at(q);
+        if (!kFull && frozen[k]) continue;
+        if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
+        if (pairs_within(k, p0, pb)) gather(k);
+        else later.push_back(static_cast<std::uint32_t>(k));
+      }
+      pa = pb;
     }
+    for (; q < m1; ++q) {
+      const std::size_t k = cell_at(q);
+      if (!kFull && frozen[k]) continue;
+      if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
+      if (pairs_within(k, p0, p1)) gather(k);
+      else later.push_back(static_cast<std::uint32_t>(k));
+    }
+    run_pairs(a0, a1);
+    const double w1 = omp_get_wtime();
+#pragma omp barrier
+    const double w2 = omp_get_wtime();
+    for (const std::uint32_t k : later) gather(k);
     busy_[t] = (w1 - w0) + (omp_get_wtime() - w2);  // the time this thread's share took
     if (t == 0) threads = T;
 #pragma omp barrier
 #pragma omp master
+    {
+      // The skipped cells that daughters' pairs reach: their sums start from zero here.
+      if (kFull && skip_idle) {
+        for (std::size_t p = built; p < np; ++p)
+          for (const std::uint32_t i : {pi[p], pj[p]})
+            if (i < nb && start[i] == start[i + 1]) { gfx[i] = gfy[i] = gt[i] = gk[i] = gr[i] = gh[i] = 0; }
+      }
     for (std::size_t p = built; p < np; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
       if (kFull || !frozen[i]) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; }
@@ -519,9 +607,11 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
         if (!frozen[j]) gh[j] = std::max(gh[j], oh[p]);
       }
     }
+    }
     if (wall.enabled) {
 #pragma omp barrier
-      for (std::size_t k = c0; k < c1; ++k) {
+      for (std::size_t q = m0; q < m1; ++q) {
+        const std::size_t k = cell_at(q);
         // A forces-only pass leaves a frozen cell's wall force as the last full pass made it
         // (frozen cells do not move), and its overlap too (frozen_wall_hmax_).
         if (!kFull && frozen[k]) continue;

@@ -3,7 +3,8 @@
 // Each pair in the neighbour list is evaluated once into per-pair buffers (a loop with no
 // scatter, so it vectorises and splits across threads freely), then gathered per cell. The
 // gather gives each thread a fixed range of cells and adds a cell's pair terms in pair order,
-// so the sums are bit-identical for any thread count, without atomics.
+// so the sums are bit-identical for any thread count, without atomics. A thread evaluates its
+// pairs in chunks and sums each cell as soon as its pairs are done, while they are in cache.
 #pragma once
 
 #include <cstdint>
@@ -114,18 +115,22 @@ class HertzContacts {
     std::size_t nb;
   };
   // kOverlap (forces-only passes only): per-pair overlaps into *light_h, per-cell max_overlap.
+  // mobile (forces-only passes; may be null): the non-frozen cells, ascending, so that the
+  // per-cell loops need not visit the frozen ones. skip_idle (full passes): the cells without
+  // built pairs already have zero sums (HertzContacts::compute says when).
   template <bool kFull, bool kOverlap>
   ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                         const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h,
-                        AdaptiveSplit& split);
+                        AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile,
+                        bool skip_idle = false);
   ContactStats light_pass(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                           const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps,
-                          AdaptiveSplit& split);
+                          AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
   // The largest drift bound of a mobile cell since the last full pass; flags in ref_fast_ the
-  // cells past `limit`.
-  double moved_since_full(const Cells& cells, double limit);
+  // cells past `limit`, and counts them in `past`.
+  double moved_since_full(const Cells& cells, double limit, std::size_t& past);
   // Whether the near pairs give the whole list's forces at this pose: every cell moved at most
   // near_skin / 2 since the full pass, or the pairs outside the near ones of the cells that
   // moved more do not touch here (evaluated to see).
@@ -146,8 +151,13 @@ class HertzContacts {
   std::vector<std::uint32_t> ref_cell_;  // mobile cells at the last full pass, and their pose
   std::vector<double> ref_x_, ref_y_, ref_ux_, ref_uy_, ref_len_;
   std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
+  // The list (and its build) on which the cells without pairs have zero sums.
+  const NeighbourList* idle_list_ = nullptr;
+  std::int64_t idle_builds_ = -1;
+  std::size_t idle_built_ = 0, idle_nb_ = 0;
   double frozen_wall_hmax_ = 0;         // largest wall overlap of a frozen cell, at the last full pass
   std::vector<double> busy_;  // per thread, in the last pass: seconds of its own share of the work
+  std::vector<std::vector<std::uint32_t>> deferred_;  // per thread, in a pass: cells summed after the barrier
   std::vector<std::uint8_t> fast_;            // per cell, in moved_cells_apart: moved past near_skin / 2
   std::vector<std::uint32_t> fast_cells_;     // those cells
   std::vector<std::uint8_t> ref_fast_;        // per ref_cell_: moved past the limit (moved_since_full)

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <omp.h>
+
 namespace colony {
 
 void NutrientField::init_strip(double width, double spacing, double y_lo, int ny, double c0,
@@ -158,7 +160,12 @@ void NutrientField::sweep_x(double r) {
     solve(z.data());
     vz = z[0] - r / gamma * z[n - 1];
   }
-  double inflow = 0;
+  // Rows are independent: threaded over rows, the inflow summed in row order after.
+  row_inflow_.assign(static_cast<std::size_t>(ny_), 0.0);
+  double* __restrict row_in = row_inflow_.data();
+  const double c0 = c0_;
+  const std::size_t cells = static_cast<std::size_t>(ny_) * static_cast<std::size_t>(n);
+#pragma omp parallel for schedule(static) if (cells >= kParallelMinItems)
   for (int iy = 0; iy < ny_; ++iy) {
     double* row = &c_[static_cast<std::size_t>(iy) * n];
     if (periodic) {
@@ -167,12 +174,14 @@ void NutrientField::sweep_x(double r) {
       const double fac = vy / (1 + vz);
       for (int i = 0; i < n; ++i) row[i] -= fac * z[i];
     } else {
-      row[0] += 2 * r * c0_;
-      if (n > 1) row[n - 1] += 2 * r * c0_; else row[0] += 2 * r * c0_;
+      row[0] += 2 * r * c0;
+      if (n > 1) row[n - 1] += 2 * r * c0; else row[0] += 2 * r * c0;
       solve(row);
-      inflow += 2 * r * (c0_ - row[0]) + 2 * r * (c0_ - row[n - 1]);
+      row_in[iy] = 2 * r * (c0 - row[0]) + 2 * r * (c0 - row[n - 1]);
     }
   }
+  double inflow = 0;
+  for (int iy = 0; iy < ny_; ++iy) inflow += row_in[iy];
   supplied_ += inflow * area;
 }
 
@@ -199,25 +208,35 @@ void NutrientField::sweep_y(double r) {
   const bool top_dirichlet = geometry_ != Geometry::Agar;
   double* c = c_.data();
   auto rowp = [&](int iy) { return c + static_cast<std::size_t>(iy) * m; };
-  for (int ix = 0; ix < m; ++ix) {
-    if (top_dirichlet) rowp(n - 1)[ix] += 2 * r * c0_;
-    if (bottom_dirichlet) rowp(0)[ix] += 2 * r * c0_;
-  }
+  // Columns are independent: each thread sweeps its own block of them (of whole cache lines),
+  // row by row.
+  const std::size_t cells = static_cast<std::size_t>(n) * static_cast<std::size_t>(m);
+  const double c0 = c0_;
+#pragma omp parallel if (cells >= kParallelMinItems)
   {
-    double* d0 = rowp(0);
-    for (int ix = 0; ix < m; ++ix) d0[ix] *= inv[0];
-  }
-  for (int iy = 1; iy < n; ++iy) {
-    double* d = rowp(iy);
-    const double* dp = rowp(iy - 1);
-    const double iv = inv[iy];
-    for (int ix = 0; ix < m; ++ix) d[ix] = (d[ix] + r * dp[ix]) * iv;
-  }
-  for (int iy = n - 2; iy >= 0; --iy) {
-    double* d = rowp(iy);
-    const double* dn = rowp(iy + 1);
-    const double cc = cp[iy];
-    for (int ix = 0; ix < m; ++ix) d[ix] -= cc * dn[ix];
+    const int T = omp_get_num_threads(), t = omp_get_thread_num();
+    const int blocks = (m + 7) / 8;
+    const int x0 = std::min(m, 8 * (blocks * t / T)), x1 = std::min(m, 8 * (blocks * (t + 1) / T));
+    for (int ix = x0; ix < x1; ++ix) {
+      if (top_dirichlet) rowp(n - 1)[ix] += 2 * r * c0;
+      if (bottom_dirichlet) rowp(0)[ix] += 2 * r * c0;
+    }
+    {
+      double* d0 = rowp(0);
+      for (int ix = x0; ix < x1; ++ix) d0[ix] *= inv[0];
+    }
+    for (int iy = 1; iy < n; ++iy) {
+      double* d = rowp(iy);
+      const double* dp = rowp(iy - 1);
+      const double iv = inv[iy];
+      for (int ix = x0; ix < x1; ++ix) d[ix] = (d[ix] + r * dp[ix]) * iv;
+    }
+    for (int iy = n - 2; iy >= 0; --iy) {
+      double* d = rowp(iy);
+      const double* dn = rowp(iy + 1);
+      const double cc = cp[iy];
+      for (int ix = x0; ix < x1; ++ix) d[ix] -= cc * dn[ix];
+    }
   }
   double inflow = 0;
   const double* top = rowp(n - 1);

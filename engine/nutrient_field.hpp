@@ -116,6 +116,7 @@ class NutrientField {
   std::vector<std::int32_t> touched_;
   double initial_ = 0, supplied_ = 0, removed_ = 0;
   std::vector<double> work_a_, work_b_;
+  std::vector<double> row_inflow_;  // sweep_x: each row's inflow, summed in row order
 };
 
 // Inline: called for every cell every step.

@@ -477,6 +477,67 @@ TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
   EXPECT_EQ(light.overlap_stats().sum_overlap, at_start.sum_overlap);
 }
 
+// A full pass on a list it has seen skips the cells without listed pairs (a large colony's
+// frozen interior) and gives what a fresh pass gives, bit for bit: also after daughters' pairs
+// (appended) reach such a cell, and after a refresh appends a moved cell's new pairs.
+TEST(HertzContacts, FullPassSkippingCellsWithoutPairsMatchesAFreshPass) {
+  const double box = 120;
+  Cells c = random_packing(6000, box, 23);
+  for (std::size_t i = 0; i < c.size(); ++i) c.frozen[i] = c.x[i] < 70 ? 1 : 0;  // a frozen block
+  for (std::size_t i = 1; i < c.size(); i += 5)
+    if (!c.frozen[i]) { c.length[i] = c.div_length[i] + 0.1; c.mass[i] = rod_area(c.length[i], kD); }
+  NeighbourList nl;
+  nl.build(c, 0.0, kD, 0.5);
+  std::size_t idle = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) idle += nl.cell_start()[i + 1] == nl.cell_start()[i];
+  ASSERT_GT(idle, 2000u);  // the frozen block's interior has no pairs
+  HertzContacts reused;
+  reused.compute(c, nl, 0.0, kE, kD, Wall{});  // the first pass on this list writes every cell
+  auto expect_same_as_fresh = [&](const char* when) {
+    reused.compute(c, nl, 0.0, kE, kD, Wall{});
+    HertzContacts fresh;
+    fresh.compute(c, nl, 0.0, kE, kD, Wall{});
+    ASSERT_EQ(reused.fx.size(), c.size()) << when;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      ASSERT_EQ(reused.fx[i], fresh.fx[i]) << when << " " << i;
+      ASSERT_EQ(reused.fy[i], fresh.fy[i]) << when << " " << i;
+      ASSERT_EQ(reused.torque[i], fresh.torque[i]) << when << " " << i;
+      ASSERT_EQ(reused.stiffness[i], fresh.stiffness[i]) << when << " " << i;
+      ASSERT_EQ(reused.rotational_stiffness[i], fresh.rotational_stiffness[i]) << when << " " << i;
+      ASSERT_EQ(reused.max_overlap[i], fresh.max_overlap[i]) << when << " " << i;
+    }
+  };
+  expect_same_as_fresh("same pose");
+  // Move a mobile cell onto a frozen cell that had no pairs, and let a refresh append the pairs
+  // it has there. Then divisions, whose pairs are appended too.
+  std::size_t target = c.size(), mover = c.size();
+  for (std::size_t i = 0; i < c.size() && target == c.size(); ++i)
+    if (c.frozen[i] && c.x[i] > 20 && c.x[i] < 50 && c.y[i] > 20 && c.y[i] < 100 &&
+        nl.cell_start()[i + 1] == nl.cell_start()[i])
+      target = i;
+  for (std::size_t i = 0; i < c.size() && mover == c.size(); ++i)
+    if (!c.frozen[i] && c.x[i] > 90 && c.length[i] < c.div_length[i]) mover = i;
+  ASSERT_LT(target, c.size());
+  ASSERT_LT(mover, c.size());
+  c.x[mover] = c.x[target] + 0.6 * c.uy[target];
+  c.y[mover] = c.y[target] - 0.6 * c.ux[target];
+  c.ux[mover] = c.ux[target];
+  c.uy[mover] = c.uy[target];
+  double left = 0;
+  const std::vector<std::uint32_t> also{static_cast<std::uint32_t>(mover)};
+  ASSERT_TRUE(nl.refresh(c, 1e9, 64, left, &also));
+  ASSERT_GT(nl.pairs(), nl.built_pairs());
+  expect_same_as_fresh("after a refresh");
+  EXPECT_GT(reused.max_overlap[target], 0.3);  // the moved cell presses on it
+  PhysicsParams params;
+  std::int64_t next_id = 100000;
+  Growth growth;
+  const auto div = growth.divide(c, params, 1, next_id);
+  ASSERT_GT(div.size(), 100u);
+  nl.add_daughters(div, c, std::vector<double>(div.size(), 0.0), 0.5 * 5.1 * params.division_angle_noise);
+  expect_same_as_fresh("after divisions");
+}
+
 TEST(HertzContacts, ForceAndTorqueAreMinusEnergyGradient) {
   // Pairs in ordinary contact (0 < h < 0.3 d, axes outside the near-parallel blend, where the
   // closest-point pair is unique): force and torque must be -dU/dr and -dU/dtheta.
