@@ -5,6 +5,8 @@
 
 #include "engine/nutrient_field.hpp"
 
+#include <omp.h>
+
 namespace colony {
 namespace {
 
@@ -31,6 +33,39 @@ TEST(NutrientField, DiffusionConservesWithBoundaryFluxTallied) {
     EXPECT_GT(eaten, 0.5 * start);
     EXPECT_NEAR(f.consumed(), eaten, 1e-12 * start) << "geometry " << static_cast<int>(geo);
     for (double v : f.values()) { EXPECT_GE(v, 0); EXPECT_LE(v, 1.0 + 1e-12); }
+  }
+}
+
+// The sweeps run threaded (rows, then blocks of columns): the field and the supply tally are
+// the same bit for bit on one thread and two, for every geometry, on grids large enough to split
+// (and with a column count that is not a multiple of the blocks).
+TEST(NutrientField, SweepsAreBitIdenticalWithOneOrTwoThreads) {
+  for (auto geo : {NutrientField::Geometry::Strip, NutrientField::Geometry::Box, NutrientField::Geometry::Agar}) {
+    NutrientField f[2];
+    for (int t = 0; t < 2; ++t) {
+      omp_set_num_threads(t + 1);
+      NutrientField& g = f[t];
+      if (geo == NutrientField::Geometry::Strip) g.init_strip(123, 1, 0, 97, 1.0, 100);
+      else if (geo == NutrientField::Geometry::Box) g.init_box(-61, -48, 123, 97, 1.0, 1.0, 100);
+      else g.init_agar(-61, 123, 97, 1.0, 1.0, 100);
+      std::vector<NutrientField::Stencil> st;
+      std::vector<double> demand, granted;
+      for (int k = 0; k < 3000; ++k) {
+        const double x = -40 + 0.027 * k + (geo == NutrientField::Geometry::Box ? 0 : 61);
+        st.push_back(g.stencil(x, 20 + 0.011 * k));
+        demand.push_back(0.5 + 0.001 * (k % 7));
+      }
+      for (int it = 0; it < 20; ++it) {
+        g.take_uptake(st, demand, granted);
+        g.diffuse(0.003);
+      }
+    }
+    omp_set_num_threads(2);
+    ASSERT_EQ(f[0].values().size(), f[1].values().size());
+    ASSERT_GT(f[0].values().size(), 10000u);
+    for (std::size_t i = 0; i < f[0].values().size(); ++i) ASSERT_EQ(f[0].values()[i], f[1].values()[i]) << i;
+    EXPECT_EQ(f[0].supplied(), f[1].supplied()) << "geometry " << static_cast<int>(geo);
+    EXPECT_LT(f[0].total(), 123.0 * 97.0);  // the cells ate
   }
 }
 

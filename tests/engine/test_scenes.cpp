@@ -157,7 +157,10 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
   if (scene.find("1d") != std::string::npos) patch = {{"stop", {{"time", 0.5}}}, {"params", {{"beta", 0.7}}}};
   if (param.find('/') != std::string::npos) {
     const std::string what = param.substr(param.find('/') + 1);
-    if (what == "wide") {
+    if (what == "large") {
+      // 1,500 cells: the front measurement's loops (from 1,024 cells) and the nutrient sweeps split.
+      patch = {{"stop", {{"time", 3.0}, {"cells", 1500}}}};
+    } else if (what == "wide") {
       // ~1,230 mobile cells per step on average (3,564 cells at the end), so that rkc2's
       // per-stage loops split across threads (kParallelMinItems = 1024).
       patch = {{"params", {{"width", 120}}}, {"stop", {{"time", 0.6}}}};
@@ -223,7 +226,7 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
 INSTANTIATE_TEST_SUITE_P(Scenes, Determinism, ::testing::Values("strip2d", "radial2d", "vertical2d", "agents1d"));
 INSTANTIATE_TEST_SUITE_P(StiffMethods, Determinism,
                          ::testing::Values("strip2d/rkc2", "strip2d/ros2", "radial2d/rkc2", "radial2d/ros2", "strip2d/quasi_static",
-                                           "strip2d/wide", "strip2d/wide_ros2"),
+                                           "strip2d/wide", "strip2d/wide_ros2", "radial2d/large"),
                          [](const auto& info) {
                            std::string s = info.param;
                            for (char& ch : s) if (ch == '/') ch = '_';
