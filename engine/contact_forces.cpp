@@ -553,8 +553,18 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     constexpr std::size_t kChunkPairs = 2048;
     std::vector<std::uint32_t>& later = deferred_[t];
     later.clear();
-    std::size_t pa = p0, q = m0;
-    while (pa < p1) {
+    std::size_t q = m0;  // the next cell (in visiting order) to sum
+    // Sums the cells before cell_end whose pairs are all among [p0, done); defers the others.
+    auto sum_cells_before = [&](std::size_t cell_end, std::size_t done) {
+      for (; q < m1 && cell_at(q) < cell_end; ++q) {
+        const std::size_t k = cell_at(q);
+        if (!kFull && frozen[k]) continue;
+        if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
+        if (pairs_within(k, p0, done)) gather(k);
+        else later.push_back(static_cast<std::uint32_t>(k));
+      }
+    };
+    for (std::size_t pa = p0; pa < p1;) {
       std::size_t pb = p1, cell_b = c1;
       if (p1 - pa > kChunkPairs) {
         cell_b = std::max<std::size_t>(pi[pa + kChunkPairs], pi[pa] + 1);
@@ -562,22 +572,10 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
         if (pb >= p1) cell_b = c1;
       }
       run_pairs(pa, pb);
-      for (; q < m1 && cell_at(q) < cell_b; ++q) {
-        const std::size_t k = cell_at(q);
-        if (!kFull && frozen[k]) continue;
-        if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
-        if (pairs_within(k, p0, pb)) gather(k);
-        else later.push_back(static_cast<std::uint32_t>(k));
-      }
+      sum_cells_before(cell_b, pb);
       pa = pb;
     }
-    for (; q < m1; ++q) {
-      const std::size_t k = cell_at(q);
-      if (!kFull && frozen[k]) continue;
-      if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
-      if (pairs_within(k, p0, p1)) gather(k);
-      else later.push_back(static_cast<std::uint32_t>(k));
-    }
+    sum_cells_before(c1, p1);  // cells past the last pair's first cell
     run_pairs(a0, a1);
     const double w1 = omp_get_wtime();
 #pragma omp barrier
@@ -594,19 +592,19 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
           for (const std::uint32_t i : {pi[p], pj[p]})
             if (i < nb && start[i] == start[i + 1]) { gfx[i] = gfy[i] = gt[i] = gk[i] = gr[i] = gh[i] = 0; }
       }
-    for (std::size_t p = built; p < np; ++p) {
-      const std::uint32_t i = pi[p], j = pj[p];
-      if (kFull || !frozen[i]) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; }
-      if (kFull || !frozen[j]) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; }
-      if constexpr (kFull) {
-        gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
-        gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
+      for (std::size_t p = built; p < np; ++p) {
+        const std::uint32_t i = pi[p], j = pj[p];
+        if (kFull || !frozen[i]) { gfx[i] += ofx[p]; gfy[i] += ofy[p]; gt[i] += ot[2 * p]; }
+        if (kFull || !frozen[j]) { gfx[j] -= ofx[p]; gfy[j] -= ofy[p]; gt[j] += ot[2 * p + 1]; }
+        if constexpr (kFull) {
+          gk[i] += ok[p]; gh[i] = std::max(gh[i], oh[p]); gr[i] += orot[p];
+          gk[j] += ok[p]; gh[j] = std::max(gh[j], oh[p]); gr[j] += orot[p];
+        }
+        if constexpr (kOverlap) {
+          if (!frozen[i]) gh[i] = std::max(gh[i], oh[p]);
+          if (!frozen[j]) gh[j] = std::max(gh[j], oh[p]);
+        }
       }
-      if constexpr (kOverlap) {
-        if (!frozen[i]) gh[i] = std::max(gh[i], oh[p]);
-        if (!frozen[j]) gh[j] = std::max(gh[j], oh[p]);
-      }
-    }
     }
     if (wall.enabled) {
 #pragma omp barrier

@@ -65,11 +65,15 @@ class RadialScene final : public Scene {
     const double* __restrict ux = c.ux.data();
     const double* __restrict uy = c.uy.data();
     const double* __restrict len = c.length.data();
+    struct Tips { double x1, y1, x2, y2; };
+    auto tips = [=](std::size_t i) {
+      const double a = 0.5 * (len[i] - d);
+      return Tips{x[i] + a * ux[i], y[i] + a * uy[i], x[i] - a * ux[i], y[i] - a * uy[i]};
+    };
     double q_max = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : q_max) if (n >= kParallelMinItems)
     for (std::size_t i = 0; i < n; ++i) {
-      const double a = 0.5 * (len[i] - d);
-      const double x1 = x[i] + a * ux[i], y1 = y[i] + a * uy[i], x2 = x[i] - a * ux[i], y2 = y[i] - a * uy[i];
+      const auto [x1, y1, x2, y2] = tips(i);
       q_max = std::max(q_max, std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2));
     }
     const double outer = std::sqrt(q_max) + 0.5 * d;
@@ -91,8 +95,7 @@ class RadialScene final : public Scene {
         tht.clear();
 #pragma omp for schedule(static)
         for (std::size_t i = 0; i < n; ++i) {
-          const double a = 0.5 * (len[i] - d);
-          const double x1 = x[i] + a * ux[i], y1 = y[i] + a * uy[i], x2 = x[i] - a * ux[i], y2 = y[i] - a * uy[i];
+          const auto [x1, y1, x2, y2] = tips(i);
           if (!all && std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2) < skip_q) continue;
           const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
           const bool first = r1 >= r2;
