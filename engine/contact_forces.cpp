@@ -384,11 +384,12 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
     if (ref_fast_[k]) fast_cells_.push_back(ref_cell_[k]);
   for (const std::uint32_t i : fast_cells_) fast_[i] = 1;
   const std::uint8_t* near = pnear_.data();
-  extra_i_.clear(); extra_j_.clear();
+  extra_i_.clear(); extra_j_.clear(); extra_p_.clear();
   auto consider = [&](std::size_t p) {
     if (near[p]) return;
     extra_i_.push_back(all.pi[p]);
     extra_j_.push_back(all.pj[p]);
+    extra_p_.push_back(static_cast<std::uint32_t>(p));
   };
   for (const std::uint32_t i : fast_cells_) {
     if (i >= all.nb) continue;  // born since the build: all its pairs are appended ones
@@ -408,8 +409,21 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   PairKernel K = pair_kernel(c, extra_i_.data(), extra_j_.data(), period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = efx_.data(); K.ofy = efy_.data(); K.ot = et_.data(); K.oh = eh_.data();
   K.run<false, false, true>(0, ne, false);
+  // A pair that touches (or pulls) joins the near pairs: they are gathered again, still in pair
+  // order, so each cell's sum runs over its nonzero terms in the whole list's order and the
+  // forces stay the whole list's, bit for bit. Late in a step of a 1e6-cell colony some
+  // daughter nearly always reaches a pair it was not near, and taking the whole list for the
+  // rest of the step (~10 ms a pass against ~3 ms) was 7% of the run.
+  std::size_t joined = 0;
   for (std::size_t k = 0; k < ne; ++k)
-    if (efx_[k] != 0 || efy_[k] != 0 || eh_[k] != 0) return false;
+    if (efx_[k] != 0 || efy_[k] != 0 || eh_[k] != 0) {
+      pnear_[extra_p_[k]] = 1;
+      ++joined;
+    }
+  if (joined > 0) {
+    near_stale_ = true;
+    near_joined += static_cast<std::int64_t>(joined);
+  }
   ++moved_cell_checks;
   return true;
 }

@@ -63,14 +63,18 @@ class HertzContacts {
   // last full pass, while no cell's axis has moved more than near_skin / 2 since. A pair left
   // out then has h = 0 (the exact segment distance falls by at most what the two axes moved, and
   // the blended one is never shorter), so the forces are the same as the whole list's. When a
-  // few cells have moved more, their pairs outside the near ones are evaluated too, and the near
-  // pairs still serve if none of those touches; otherwise the pass takes the whole list. 0: off
+  // few cells have moved more, their pairs outside the near ones are evaluated too; those that
+  // touch (or pull) join the near pairs, which are gathered again. Only when such cells or their
+  // pairs are many (1 in 16 cells, 1 in 8 pairs) does the pass take the whole list. 0: off
   // (the default; Simulation turns it on for rkc2, whose inner stages are forces-only passes).
   double near_skin = 0;
   std::int64_t near_passes = 0, far_passes = 0;  // forces-only passes on the near pairs / on all
   // Of the near passes, those made although some cell had moved past near_skin / 2 (its pairs
   // outside the near ones were evaluated and found apart).
   std::int64_t moved_cell_checks = 0;
+  // Pairs outside the near ones found touching (or pulling) in those checks: they joined the
+  // near pairs, which are gathered again (rather than the pass taking the whole list).
+  std::int64_t near_joined = 0;
   // Wall time of compute() by kind of pass (s): full passes (with marking the near pairs),
   // forces-only passes on the near pairs (with gathering them, also counted apart in
   // near_gather_seconds), forces-only passes on the whole list.
@@ -161,7 +165,7 @@ class HertzContacts {
   std::vector<std::uint8_t> fast_;            // per cell, in moved_cells_apart: moved past near_skin / 2
   std::vector<std::uint32_t> fast_cells_;     // those cells
   std::vector<std::uint8_t> ref_fast_;        // per ref_cell_: moved past the limit (moved_since_full)
-  std::vector<std::uint32_t> extra_i_, extra_j_;  // their pairs outside the near ones
+  std::vector<std::uint32_t> extra_i_, extra_j_, extra_p_;  // their pairs outside the near ones
   std::vector<double> efx_, efy_, et_, eh_;       // and what those pairs give
 };
 

@@ -495,6 +495,7 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"force_evaluations", static_cast<double>(pr.force_evals)},
           {"near_pair_evaluations", static_cast<double>(contacts_.near_passes)},
           {"all_pair_light_evaluations", static_cast<double>(contacts_.far_passes)},
+          {"near_pairs_joined", static_cast<double>(contacts_.near_joined)},
           {"full_pass_seconds", contacts_.full_seconds},
           {"near_pass_seconds", contacts_.near_seconds},
           {"near_gather_seconds", contacts_.near_gather_seconds},

@@ -367,21 +367,25 @@ TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
   ASSERT_LT(appended_far, nl.pairs());
   const std::size_t nb = nl.cell_start().size() - 1;  // cells known at the build
   ASSERT_TRUE(nl.first()[appended_far] >= nb || nl.second()[appended_far] >= nb);  // a daughter's pair
-  enum class Case { kApart, kTouch, kTouchBothShrunk, kTouchAppended, kPull };
+  enum class Case { kApart, kTouch, kTouchBothShrunk, kTouchAppended, kPull, kAllMoved };
   for (const int threads : {1, 2}) {
     omp_set_num_threads(threads);
     HertzContacts near, whole;
     near.near_skin = skin;
     near.compute(start, nl, period, kE, kD, wall, adhesion);
     whole.compute(start, nl, period, kE, kD, wall, adhesion);
-    for (const Case k : {Case::kApart, Case::kTouch, Case::kTouchBothShrunk, Case::kTouchAppended, Case::kPull}) {
+    for (const Case k : {Case::kApart, Case::kTouch, Case::kTouchBothShrunk, Case::kTouchAppended, Case::kPull,
+                         Case::kAllMoved}) {
       // Every mobile cell moves by up to a quarter of the skin; 40 of them also shrink by 0.3 um
       // (past the half skin by the drift bound, but a shorter axis comes no closer to anything).
       move_mobile_cells(c, start, 0.25 * skin, rng);
       int shrunk = 0;
       for (std::size_t i = 1; i < c.size() && shrunk < 40; i += 97)
         if (!c.frozen[i]) { c.length[i] -= 0.3; ++shrunk; }
-      if (k != Case::kApart) {
+      if (k == Case::kAllMoved) {  // every mobile cell past the half skin: the whole list is cheaper
+        for (std::size_t i = 0; i < c.size(); ++i)
+          if (!c.frozen[i]) c.x[i] += 0.6 * skin;
+      } else if (k != Case::kApart) {
         const std::size_t p = k == Case::kTouchAppended ? appended_far : built_far;
         const std::uint32_t i = nl.first()[p], j = nl.second()[p];
         if (k == Case::kTouchBothShrunk) c.length[j] -= 0.3;  // both cells of the pair past the limit
@@ -391,36 +395,45 @@ TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
         c.x[i] -= step * nx;
         c.y[i] -= step * ny;
       }
-      const bool use_near = k == Case::kApart;
+      // A pair that came to touch (or pull) joins the near pairs; the second pass at the same
+      // pose finds nothing new to join.
+      const bool joins = k != Case::kApart && k != Case::kAllMoved, whole_list = k == Case::kAllMoved;
       for (const bool overlaps : {false, true}) {
-        const std::int64_t checks = near.moved_cell_checks, far = near.far_passes;
-        near.forces_only = true;
-        near.with_overlaps = overlaps;
-        const ContactStats sn = near.compute(c, nl, period, kE, kD, wall, adhesion);
-        near.forces_only = near.with_overlaps = false;
-        const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall, adhesion);  // a full pass
-        const auto what = ::testing::Message() << "case " << static_cast<int>(k) << " overlaps " << overlaps
-                                               << " threads " << threads;
-        EXPECT_EQ(near.moved_cell_checks - checks, use_near ? 1 : 0) << what;
-        EXPECT_EQ(near.far_passes - far, use_near ? 0 : 1) << what;
-        EXPECT_EQ(sn.max_overlap, sw.max_overlap) << what;
-        if (overlaps) {
-          const ContactStats a = near.overlap_stats(), b = whole.overlap_stats();
-          EXPECT_EQ(a.sum_overlap, b.sum_overlap) << what;
-          EXPECT_EQ(a.contacts, b.contacts) << what;
-          EXPECT_EQ(a.max_overlap, b.max_overlap) << what;
-        }
-        for (std::size_t i = 0; i < c.size(); ++i) {
-          if (c.frozen[i]) continue;
-          ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " " << what;
-          ASSERT_EQ(near.fy[i], whole.fy[i]) << i << " " << what;
-          ASSERT_EQ(near.torque[i], whole.torque[i]) << i << " " << what;
-          if (overlaps) {
-            ASSERT_EQ(near.max_overlap[i], whole.max_overlap[i]) << i << " " << what;
+        for (const int again : {0, 1}) {
+          const std::int64_t checks = near.moved_cell_checks, far = near.far_passes, joined = near.near_joined;
+          near.forces_only = true;
+          near.with_overlaps = overlaps;
+          const ContactStats sn = near.compute(c, nl, period, kE, kD, wall, adhesion);
+          near.forces_only = near.with_overlaps = false;
+          const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall, adhesion);  // a full pass
+          const auto what = ::testing::Message() << "case " << static_cast<int>(k) << " overlaps " << overlaps
+                                                 << " pass " << again << " threads " << threads;
+          EXPECT_EQ(near.moved_cell_checks - checks, whole_list ? 0 : 1) << what;
+          EXPECT_EQ(near.far_passes - far, whole_list ? 1 : 0) << what;
+          if (joins && again == 0) {
+            EXPECT_GE(near.near_joined - joined, 1) << what;
+          } else {
+            EXPECT_EQ(near.near_joined - joined, 0) << what;
           }
+          EXPECT_EQ(sn.max_overlap, sw.max_overlap) << what;
+          if (overlaps) {
+            const ContactStats a = near.overlap_stats(), b = whole.overlap_stats();
+            EXPECT_EQ(a.sum_overlap, b.sum_overlap) << what;
+            EXPECT_EQ(a.contacts, b.contacts) << what;
+            EXPECT_EQ(a.max_overlap, b.max_overlap) << what;
+          }
+          for (std::size_t i = 0; i < c.size(); ++i) {
+            if (c.frozen[i]) continue;
+            ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " " << what;
+            ASSERT_EQ(near.fy[i], whole.fy[i]) << i << " " << what;
+            ASSERT_EQ(near.torque[i], whole.torque[i]) << i << " " << what;
+            if (overlaps) {
+              ASSERT_EQ(near.max_overlap[i], whole.max_overlap[i]) << i << " " << what;
+            }
+          }
+          // The near pass's marks are those of the start pose; the next pass starts from them again.
+          if (again == 1) near.compute(start, nl, period, kE, kD, wall, adhesion);
         }
-        // The near pass's marks are those of the start pose; the next pass starts from them again.
-        near.compute(start, nl, period, kE, kD, wall, adhesion);
       }
     }
   }
