@@ -133,7 +133,9 @@ class Simulation final : public Model {
   // of the cells are frozen, and its stage loops ran over all of them); ros2 takes every cell,
   // frozen ones as identity rows of its operator, which works on whole-colony vectors.
   // Sets the integrated cells to start + Y; returns false when some cell drifted past skin / 2.
-  bool set_pose(const Eigen::VectorXd& Y);
+  // Sets the integrated cells' pose from Y (moves from the start pose); false if it is not finite
+  // or some cell drifted past half the skin. max_drift_: exact when `exact`, else a bound.
+  bool set_pose(const Eigen::VectorXd& Y, bool exact = true);
   bool evaluate(Eigen::VectorXd& f);  // generalised forces at the current pose; false on overlap
   void compute_contacts();            // contacts_ at the current pose (counted, timed)
   double error_norm(const Eigen::VectorXd& e) const;
@@ -144,6 +146,8 @@ class Simulation final : public Model {
 
   // stiff-step state
   std::vector<double> x0_, y0_, ux0_, uy0_;
+  std::vector<double> a0_;   // their axis half-lengths (l - d) / 2
+  double start_drift_ = 0;   // the largest list drift bound of the moving cells at the start pose
   std::vector<std::uint8_t> fixed_;  // frozen at the step start
   std::vector<std::uint32_t> integrated_;  // cells the step's vectors hold, ascending
   Eigen::VectorXd f0_, z_;           // start forces, friction diagonal

@@ -73,11 +73,17 @@ void Simulation::save_start() {
   }
   // The start pose of the integrated cells, in their order.
   const std::size_t mi = integrated_.size();
-  x0_.resize(mi); y0_.resize(mi); ux0_.resize(mi); uy0_.resize(mi);
+  x0_.resize(mi); y0_.resize(mi); ux0_.resize(mi); uy0_.resize(mi); a0_.resize(mi);
+  const double d = config_.physics.diameter;
+  double d0 = 0;
+#pragma omp parallel for schedule(static) reduction(max : d0) if (mi >= kParallelMinItems)
   for (std::size_t k = 0; k < mi; ++k) {
     const std::size_t i = integrated_[k];
     x0_[k] = cells_.x[i]; y0_[k] = cells_.y[i]; ux0_[k] = cells_.ux[i]; uy0_[k] = cells_.uy[i];
+    a0_[k] = 0.5 * (cells_.length[i] - d);
+    if (!fixed_[i]) d0 = std::max(d0, list_.drift_bound(cells_, i));
   }
+  start_drift_ = d0;
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(integrated_.size());
   f0_.resize(m); z_.resize(m);
   const double zeta = config_.physics.zeta;
@@ -107,16 +113,59 @@ void Simulation::restore_start() {
   }
 }
 
-bool Simulation::set_pose(const Eigen::VectorXd& Y) {
-  // Called once per stage. The new pose is kept in registers and the drift bound computed from
-  // it (NeighbourList::bound_from on raw arrays), so that the loop vectorises: written
-  // as member accesses and a call it ran scalar, reloading every pointer per cell, and took 7% of
-  // a W = 60 um strip's samples (one thread, the other waiting).
+bool Simulation::set_pose(const Eigen::VectorXd& Y, bool exact) {
   const std::size_t m = integrated_.size();
   const double half_skin = 0.5 * config_.numerics.skin;
   double dmax = 0;
   int bad = 0;
   const double* __restrict yy = Y.data();
+  if (!exact) {
+    // An inner stage needs only to know that every cell is within half the skin of its list
+    // reference. Its drift is at most its drift at the step's start pose (start_drift_, the
+    // largest over the cells) plus how far it moved since: |dr| + a |du|, and |du| <= |theta|
+    // for the turn u = (u0 + theta u0_perp) / sqrt(1 + theta^2) (lengths do not change within a
+    // step). This reads the stage and start poses only, not the list's six per-cell reference
+    // arrays; only when it cannot show the stage valid is the exact bound taken (below), so the
+    // answer is the same. The margin covers the rounding of the two bounds.
+    const std::uint8_t* __restrict fixed = fixed_.data();
+    const std::uint32_t* __restrict at = integrated_.data();
+    const double* __restrict x0 = x0_.data();
+    const double* __restrict y0 = y0_.data();
+    const double* __restrict ux0 = ux0_.data();
+    const double* __restrict uy0 = uy0_.data();
+    const double* __restrict a0 = a0_.data();
+    double* __restrict x = cells_.x.data();
+    double* __restrict y = cells_.y.data();
+    double* __restrict ux = cells_.ux.data();
+    double* __restrict uy = cells_.uy.data();
+    double moved = 0;
+#pragma omp parallel for simd schedule(static) reduction(max : moved) reduction(| : bad) if (m >= kParallelMinItems)
+    for (std::size_t k = 0; k < m; ++k) {
+      const std::size_t i = at[k];
+      const double dx = yy[3 * k], dy = yy[3 * k + 1], th = yy[3 * k + 2];
+      const double inv = 1.0 / std::sqrt(1.0 + th * th);
+      const double nx = x0[k] + dx;
+      const double ny = y0[k] + dy;
+      const double nux = (ux0[k] - th * uy0[k]) * inv;
+      const double nuy = (uy0[k] + th * ux0[k]) * inv;
+      const bool move = fixed[i] == 0;  // ros2 takes frozen cells into the step; they stay put
+      if (move) {
+        x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
+      }
+      moved = std::max(moved, move ? std::sqrt(dx * dx + dy * dy) + a0[k] * std::fabs(th) : 0.0);
+      bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
+    }
+    if (bad != 0) return false;
+    const double bound = start_drift_ + moved;
+    if (bound <= half_skin * (1 - 1e-9)) {
+      max_drift_ = bound;
+      return true;
+    }
+  }
+  // The exact bound (and the pose again, the same values). The new pose is kept in registers
+  // and the drift bound computed from it (NeighbourList::bound_from on raw arrays), so that the
+  // loop vectorises: written as member accesses and a call it ran scalar, reloading every
+  // pointer per cell, and took 7% of a W = 60 um strip's samples (one thread, the other waiting).
   const std::uint8_t* __restrict fixed = fixed_.data();
   const std::uint32_t* __restrict at = integrated_.data();
   const double* __restrict x0 = x0_.data();
@@ -231,7 +280,7 @@ double Simulation::measured_rho_ratio() {
     if (!(vmax > 0) || !std::isfinite(vmax)) break;
     v *= kPowerStep / vmax;
     yb_ = v;
-    if (!set_pose(yb_)) break;
+    if (!set_pose(yb_, false)) break;
     {
       const ForcesOnly light(contacts_, true, false);
       if (!evaluate(fa_)) break;
@@ -283,7 +332,7 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   // (the next step starts from it: stiffness for rho, per-cell overlaps for waking, statistics
   // for measurements), else forces-only with overlaps (below).
   for (int j = 2; j <= s; ++j) {
-    if (!set_pose(yb_)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
+    if (!set_pose(yb_, false)) return max_drift_ > 0.5 * nu.skin ? Attempt::ListInvalid : Attempt::Failed;
     {
       const ForcesOnly light(contacts_, true, false);
       if (!evaluate(fa_)) return Attempt::Failed;
