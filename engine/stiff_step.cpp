@@ -324,10 +324,23 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   // are elementwise loops over threads (as Eigen expressions they ran on one thread and cost
   // a fifth of the step on two).
   const Eigen::Index m = f0_.size();
-  const Eigen::VectorXd F0 = f0_.cwiseQuotient(z_);
-  ya_.setZero(m);
-  yb_ = (c.mut[1] * dt) * F0;
-  yc_.resize(m);
+  const bool split = m >= static_cast<Eigen::Index>(3 * kParallelMinItems);
+  F0_.resize(m); ya_.resize(m); yb_.resize(m); yc_.resize(m);
+  {
+    const double mut1 = c.mut[1] * dt;
+    const double* __restrict f0 = f0_.data();
+    const double* __restrict z = z_.data();
+    double* __restrict F = F0_.data();
+    double* __restrict a = ya_.data();
+    double* __restrict b = yb_.data();
+#pragma omp parallel for simd schedule(static) if (split)
+    for (Eigen::Index k = 0; k < m; ++k) {
+      F[k] = f0[k] / z[k];
+      a[k] = 0.0;
+      b[k] = mut1 * F[k];
+    }
+  }
+  const Eigen::VectorXd& F0 = F0_;
   // The inner stages need forces only. The last evaluation is a full one when no growth follows
   // (the next step starts from it: stiffness for rho, per-cell overlaps for waking, statistics
   // for measurements), else forces-only with overlaps (below).
@@ -361,8 +374,18 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
     if (!evaluate(fa_)) return Attempt::Failed;
   }
   // Sommeijer et al. (1998) Eq. (2.9): est = (12 (y_n - y_n+1) + 6 dt (F_n + F_n+1)) / 15.
-  const Eigen::VectorXd est = (-12.0 * yb_ + (6.0 * dt) * (F0 + fa_.cwiseQuotient(z_))) / 15.0;
-  err = error_norm(est);
+  // (An elementwise loop over threads, with the same operations in the same order.)
+  {
+    const double six_dt = 6.0 * dt;
+    const double* __restrict b = yb_.data();
+    const double* __restrict F = F0_.data();
+    const double* __restrict fa = fa_.data();
+    const double* __restrict z = z_.data();
+    double* __restrict e = yc_.data();
+#pragma omp parallel for simd schedule(static) if (split)
+    for (Eigen::Index k = 0; k < m; ++k) e[k] = (-12.0 * b[k] + six_dt * (F[k] + fa[k] / z[k])) / 15.0;
+  }
+  err = error_norm(yc_);
   return Attempt::Done;
 }
 
