@@ -60,6 +60,12 @@ class NeighbourList {
   static double bound_from(double base, double dx, double dy, double du, double dv, double a, double ba) {
     return base + std::sqrt(dx * dx + dy * dy) + a * std::sqrt(du * du + dv * dv) + std::fabs(a - ba);
   }
+  // How far a cell's end points can move when its centre moves by (dx, dy) and its axis turns
+  // as rkc2 turns it, u = (u0 + theta u0_perp) / sqrt(1 + theta^2), at a fixed half-length a:
+  // |u - u0| <= |theta|. Added to bound_from at the start pose, it bounds bound_from after.
+  static double turn_move_bound(double dx, double dy, double theta, double a) {
+    return std::sqrt(dx * dx + dy * dy) + a * std::fabs(theta);
+  }
   // The same bound's data as raw arrays, for loops that compute it for many cells at once
   // (rkc2's stage poses, with bound_from), a = (length - diameter) / 2.
   struct DriftBase {

@@ -114,46 +114,55 @@ void Simulation::restore_start() {
 }
 
 bool Simulation::set_pose(const Eigen::VectorXd& Y, bool exact) {
+  // Called once per stage. The new pose is kept in registers and the drift bound computed from
+  // it on raw arrays, so that the loops vectorise: written as member accesses and a call the
+  // loop ran scalar, reloading every pointer per cell, and took 7% of a W = 60 um strip's samples
+  // (one thread, the other waiting).
   const std::size_t m = integrated_.size();
   const double half_skin = 0.5 * config_.numerics.skin;
-  double dmax = 0;
-  int bad = 0;
   const double* __restrict yy = Y.data();
+  const std::uint8_t* __restrict fixed = fixed_.data();
+  const std::uint32_t* __restrict at = integrated_.data();
+  const double* __restrict x0 = x0_.data();
+  const double* __restrict y0 = y0_.data();
+  const double* __restrict ux0 = ux0_.data();
+  const double* __restrict uy0 = uy0_.data();
+  const double* __restrict a0 = a0_.data();
+  double* __restrict x = cells_.x.data();
+  double* __restrict y = cells_.y.data();
+  double* __restrict ux = cells_.ux.data();
+  double* __restrict uy = cells_.uy.data();
+  // Cell k at the stage pose; false when it stays put (ros2 takes frozen cells into the step).
+  auto place = [&](std::size_t k, double& nx, double& ny, double& nux, double& nuy, int& bad) {
+    const std::size_t i = at[k];
+    const double th = yy[3 * k + 2];
+    const double inv = 1.0 / std::sqrt(1.0 + th * th);
+    nx = x0[k] + yy[3 * k];
+    ny = y0[k] + yy[3 * k + 1];
+    nux = (ux0[k] - th * uy0[k]) * inv;
+    nuy = (uy0[k] + th * ux0[k]) * inv;
+    const bool move = fixed[i] == 0;
+    if (move) {
+      x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
+    }
+    bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
+    return move;
+  };
+  int bad = 0;
   if (!exact) {
     // An inner stage needs only to know that every cell is within half the skin of its list
-    // reference. Its drift is at most its drift at the step's start pose (start_drift_, the
-    // largest over the cells) plus how far it moved since: |dr| + a |du|, and |du| <= |theta|
-    // for the turn u = (u0 + theta u0_perp) / sqrt(1 + theta^2) (lengths do not change within a
-    // step). This reads the stage and start poses only, not the list's six per-cell reference
-    // arrays; only when it cannot show the stage valid is the exact bound taken (below), so the
-    // answer is the same. The margin covers the rounding of the two bounds.
-    const std::uint8_t* __restrict fixed = fixed_.data();
-    const std::uint32_t* __restrict at = integrated_.data();
-    const double* __restrict x0 = x0_.data();
-    const double* __restrict y0 = y0_.data();
-    const double* __restrict ux0 = ux0_.data();
-    const double* __restrict uy0 = uy0_.data();
-    const double* __restrict a0 = a0_.data();
-    double* __restrict x = cells_.x.data();
-    double* __restrict y = cells_.y.data();
-    double* __restrict ux = cells_.ux.data();
-    double* __restrict uy = cells_.uy.data();
+    // reference: its drift is at most the largest at the step's start pose (start_drift_) plus
+    // how far it moved since (NeighbourList::turn_move_bound). That reads the stage and start
+    // poses only, not the list's six per-cell reference arrays; only when it cannot show the
+    // stage valid is the exact bound taken (below), so the answer is the same. The margin
+    // covers the rounding of the two bounds.
     double moved = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : moved) reduction(| : bad) if (m >= kParallelMinItems)
     for (std::size_t k = 0; k < m; ++k) {
-      const std::size_t i = at[k];
-      const double dx = yy[3 * k], dy = yy[3 * k + 1], th = yy[3 * k + 2];
-      const double inv = 1.0 / std::sqrt(1.0 + th * th);
-      const double nx = x0[k] + dx;
-      const double ny = y0[k] + dy;
-      const double nux = (ux0[k] - th * uy0[k]) * inv;
-      const double nuy = (uy0[k] + th * ux0[k]) * inv;
-      const bool move = fixed[i] == 0;  // ros2 takes frozen cells into the step; they stay put
-      if (move) {
-        x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
-      }
-      moved = std::max(moved, move ? std::sqrt(dx * dx + dy * dy) + a0[k] * std::fabs(th) : 0.0);
-      bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
+      double nx, ny, nux, nuy;
+      const bool move = place(k, nx, ny, nux, nuy, bad);
+      const double r = NeighbourList::turn_move_bound(yy[3 * k], yy[3 * k + 1], yy[3 * k + 2], a0[k]);
+      moved = std::max(moved, move ? r : 0.0);
     }
     if (bad != 0) return false;
     const double bound = start_drift_ + moved;
@@ -162,21 +171,7 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y, bool exact) {
       return true;
     }
   }
-  // The exact bound (and the pose again, the same values). The new pose is kept in registers
-  // and the drift bound computed from it (NeighbourList::bound_from on raw arrays), so that the
-  // loop vectorises: written as member accesses and a call it ran scalar, reloading every
-  // pointer per cell, and took 7% of a W = 60 um strip's samples (one thread, the other waiting).
-  const std::uint8_t* __restrict fixed = fixed_.data();
-  const std::uint32_t* __restrict at = integrated_.data();
-  const double* __restrict x0 = x0_.data();
-  const double* __restrict y0 = y0_.data();
-  const double* __restrict ux0 = ux0_.data();
-  const double* __restrict uy0 = uy0_.data();
-  const double* __restrict len = cells_.length.data();
-  double* __restrict x = cells_.x.data();
-  double* __restrict y = cells_.y.data();
-  double* __restrict ux = cells_.ux.data();
-  double* __restrict uy = cells_.uy.data();
+  // The exact bound (NeighbourList::bound_from; after the above, the pose again, the same values).
   const NeighbourList::DriftBase db = list_.drift_base();
   const double* __restrict base = db.base;
   const double* __restrict bx = db.bx;
@@ -184,24 +179,14 @@ bool Simulation::set_pose(const Eigen::VectorXd& Y, bool exact) {
   const double* __restrict bux = db.bux;
   const double* __restrict buy = db.buy;
   const double* __restrict ba = db.ba;
-  const double d = db.diameter;
+  double dmax = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : dmax) reduction(| : bad) if (m >= kParallelMinItems)
   for (std::size_t k = 0; k < m; ++k) {
+    double nx, ny, nux, nuy;
+    const bool move = place(k, nx, ny, nux, nuy, bad);
     const std::size_t i = at[k];
-    const double th = yy[3 * k + 2];
-    const double inv = 1.0 / std::sqrt(1.0 + th * th);
-    const double nx = x0[k] + yy[3 * k];
-    const double ny = y0[k] + yy[3 * k + 1];
-    const double nux = (ux0[k] - th * uy0[k]) * inv;
-    const double nuy = (uy0[k] + th * ux0[k]) * inv;
-    const bool move = fixed[i] == 0;  // ros2 takes frozen cells into the step; they stay put
-    if (move) {
-      x[i] = nx; y[i] = ny; ux[i] = nux; uy[i] = nuy;
-    }
-    const double a = 0.5 * (len[i] - d);
-    const double drift = NeighbourList::bound_from(base[i], nx - bx[i], ny - by[i], nux - bux[i], nuy - buy[i], a, ba[i]);
+    const double drift = NeighbourList::bound_from(base[i], nx - bx[i], ny - by[i], nux - bux[i], nuy - buy[i], a0[k], ba[i]);
     dmax = std::max(dmax, move ? drift : 0.0);
-    bad |= move && !(std::isfinite(nx) && std::isfinite(ny) && std::isfinite(inv)) ? 1 : 0;
   }
   max_drift_ = dmax;
   return bad == 0 && dmax <= half_skin;

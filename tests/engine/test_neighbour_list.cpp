@@ -270,6 +270,32 @@ TEST(NeighbourList, RefreshDeclinesWhenTooManyCellsMovedAndLeavesTheListAsItWas)
   EXPECT_LT(nl.drift_bound(c, 5), 1e-12);
 }
 
+TEST(NeighbourList, TurnMoveBoundCoversTheDriftAfterAnRkc2Turn) {
+  // rkc2's inner stages trust bound_from at the start pose plus turn_move_bound for the drift at
+  // the stage pose (Simulation::set_pose): that sum must never be below bound_from there. Random
+  // base and start poses, moves from none to several um, turns up to 3 rad, no move at all with
+  // a pure turn (where a missing a |theta| term would show at once).
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  double tightest = 1e300;
+  for (int n = 0; n < 200000; ++n) {
+    const double a = 0.5 + 1.5 * (U(rng) + 1), ba = a + 0.2 * U(rng), base = 0.3 * (U(rng) + 1);
+    const double phi0 = 3.2 * U(rng), phib = phi0 + (n % 3 == 0 ? 0.0 : 0.3 * U(rng));
+    const double ux0 = std::cos(phi0), uy0 = std::sin(phi0), bux = std::cos(phib), buy = std::sin(phib);
+    const double bx = 0.0, by = 0.0, x0 = n % 3 == 0 ? 0.0 : U(rng), y0 = n % 3 == 0 ? 0.0 : U(rng);
+    const double scale = n % 4 == 0 ? 0.0 : std::pow(10.0, 2 * U(rng));
+    const double dx = scale * U(rng), dy = scale * U(rng), th = 3.0 * U(rng);
+    const double inv = 1.0 / std::sqrt(1.0 + th * th);
+    const double ux = (ux0 - th * uy0) * inv, uy = (uy0 + th * ux0) * inv;
+    const double start = NeighbourList::bound_from(base, x0 - bx, y0 - by, ux0 - bux, uy0 - buy, a, ba);
+    const double after = NeighbourList::bound_from(base, x0 + dx - bx, y0 + dy - by, ux - bux, uy - buy, a, ba);
+    const double bound = start + NeighbourList::turn_move_bound(dx, dy, th, a);
+    ASSERT_LE(after, bound * (1 + 1e-12)) << "n " << n << " theta " << th << " move " << dx << ", " << dy;
+    if (th != 0) tightest = std::min(tightest, (bound - after) / (a * std::fabs(th)));
+  }
+  EXPECT_LT(tightest, 0.05);  // the turn term is nearly used up somewhere: the bound is not slack
+}
+
 TEST(Cells, ReorderPermutesEveryArrayAndDropsTheUnlisted) {
   // Big enough for the copies to split across threads (65,536 cells), with a reused scratch.
   Cells c;
