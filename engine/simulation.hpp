@@ -132,9 +132,9 @@ class Simulation final : public Model {
   // of integrated_: rkc2 integrates the mobile cells only (in the W = 500 um strip two thirds
   // of the cells are frozen, and its stage loops ran over all of them); ros2 takes every cell,
   // frozen ones as identity rows of its operator, which works on whole-colony vectors.
-  // Sets the integrated cells to start + Y; returns false when some cell drifted past skin / 2.
-  // Sets the integrated cells' pose from Y (moves from the start pose); false if it is not finite
-  // or some cell drifted past half the skin. max_drift_: exact when `exact`, else a bound.
+  // Sets the integrated cells to start + Y; false if the pose is not finite or some cell drifted
+  // past skin / 2. max_drift_: the exact drift bound when `exact`, else possibly a looser one
+  // (inner rkc2 stages: only the yes/no is used, and it is the same).
   bool set_pose(const Eigen::VectorXd& Y, bool exact = true);
   bool evaluate(Eigen::VectorXd& f);  // generalised forces at the current pose; false on overlap
   void compute_contacts();            // contacts_ at the current pose (counted, timed)
