@@ -131,7 +131,8 @@ std::vector<FieldDef> make_fields() {
                           "the same way. It sets the tilt stiffness of a loaded near-parallel contact, ~ F (a_i + a_j) / sine: at 0.1 that is 1-8x the stiffness of the same force "
                           "spread along the overlap (h = 0.05-0.3 d), at 0.01 (the default until 2026-12-13) 13-80x, the stiffest mode of a dense packing. Front speed and biomass "
                           "rate do not depend on it; roughness does: strip2d W = 60 um, beta 0.5, 3.21 um^2 at 0.01, 2.83 at 0.1, 2.36 at 0.3 (~12% below the sharp limit at "
-                          "the default). For roughness amplitudes use 0.03 or less (docs/NUMERICS.md).", 0.0, true, 0.5, 0.1), kAgents2D));
+                          "the default). For roughness amplitudes use 0.03 or less, at 1.2x the wall time on a W = 60 um strip "
+                          "and 1.5x on a W = 500 um one (docs/NUMERICS.md).", 0.0, true, 0.5, 0.1), kAgents2D));
   const std::vector<std::string> vert = {"vertical2d"};
   v.push_back(only(number("params", "cell_adhesion", "Pa um^2", "vertical2d: constant attraction between two cells whose surfaces are closer than adhesion_range (or overlap).", 0.0, false, 1e8, 500), vert));
   v.push_back(only(number("params", "substrate_adhesion", "Pa um^2", "vertical2d: constant pull of a cell's lowest point onto the agar surface within adhesion_range of it.", 0.0, false, 1e8, 2000), vert));
