@@ -71,32 +71,31 @@ void Simulation::save_start() {
     integrated_ = mobile();
     mobile_count_ = integrated_.size();
   }
-  // The start pose of the integrated cells, in their order.
+  // The start pose of the integrated cells, in their order, their start forces f0, friction
+  // diagonal z and start velocities F0 = f0 / z (rkc2's first stage and its power iteration).
   const std::size_t mi = integrated_.size();
   x0_.resize(mi); y0_.resize(mi); ux0_.resize(mi); uy0_.resize(mi); a0_.resize(mi);
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(mi);
+  f0_.resize(m); z_.resize(m); F0_.resize(m);
   const double d = config_.physics.diameter;
+  const double zeta = config_.physics.zeta;
   double d0 = 0;
 #pragma omp parallel for schedule(static) reduction(max : d0) if (mi >= kParallelMinItems)
   for (std::size_t k = 0; k < mi; ++k) {
     const std::size_t i = integrated_[k];
     x0_[k] = cells_.x[i]; y0_[k] = cells_.y[i]; ux0_[k] = cells_.ux[i]; uy0_[k] = cells_.uy[i];
     a0_[k] = 0.5 * (cells_.length[i] - d);
-    if (!fixed_[i]) d0 = std::max(d0, list_.drift_bound(cells_, i));
-  }
-  start_drift_ = d0;
-  const Eigen::Index m = 3 * static_cast<Eigen::Index>(integrated_.size());
-  f0_.resize(m); z_.resize(m);
-  const double zeta = config_.physics.zeta;
-  for (std::size_t k = 0; k < integrated_.size(); ++k) {
-    const std::size_t i = integrated_[k];
     const bool fr = fixed_[i] != 0;
+    if (!fr) d0 = std::max(d0, list_.drift_bound(cells_, i));
     const double l = cells_.length[i];
     f0_[3 * k] = fr ? 0.0 : contacts_.fx[i];
     f0_[3 * k + 1] = fr ? 0.0 : contacts_.fy[i];
     f0_[3 * k + 2] = fr ? 0.0 : contacts_.torque[i];
     z_[3 * k] = z_[3 * k + 1] = zeta * l;
     z_[3 * k + 2] = zeta * l * l * l / 12.0;
+    for (int c = 0; c < 3; ++c) F0_[3 * k + c] = f0_[3 * k + c] / z_[3 * k + c];
   }
+  start_drift_ = d0;
   rho_ = spectral_radius();
 }
 
@@ -255,8 +254,7 @@ double Simulation::measured_rho_ratio() {
   ++profile_.rho_calibrations;
   // J v ~ (F(y0 + v) - F(y0)) for a small v: the start velocities F0 are the first v (rkc.f
   // starts from them too), each J v the next. A frozen row stays 0.
-  const Eigen::VectorXd F0 = f0_.cwiseQuotient(z_);
-  Eigen::VectorXd v = F0, w(m);
+  Eigen::VectorXd v = F0_, w(m);
   double lam = 0;
   bool ok = false;
   for (int it = 0; it < kPowerIterations; ++it) {
@@ -273,7 +271,7 @@ double Simulation::measured_rho_ratio() {
     ++profile_.power_iterations;
     double vv = 0, ww = 0;
     for (Eigen::Index k = 0; k < m; ++k) {
-      w[k] = fa_[k] / z_[k] - F0[k];
+      w[k] = fa_[k] / z_[k] - F0_[k];
       vv += v[k] * v[k];
       ww += w[k] * w[k];
     }
@@ -310,22 +308,18 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   // a fifth of the step on two).
   const Eigen::Index m = f0_.size();
   const bool split = m >= static_cast<Eigen::Index>(3 * kParallelMinItems);
-  F0_.resize(m); ya_.resize(m); yb_.resize(m); yc_.resize(m);
+  ya_.resize(m); yb_.resize(m); yc_.resize(m);
   {
     const double mut1 = c.mut[1] * dt;
-    const double* __restrict f0 = f0_.data();
-    const double* __restrict z = z_.data();
-    double* __restrict F = F0_.data();
+    const double* __restrict F = F0_.data();
     double* __restrict a = ya_.data();
     double* __restrict b = yb_.data();
 #pragma omp parallel for simd schedule(static) if (split)
     for (Eigen::Index k = 0; k < m; ++k) {
-      F[k] = f0[k] / z[k];
       a[k] = 0.0;
       b[k] = mut1 * F[k];
     }
   }
-  const Eigen::VectorXd& F0 = F0_;
   // The inner stages need forces only. The last evaluation is a full one when no growth follows
   // (the next step starts from it: stiffness for rho, per-cell overlaps for waking, statistics
   // for measurements), else forces-only with overlaps (below).
@@ -340,7 +334,7 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
     const double* __restrict b = yb_.data();
     const double* __restrict fa = fa_.data();
     const double* __restrict z = z_.data();
-    const double* __restrict f0 = F0.data();
+    const double* __restrict f0 = F0_.data();
     double* __restrict out = yc_.data();
 #pragma omp parallel for simd schedule(static) if (m >= static_cast<Eigen::Index>(3 * kParallelMinItems))
     for (Eigen::Index k = 0; k < m; ++k) out[k] = mu * b[k] + nuj * a[k] + mut * (fa[k] / z[k]) + gt * f0[k];
