@@ -50,15 +50,20 @@ double speed_estimate(const json& r) {
 
 bool stiff_integrator(const json& r) {
   const std::string integ = r["numerics"].value("integrator", "");
-  return integ == "rkc2" || integ == "ros2";
+  return integ == "rkc2" || integ == "rkc1" || integ == "ros2";
 }
 
-// The default numerics.tolerance (rkc2): the loose one wherever it was measured to hold.
-constexpr double kLooseTolerance = 0.1, kTightTolerance = 0.03, kLooseToleranceBetaMax = 0.9;
-bool loose_tolerance_holds(const json& r) {
+// The default numerics.tolerance (rkc2, rkc1): the loose one wherever it was measured to hold.
+// rkc1 is also the default integrator where its loose tolerance holds (docs/NUMERICS.md, "rkc1").
+constexpr double kLooseTolerance = 0.1, kTightTolerance = 0.03, kLooseToleranceBetaMax = 0.9, kRkc1BetaMax = 0.5;
+bool front_scene(const json& r) {
   const std::string sc = r.at("scene");
-  return (sc == "strip2d" || sc == "radial2d") && r["numerics"].value("integrator", "") == "rkc2" &&
-         num(r, "params", "beta") <= kLooseToleranceBetaMax;
+  return sc == "strip2d" || sc == "radial2d";
+}
+bool loose_tolerance_holds(const json& r) {
+  const std::string integ = r["numerics"].value("integrator", "");
+  const double beta = num(r, "params", "beta");
+  return front_scene(r) && ((integ == "rkc2" && beta <= kLooseToleranceBetaMax) || (integ == "rkc1" && beta <= kRkc1BetaMax));
 }
 
 FieldDef number(std::string section, std::string name, std::string unit, std::string desc,
@@ -147,18 +152,23 @@ std::vector<FieldDef> make_fields() {
   {
     FieldDef f;
     f.section = "numerics"; f.name = "integrator"; f.type = FieldType::String;
-    f.choices = {"explicit_euler", "adaptive_euler", "implicit_euler", "rkc2", "ros2"};
+    f.choices = {"explicit_euler", "adaptive_euler", "implicit_euler", "rkc2", "rkc1", "ros2"};
     f.description = "explicit_euler: fixed dt (the reference method of the field). adaptive_euler (2D agent scenes): "
                     "explicit Euler with dt bounded by max_displacement and by stability_safety x 2 / lambda_max. "
                     "implicit_euler (agents1d): backward Euler, Newton on the chain's tridiagonal Jacobian. "
                     "rkc2 (2D agent scenes): second-order Runge-Kutta-Chebyshev, as many stages as the contact stiffness "
-                    "needs for the step, dt set by numerics.tolerance. ros2 (2D agent scenes): second-order L-stable "
+                    "needs for the step, dt set by numerics.tolerance. rkc1 (2D agent scenes): first-order (damped "
+                    "Chebyshev) Runge-Kutta-Chebyshev, three times rkc2's stability interval per stage, dt set by "
+                    "numerics.tolerance. ros2 (2D agent scenes): second-order L-stable "
                     "Rosenbrock-W with the Gauss-Newton contact Hessian, conjugate gradients, dt set by numerics.tolerance "
                     "(docs/NUMERICS.md).";
-    f.default_rule = "implicit_euler for agents1d, rkc2 for strip2d and radial2d (measured: docs/NUMERICS.md), adaptive_euler for vertical2d";
+    f.default_rule = "implicit_euler for agents1d; for strip2d and radial2d rkc1 when params.beta <= 0.5, rkc2 otherwise "
+                     "(measured: derived.integrator_reason, docs/NUMERICS.md); adaptive_euler for vertical2d";
     f.derived_default = [](const json& r) {
       const std::string sc = r.at("scene");
-      return json(sc == "agents1d" ? "implicit_euler" : sc == "vertical2d" ? "adaptive_euler" : "rkc2");
+      if (sc == "agents1d") return json("implicit_euler");
+      if (sc == "vertical2d") return json("adaptive_euler");
+      return json(num(r, "params", "beta") <= kRkc1BetaMax ? "rkc1" : "rkc2");
     };
     f.scenes = kAgents;
     v.push_back(f);
@@ -175,28 +185,32 @@ std::vector<FieldDef> make_fields() {
                            [](const json& r) { return json(loose_tolerance_holds(r) ? kLooseTolerance : kTightTolerance); }),
                    kAgents2D));
   {
-    FieldDef f = only(number("numerics", "max_stages", "", "rkc2: most stages per step (a step needing more is shortened).", 2.0, false, 10000.0, 400), kAgents2D);
+    FieldDef f = only(number("numerics", "max_stages", "", "rkc2, rkc1: most stages per step (a step needing more is shortened).", 2.0, false, 10000.0, 400), kAgents2D);
     f.type = FieldType::Integer;
     v.push_back(f);
   }
-  v.push_back(only(number("numerics", "rkc_damping", "", "rkc2: damping eps of the Chebyshev stability polynomial (w0 = 1 + eps / s^2). Larger damps stiff modes harder per step (the amplification away from z = 0 is at most 0.95 at Sommeijer's 2/13, 0.86 at 0.5, 0.75 at 1) for a slightly shorter stability interval per stage (0.650, 0.623, 0.589 s^2). The default is the one measured fastest on strip2d W = 500 um with the front speed within its seed-to-seed error (docs/NUMERICS.md).", 0.0, true, 4.0, 0.5), kAgents2D));
+  v.push_back(only(derived(number("numerics", "rkc_damping", "", "rkc2, rkc1: damping eps of the Chebyshev stability polynomial (w0 = 1 + eps / s^2). Larger damps stiff modes harder per step (rkc2: the amplification away from z = 0 is at most 0.95 at Sommeijer's 2/13, 0.86 at 0.5, 0.75 at 1) for a slightly shorter stability interval per stage (rkc2: 0.650, 0.623, 0.589 s^2; rkc1: ~(2 - 4 eps / 3) s^2). rkc2's default is the one measured fastest on strip2d W = 500 um with the front speed within its seed-to-seed error; rkc1's damps the stiff modes as hard (0.86 at s = 15) (docs/NUMERICS.md).", 0.0, true, 4.0, json()),
+                           "0.5 for rkc2, 0.15 for rkc1", [](const json& r) {
+                             return json(r["numerics"].value("integrator", "") == "rkc1" ? 0.15 : 0.5);
+                           }), kAgents2D));
   v.push_back(only(number("numerics", "cg_tolerance", "", "ros2: relative residual at which the conjugate-gradient solves stop.", 0.0, true, 0.1, 1e-3), kAgents2D));
   {
     FieldDef f = only(number("numerics", "cg_max_iterations", "", "ros2: a linear solve needing more iterations fails the attempt (the step is shortened).", 1.0, false, 100000.0, 300), kAgents2D);
     f.type = FieldType::Integer;
     v.push_back(f);
   }
-  v.push_back(only(derived(number("numerics", "dt_max", "h", "adaptive_euler, rkc2, ros2: largest step.", 0.0, true, 1.0, json()),
-                           "0.02 / phi for rkc2 and ros2, 0.002 / phi for adaptive_euler", [](const json& r) {
+  v.push_back(only(derived(number("numerics", "dt_max", "h", "adaptive_euler, rkc2, rkc1, ros2: largest step.", 0.0, true, 1.0, json()),
+                           "0.02 / phi for rkc2, rkc1 and ros2, 0.002 / phi for adaptive_euler", [](const json& r) {
                              return (stiff_integrator(r) ? 0.02 : 0.002) / num(r, "params", "phi");
                            }), kAgents2D));
   v.push_back(only(number("numerics", "max_displacement", "um", "adaptive_euler: largest distance any cell tip moves in one step.", 0.0, true, 1.0, 0.05), kAgents2D));
   v.push_back(only(number("numerics", "stability_safety", "", "adaptive_euler: dt <= safety x 2 / lambda_est, lambda_est = 4 sum(dF/dh) / (zeta l) over each cell's contacts (explicit Euler blew up between 2x and 4x the safety-1 step in radial2d at 2e4 cells: docs/MODEL_NOTES.md).", 0.0, true, 4.0, 1.2), kAgents2D));
-  v.push_back(only(derived(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2 (rkc2 and ros2 also redo a step whose stages drift past it).", 0.0, true, 5.0, json()),
-                           "1.6 for rkc2 (radial2d to 1e6 cells: 1,363 list builds and 645 retried steps against 5,892 and 1,830 at 1.0, 16 min 7 s against 21 min 1 s, 745 against 661 MiB; on a W = 500 um strip 1.6 beat 0.8, 1.0, 1.3 and 2.0), 1.0 for ros2 (its steps are ~30x longer than the explicit ones), 0.3 otherwise",
+  v.push_back(only(derived(number("numerics", "skin", "um", "Neighbour-list skin: the list is rebuilt when a cell drifts past skin / 2 (rkc2, rkc1 and ros2 also redo a step whose stages drift past it).", 0.0, true, 5.0, json()),
+                           "2.4 for rkc1 in radial2d (to 1e6 cells: 991 list builds against 4,219 at 1.6, 576 s against 749 s, peak 941 against 742 MiB; to 2e5 cells 2.4 beat 1.6 and 3.2), 1.6 for rkc1 elsewhere (strip2d W = 500 um to steady state: 145 s against 163 s at 2.4 and 164 s at 2.0: its list builds are cheap) and for rkc2 (radial2d to 1e6 cells: 1,363 list builds and 645 retried steps against 5,892 and 1,830 at 1.0, 16 min 7 s against 21 min 1 s, 745 against 661 MiB; on a W = 500 um strip 1.6 beat 0.8, 1.0, 1.3 and 2.0), 1.0 for ros2 (its steps are ~30x longer than the explicit ones), 0.3 otherwise",
                            [](const json& r) {
                              const std::string integ = r["numerics"].value("integrator", "");
-                             return integ == "rkc2" ? 1.6 : integ == "ros2" ? 1.0 : 0.3;
+                             if (integ == "rkc1" && r.at("scene") == "radial2d") return 2.4;
+                             return integ == "rkc2" || integ == "rkc1" ? 1.6 : integ == "ros2" ? 1.0 : 0.3;
                            }), kAgents2D));
   v.push_back(number("numerics", "grid_spacing", "um", "Nutrient grid spacing.", 0.1, false, 50.0, 1.0));
   v.push_back(only(derived(number("numerics", "growth_dt", "h", "Interval between growth updates (uptake, growth, division) over the mechanics steps taken meanwhile: "
@@ -355,6 +369,7 @@ IntegratorKind integrator_kind(const std::string& s) {
   if (s == "explicit_euler") return IntegratorKind::ExplicitEuler;
   if (s == "implicit_euler") return IntegratorKind::ImplicitEuler;
   if (s == "rkc2") return IntegratorKind::Rkc2;
+  if (s == "rkc1") return IntegratorKind::Rkc1;
   if (s == "ros2") return IntegratorKind::Ros2;
   return IntegratorKind::AdaptiveEuler;
 }
@@ -428,7 +443,7 @@ void check_cross_fields(const json& r) {
     const std::string integ = r["numerics"]["integrator"];
     if (integ == "implicit_euler" && scene != "agents1d")
       throw SpecError("numerics.integrator", "implicit_euler is available for agents1d only (this spec is " + scene + ")");
-    if ((integ == "adaptive_euler" || integ == "rkc2" || integ == "ros2") && scene == "agents1d")
+    if ((integ == "adaptive_euler" || integ == "rkc2" || integ == "rkc1" || integ == "ros2") && scene == "agents1d")
       throw SpecError("numerics.integrator", "agents1d offers explicit_euler and implicit_euler (got " + integ + ")");
   }
   if (is_one_d(scene)) {
@@ -599,15 +614,36 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
     std::string why;
     if (tol != (loose ? kLooseTolerance : kTightTolerance))
       why = "set by the spec (the default here: " + fmt_num(loose ? kLooseTolerance : kTightTolerance) + ")";
+    else if (loose && integ == "rkc1")
+      why = "0.1: beta = " + fmt_num(beta) + " <= 0.5, a smooth front, where rkc1 at 0.1 kept the strip2d front speed within 1% "
+            "(+0.3% at beta = 0.5) and the roughness within its error bar";
     else if (loose)
       why = "0.1: beta = " + fmt_num(beta) + " <= 0.9, a smooth front, where rkc2 at 0.1 kept the strip2d front speed within 1% "
             "(-0.2% at beta = 0.5, +0.6% at beta = 0.9) and the roughness within its error bar, 1.8x faster than 0.03";
+    else if (integ == "rkc1")
+      why = "0.03: " + std::string(front_scene(r) ? "beta = " + fmt_num(beta) + " > 0.5, where rkc1 biased the front speed "
+            "(+1.0% at 0.1, +0.7% at 0.03, beta = 0.9; rkc2 is the default there)" : r.at("scene").get<std::string>() + " was not measured with rkc1");
     else if (integ == "rkc2")
       why = "0.03: " + std::string(r.at("scene") == "vertical2d" ? "vertical2d was not measured at 0.1" :
             "beta = " + fmt_num(beta) + " > 0.9, where fronts branch and 0.1 lost 27% of the roughness and 5% of the biomass rate (beta = 2)");
     else
       why = "0.03: ros2 at 0.1 let growth outrun its long steps (unstable in the growing strip)";
-    if (integ == "rkc2" || integ == "ros2") r["derived"]["tolerance_reason"] = why;
+    if (integ == "rkc2" || integ == "rkc1" || integ == "ros2") r["derived"]["tolerance_reason"] = why;
+  }
+  if (r["numerics"].contains("integrator") && front_scene(r)) {
+    const std::string integ = r["numerics"]["integrator"];
+    const double beta = num(r, "params", "beta");
+    const bool rkc1 = beta <= kRkc1BetaMax;
+    std::string why;
+    if (integ != (rkc1 ? "rkc1" : "rkc2"))
+      why = std::string("set by the spec (the default here: ") + (rkc1 ? "rkc1" : "rkc2") + ")";
+    else if (rkc1)
+      why = "rkc1: beta = " + fmt_num(beta) + " <= 0.5, a smooth front, where rkc1 at tolerance 0.1 kept the strip2d front speed "
+            "within 1% (+0.3%) and the roughness within its error bar in half of rkc2's stages (radial2d to 2e5 cells: 1.4x faster)";
+    else
+      why = "rkc2: beta = " + fmt_num(beta) + " > 0.5, where rkc1 biased the strip2d front speed by +1.0% at tolerance 0.1 "
+            "and +0.7% at 0.03 (beta = 0.9), and rkc2 at 0.1 by +0.3%";
+    r["derived"]["integrator_reason"] = why;
   }
   if (r["params"].contains("E")) {
     const double E = num(r, "params", "E"), zeta = num(r, "params", "zeta");

@@ -47,6 +47,7 @@ const char* integrator_name(IntegratorKind k) {
     case IntegratorKind::AdaptiveEuler: return "adaptive_euler";
     case IntegratorKind::ImplicitEuler: return "implicit_euler";
     case IntegratorKind::Rkc2: return "rkc2";
+    case IntegratorKind::Rkc1: return "rkc1";
     case IntegratorKind::Ros2: return "ros2";
   }
   return "?";

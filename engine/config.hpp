@@ -22,6 +22,7 @@ enum class IntegratorKind {
   AdaptiveEuler,  // explicit Euler, dt bounded by displacement and a stability estimate
   ImplicitEuler,  // backward Euler, Newton on the banded Jacobian (agents1d: tridiagonal)
   Rkc2,           // Runge-Kutta-Chebyshev, 2nd order, stages from the stiffness, error-controlled
+  Rkc1,           // Runge-Kutta-Chebyshev, 1st order: 3x rkc2's stability interval per stage
   Ros2,           // Rosenbrock-W, 2nd order, L-stable, matrix-free CG, error-controlled
 };
 
@@ -88,11 +89,12 @@ struct Numerics {
   double domain_margin = 50;
   double initial_length = 20;     // 1D scenes: colony length at t = 0, um
   double newton_tolerance = 1e-10; // implicit solves: relative size of the last Newton update
-  // rkc2, ros2: the step is chosen so that the estimated local error, RMS over mobile cells of
-  // |error of the centre| + (half-length) x |error of the angle|, stays below `tolerance` (um).
+  // rkc2, rkc1, ros2: the step is chosen so that the estimated local error, RMS over mobile cells
+  // of |error of the centre| + (half-length) x |error of the angle|, stays below `tolerance` (um).
   double tolerance = 0.03;
-  int max_stages = 400;           // rkc2: a step needing more stages is shortened
-  // rkc2: the damping eps of its stability polynomial (w0 = 1 + eps / s^2; engine/stiff.hpp).
+  int max_stages = 400;           // rkc2, rkc1: a step needing more stages is shortened
+  // rkc2, rkc1: the damping eps of the stability polynomial (w0 = 1 + eps / s^2; engine/stiff.hpp;
+  // the run spec's default is 0.5 for rkc2, 0.15 for rkc1).
   double rkc_damping = 0.5;
   double cg_tolerance = 1e-3;     // ros2: relative residual of the linear solves
   int cg_max_iterations = 300;    // ros2: a solve needing more fails the attempt (step shortened)

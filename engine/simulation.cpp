@@ -28,9 +28,13 @@ struct StageTimer {
 // 16% of the passes (W = 200 um), so 0.4 d was the default. Since the pairs of such cells are
 // checked instead (HertzContacts::moved_cells_apart), the narrower skin pays: on strip2d W = 500
 // um to 0.8 h the near-pair passes cost 14.0-14.8 s at 0.2 d against 16.8-18.2 s at 0.4 d (0.1-0.15
-// d: no better, and more fallbacks), with 48% of the listed pairs against 62%.
+// d: no better, and more fallbacks), with 48% of the listed pairs against 62%. rkc1's steps are
+// ~2x longer, so more cells pass near_skin / 2 within one: at 0.2 d a quarter of its passes fell
+// back to the whole list (strip2d W = 60 um, 3 h), at 0.3 d 4%, at 0.4 d 0.3% (docs/NUMERICS.md).
 double near_skin(const Numerics& n, const PhysicsParams& p) {
-  return n.integrator == IntegratorKind::Rkc2 ? 0.2 * p.diameter : 0.0;
+  if (n.integrator == IntegratorKind::Rkc2) return 0.2 * p.diameter;
+  if (n.integrator == IntegratorKind::Rkc1) return 0.3 * p.diameter;
+  return 0.0;
 }
 }  // namespace
 
@@ -232,7 +236,8 @@ bool Simulation::mechanics_step(double& dt) {
   // made, as stiff_step checks it), the fixed-step methods check after each step.
   const Numerics& nu = config_.numerics;
   const double half_skin = 0.5 * nu.skin;
-  const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Ros2;
+  const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Rkc1 ||
+                     nu.integrator == IntegratorKind::Ros2;
   const double ahead = stiff ? 1.2 * drift_rate_ * std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max) : 0.0;
   // The cells past half their allowance, or past what leaves room for the next step if that is
   // less, are re-referenced; a build when even that would leave under a fifth.
@@ -253,7 +258,8 @@ bool Simulation::mechanics_step(double& dt) {
                     static_cast<long long>(steps_)));
 
   const IntegratorKind kind = config_.numerics.integrator;
-  if (kind == IntegratorKind::Rkc2 || kind == IntegratorKind::Ros2) return stiff_step(dt);
+  if (kind == IntegratorKind::Rkc2 || kind == IntegratorKind::Rkc1 || kind == IntegratorKind::Ros2)
+    return stiff_step(dt);
 
   {
     StageTimer timer{profile_.integrate};

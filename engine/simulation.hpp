@@ -123,7 +123,7 @@ class Simulation final : public Model {
   // contacts_, advance by an error-controlled dt.
   bool stiff_step(double& dt);
   enum class Attempt { Done, ListInvalid, Failed };
-  Attempt rkc2_attempt(double dt, double& err);
+  Attempt rkc_attempt(double dt, double& err);  // rkc2 or rkc1
   Attempt ros2_attempt(double dt, double& err);
   void save_start();    // pose, forces and mask of the step start (after start_forces())
   void start_forces();  // contact forces at the current pose, every non-frozen cell mobile

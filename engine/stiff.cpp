@@ -13,6 +13,18 @@ namespace {
 // only 3x the explicit blow-up on 1000-cell colonies (a stage overlap reached 1.0 d: pairs
 // just outside the floor closing within the step) where 10 held 300-1000x (docs/NUMERICS.md).
 constexpr double kAnticipation = 10.0;
+
+// T_j(w0), T_j'(w0), T_j''(w0) for j = 0..s (Chebyshev polynomials of the first kind).
+void chebyshev(int s, double w0, std::vector<double>& T, std::vector<double>& dT, std::vector<double>& d2T) {
+  T.assign(s + 1, 0); dT.assign(s + 1, 0); d2T.assign(s + 1, 0);
+  T[0] = 1;
+  T[1] = w0; dT[1] = 1;
+  for (int j = 2; j <= s; ++j) {
+    T[j] = 2 * w0 * T[j - 1] - T[j - 2];
+    dT[j] = 2 * T[j - 1] + 2 * w0 * dT[j - 1] - dT[j - 2];
+    d2T[j] = 4 * dT[j - 1] + 2 * w0 * d2T[j - 1] - d2T[j - 2];
+  }
+}
 }  // namespace
 
 RkcCoefficients rkc2_coefficients(int s, double damping) {
@@ -23,14 +35,8 @@ RkcCoefficients rkc2_coefficients(int s, double damping) {
   c.stages = s;
   c.damping = damping;
   const double w0 = 1.0 + damping / (static_cast<double>(s) * s);
-  std::vector<double> T(s + 1), dT(s + 1), d2T(s + 1);
-  T[0] = 1; dT[0] = 0; d2T[0] = 0;
-  T[1] = w0; dT[1] = 1; d2T[1] = 0;
-  for (int j = 2; j <= s; ++j) {
-    T[j] = 2 * w0 * T[j - 1] - T[j - 2];
-    dT[j] = 2 * T[j - 1] + 2 * w0 * dT[j - 1] - dT[j - 2];
-    d2T[j] = 4 * dT[j - 1] + 2 * w0 * d2T[j - 1] - d2T[j - 2];
-  }
+  std::vector<double> T, dT, d2T;
+  chebyshev(s, w0, T, dT, d2T);
   const double w1 = dT[s] / d2T[s];
   std::vector<double> b(s + 1), a(s + 1);
   for (int j = 2; j <= s; ++j) b[j] = d2T[j] / (dT[j] * dT[j]);
@@ -56,6 +62,41 @@ int rkc2_stages(double dt_rho, double damping) {
   int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
   while (s > 2 && rkc2_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
   while (rkc2_coefficients(s, damping).stability_bound < dt_rho) ++s;
+  return s;
+}
+
+RkcCoefficients rkc1_coefficients(int s, double damping) {
+  // The stage j polynomial is T_j(w0 + w1 z) / T_j(w0) (b_j = 1 / T_j(w0)), so
+  // Y_1 = w1/w0 dt F_0 and, for j >= 2, mu_j = 2 w0 T_(j-1)/T_j, nu_j = -T_(j-2)/T_j,
+  // mut_j = 2 w1 T_(j-1)/T_j (mu_j + nu_j = 1).
+  RkcCoefficients c;
+  c.stages = s;
+  c.order = 1;
+  c.damping = damping;
+  const double w0 = 1.0 + damping / (static_cast<double>(s) * s);
+  std::vector<double> T, dT, d2T;
+  chebyshev(s, w0, T, dT, d2T);
+  const double w1 = T[s] / dT[s];
+  c.mu.assign(s + 1, 0); c.nu.assign(s + 1, 0); c.mut.assign(s + 1, 0); c.gt.assign(s + 1, 0);
+  c.mut[1] = w1 / w0;
+  for (int j = 2; j <= s; ++j) {
+    c.mu[j] = 2 * w0 * T[j - 1] / T[j];
+    c.nu[j] = -T[j - 2] / T[j];
+    c.mut[j] = 2 * w1 * T[j - 1] / T[j];
+  }
+  c.stability_bound = (1 + w0) / w1;
+  // R(z) = T_s(w0 + w1 z) / T_s(w0): R''(0) = w1^2 T_s''(w0) / T_s(w0); local error
+  // (1 - R''(0)) dt^2 y'' / 2.
+  c.error_factor = 0.5 * (1.0 - w1 * w1 * d2T[s] / T[s]);
+  return c;
+}
+
+int rkc1_stages(double dt_rho, double damping) {
+  // Start from (2 - 4 eps / 3) s^2 (floored) and correct with the exact bound.
+  const double per_s2 = std::max(0.5, 2.0 - 4.0 * damping / 3.0);
+  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
+  while (s > 2 && rkc1_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
+  while (rkc1_coefficients(s, damping).stability_bound < dt_rho) ++s;
   return s;
 }
 

@@ -27,13 +27,18 @@
 
 namespace colony {
 
-// RKC2 with s stages: Y_1 = mut_1 dt F_0; Y_j = mu_j Y_(j-1) + nu_j Y_(j-2) + mut_j dt F(Y_(j-1))
-// + gt_j dt F_0 (displacements from Y_0 = 0, so the (1 - mu - nu) Y_0 term vanishes).
+// RKC with s stages: Y_1 = mut_1 dt F_0; Y_j = mu_j Y_(j-1) + nu_j Y_(j-2) + mut_j dt F(Y_(j-1))
+// + gt_j dt F_0 (displacements from Y_0 = 0, so the (1 - mu - nu) Y_0 term vanishes). RKC1 has
+// gt_j = 0.
 struct RkcCoefficients {
   int stages = 0;
+  int order = 2;                        // 2: RKC2, 1: RKC1
   double damping = 0;                   // eps
   std::vector<double> mu, nu, mut, gt;  // index j = 1..s (index 0 unused)
   double stability_bound = 0;           // the real interval [-bound, 0] is stable
+  // RKC1: its local error is error_factor dt^2 y'' (= (1 - R''(0)) / 2, R the stability
+  // polynomial), estimated as error_factor dt (F_n+1 - F_n). Unused by RKC2.
+  double error_factor = 0;
 };
 // Damping eps: w0 = 1 + eps / s^2. Sommeijer et al. take eps = 2/13; a larger eps damps stiff
 // modes harder per step (|R(z)| <= a_s + b_s away from z = 0: 0.95 at 2/13, 0.86 at 0.5) at a
@@ -42,6 +47,13 @@ inline constexpr double kRkcDampingSommeijer = 2.0 / 13.0;
 RkcCoefficients rkc2_coefficients(int s, double damping = kRkcDampingSommeijer);
 // Fewest stages (>= 2) whose stability interval covers dt * rho, rho the spectral radius.
 int rkc2_stages(double dt_rho, double damping = kRkcDampingSommeijer);
+// RKC1, the first-order damped Chebyshev method (Verwer 1996, Appl. Numer. Math. 22, 359):
+// R(z) = T_s(w0 + w1 z) / T_s(w0), w1 = T_s(w0) / T_s'(w0). Its
+// real stability interval is ~(2 - 4 eps / 3) s^2, three times RKC2's per stage at equal damping
+// of the stiff modes (eps 0.15 here against 0.5 there: docs/NUMERICS.md).
+inline constexpr double kRkc1Damping = 0.15;
+RkcCoefficients rkc1_coefficients(int s, double damping = kRkc1Damping);
+int rkc1_stages(double dt_rho, double damping = kRkc1Damping);
 
 // The SPD matrix A = Z + c K (c = gamma dt) on the 3 n generalised coordinates, K the
 // Gauss-Newton contact Hessian from HertzContacts' per-pair data (compute() with keep_jacobian).

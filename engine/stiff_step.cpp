@@ -287,8 +287,9 @@ double Simulation::measured_rho_ratio() {
   return ok ? lam / rho_ : 0.0;
 }
 
-Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
+Simulation::Attempt Simulation::rkc_attempt(double dt, double& err) {
   const Numerics& nu = config_.numerics;
+  const bool first_order = nu.integrator == IntegratorKind::Rkc1;
   // The stages are sized for the measured radius (times a safety), never for more than the
   // per-cell estimate allows.
   if (rho_calibrated_at_ < 0 || steps_ - rho_calibrated_at_ >= kRhoCalibrationSteps) {
@@ -297,10 +298,13 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
   }
   const double rho = rho_ratio_ > 0 ? rho_ * std::min(1.0 / nu.stability_safety, kPowerSafety * rho_ratio_)
                                     : rho_ / nu.stability_safety;
-  int s = rkc2_stages(dt * rho, nu.rkc_damping);
+  const double eps = nu.rkc_damping;
+  int s = first_order ? rkc1_stages(dt * rho, eps) : rkc2_stages(dt * rho, eps);
   if (s > nu.max_stages) return Attempt::Failed;  // the caller shortens dt
   if (static_cast<int>(rkc_.size()) <= s) rkc_.resize(s + 1);
-  if (rkc_[s].stages != s || rkc_[s].damping != nu.rkc_damping) rkc_[s] = rkc2_coefficients(s, nu.rkc_damping);
+  const int order = first_order ? 1 : 2;
+  if (rkc_[s].stages != s || rkc_[s].damping != eps || rkc_[s].order != order)
+    rkc_[s] = first_order ? rkc1_coefficients(s, eps) : rkc2_coefficients(s, eps);
   const RkcCoefficients& c = rkc_[s];
   profile_.stages += s;
   // Velocities F = Z^-1 f. ya_ = Y_(j-2), yb_ = Y_(j-1), yc_ = Y_j. The stage combinations
@@ -352,17 +356,23 @@ Simulation::Attempt Simulation::rkc2_attempt(double dt, double& err) {
     const ForcesOnly light(contacts_, end_light_, end_light_);
     if (!evaluate(fa_)) return Attempt::Failed;
   }
-  // Sommeijer et al. (1998) Eq. (2.9): est = (12 (y_n - y_n+1) + 6 dt (F_n + F_n+1)) / 15.
-  // (An elementwise loop over threads, with the same operations in the same order.)
+  // rkc2: Sommeijer et al. (1998) Eq. (2.9), est = (12 (y_n - y_n+1) + 6 dt (F_n + F_n+1)) / 15.
+  // rkc1: its local error error_factor dt^2 y'', as error_factor dt (F_n+1 - F_n).
+  // (Elementwise loops over threads, with the same operations in the same order.)
   {
-    const double six_dt = 6.0 * dt;
+    const double six_dt = 6.0 * dt, e1 = c.error_factor * dt;
     const double* __restrict b = yb_.data();
     const double* __restrict F = F0_.data();
     const double* __restrict fa = fa_.data();
     const double* __restrict z = z_.data();
     double* __restrict e = yc_.data();
+    if (first_order) {
 #pragma omp parallel for simd schedule(static) if (split)
-    for (Eigen::Index k = 0; k < m; ++k) e[k] = (-12.0 * b[k] + six_dt * (F[k] + fa[k] / z[k])) / 15.0;
+      for (Eigen::Index k = 0; k < m; ++k) e[k] = e1 * (fa[k] / z[k] - F[k]);
+    } else {
+#pragma omp parallel for simd schedule(static) if (split)
+      for (Eigen::Index k = 0; k < m; ++k) e[k] = (-12.0 * b[k] + six_dt * (F[k] + fa[k] / z[k])) / 15.0;
+    }
   }
   err = error_norm(yc_);
   return Attempt::Done;
@@ -430,7 +440,8 @@ bool Simulation::stiff_step(double& dt_out) {
   }
   if (next_dt_ <= 0) next_dt_ = nu.dt;
   const double stop = step_limit();
-  const double order = ros ? 1.0 : 2.0;  // of the error estimate's leading term, minus one
+  // Of the error estimate's leading term, minus one (ros2's is its embedded first-order step's).
+  const double order = ros || nu.integrator == IntegratorKind::Rkc1 ? 1.0 : 2.0;
   double dt = std::min(next_dt_, nu.dt_max);
   // Rebuild first when the drift of the last step says this one would pass skin / 2: cheaper
   // than an attempt thrown away.
@@ -456,7 +467,7 @@ bool Simulation::stiff_step(double& dt_out) {
   for (int attempt = 0;; ++attempt) {
     if (time_ < stop && time_ + dt > stop) dt = stop - time_;
     double err = 0;
-    const Attempt a = ros ? ros2_attempt(dt, err) : rkc2_attempt(dt, err);
+    const Attempt a = ros ? ros2_attempt(dt, err) : rkc_attempt(dt, err);
     if (a == Attempt::Done && err <= 1.0) {
       const double grow = err > 0 ? 0.9 * std::pow(err, -1.0 / (order + 1.0)) : 5.0;
       next_dt_ = std::min(nu.dt_max, dt * std::clamp(grow, 0.2, 5.0));
@@ -509,7 +520,7 @@ bool Simulation::stiff_step(double& dt_out) {
       dt *= a == Attempt::ListInvalid ? 0.5 : 0.25;
       last_reason = a == Attempt::ListInvalid ? "a stage drifted past half the neighbour-list skin"
                     : ros ? "a stage overlap passed numerics.max_overlap, or a linear solve did not converge"
-                          : "a stage overlap passed numerics.max_overlap, or rkc2 needed more than numerics.max_stages";
+                          : "a stage overlap passed numerics.max_overlap, or it needed more than numerics.max_stages stages";
     }
     if (dt < kMinDt || attempt > 60) {
       start_forces();  // forces consistent with the restored start pose, for measurements

@@ -79,10 +79,18 @@ TEST(RunSpec, StiffIntegratorsAndTheirTolerance) {
 TEST(RunSpec, ToleranceDefaultFollowsTheFrontTheSpecGives) {
   auto tol = [](const json& spec) { return resolve_spec(spec).resolved["numerics"]["tolerance"].get<double>(); };
   auto why = [](const json& spec) { return resolve_spec(spec).resolved["derived"]["tolerance_reason"].get<std::string>(); };
-  // Smooth fronts (beta <= 0.9), rkc2 in strip2d and radial2d: the loose tolerance measured to hold.
+  // Smooth fronts in strip2d and radial2d (rkc1 when beta <= 0.5, rkc2 when beta <= 0.9): the
+  // loose tolerance measured to hold.
   EXPECT_EQ(tol({{"scene", "strip2d"}}), 0.1);
   EXPECT_EQ(tol({{"scene", "radial2d"}, {"params", {{"beta", 0.9}}}}), 0.1);
-  EXPECT_NE(why({{"scene", "strip2d"}}).find("beta = 0.5 <= 0.9"), std::string::npos);
+  EXPECT_NE(why({{"scene", "strip2d"}}).find("beta = 0.5 <= 0.5, a smooth front, where rkc1"), std::string::npos);
+  EXPECT_NE(why({{"scene", "strip2d"}, {"params", {{"beta", 0.9}}}}).find("beta = 0.9 <= 0.9, a smooth front, where rkc2"),
+            std::string::npos);
+  // rkc1 asked for where its front speed drifted (beta 0.9: +1.0% at 0.1) gets the tight one.
+  const json rkc1_09 = {{"scene", "strip2d"}, {"params", {{"beta", 0.9}}}, {"numerics", {{"integrator", "rkc1"}}}};
+  EXPECT_EQ(tol(rkc1_09), 0.03);
+  EXPECT_NE(why(rkc1_09).find("rkc1 biased the front speed"), std::string::npos);
+  EXPECT_EQ(tol({{"scene", "vertical2d"}, {"numerics", {{"integrator", "rkc1"}}}}), 0.03);
   // Branching fronts, ros2, and vertical2d (not measured at 0.1) keep the tight one.
   EXPECT_EQ(tol({{"scene", "strip2d"}, {"params", {{"beta", 0.95}}}}), 0.03);
   EXPECT_NE(why({{"scene", "strip2d"}, {"params", {{"beta", 2.0}}}}).find("branch"), std::string::npos);
@@ -97,12 +105,35 @@ TEST(RunSpec, ToleranceDefaultFollowsTheFrontTheSpecGives) {
                    .resolved["derived"].contains("tolerance_reason"));
 }
 
+// The integrator default follows the front: rkc1 where its loose tolerance was measured to hold
+// (beta <= 0.5), rkc2 above; the resolved spec says which and why.
+TEST(RunSpec, IntegratorDefaultFollowsTheFront) {
+  auto pick = [](const json& spec) { return resolve_spec(spec).config.numerics.integrator; };
+  auto why = [](const json& spec) { return resolve_spec(spec).resolved["derived"]["integrator_reason"].get<std::string>(); };
+  EXPECT_EQ(pick({{"scene", "strip2d"}}), IntegratorKind::Rkc1);
+  EXPECT_EQ(pick({{"scene", "radial2d"}, {"params", {{"beta", 0.2}}}}), IntegratorKind::Rkc1);
+  EXPECT_EQ(pick({{"scene", "radial2d"}, {"params", {{"beta", 0.6}}}}), IntegratorKind::Rkc2);
+  EXPECT_EQ(pick({{"scene", "strip2d"}, {"params", {{"beta", 2.0}}}}), IntegratorKind::Rkc2);
+  EXPECT_NE(why({{"scene", "strip2d"}}).find("rkc1: beta = 0.5 <= 0.5"), std::string::npos);
+  EXPECT_NE(why({{"scene", "strip2d"}, {"params", {{"beta", 0.9}}}}).find("rkc2: beta = 0.9 > 0.5"), std::string::npos);
+  EXPECT_NE(why({{"scene", "radial2d"}, {"numerics", {{"integrator", "rkc2"}}}}).find("set by the spec (the default here: rkc1)"),
+            std::string::npos);
+  // rkc1's own damping default (rkc2 keeps 0.5).
+  EXPECT_EQ(resolve_spec({{"scene", "strip2d"}}).config.numerics.rkc_damping, 0.15);
+  EXPECT_EQ(resolve_spec({{"scene", "strip2d"}, {"numerics", {{"integrator", "rkc2"}}}}).config.numerics.rkc_damping, 0.5);
+  EXPECT_EQ(pick({{"scene", "vertical2d"}}), IntegratorKind::AdaptiveEuler);
+  EXPECT_FALSE(resolve_spec({{"scene", "vertical2d"}}).resolved["derived"].contains("integrator_reason"));
+  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc1"}}}}, "numerics.integrator", "agents1d offers");
+}
+
 // The skin default per method (the engine's list and retries depend on it; the physics does not).
 TEST(RunSpec, SkinDefaultFollowsTheMethod) {
   auto skin = [](const json& numerics) {
     return resolve_spec({{"scene", "radial2d"}, {"numerics", numerics}}).config.numerics.skin;
   };
-  EXPECT_EQ(skin(json::object()), 1.6);  // rkc2, the default there
+  EXPECT_EQ(skin(json::object()), 2.4);  // rkc1, the default there: a radial colony's list builds cost most
+  EXPECT_EQ(skin({{"integrator", "rkc2"}}), 1.6);
+  EXPECT_EQ(resolve_spec({{"scene", "strip2d"}}).config.numerics.skin, 1.6);  // rkc1 on a strip
   EXPECT_EQ(skin({{"integrator", "ros2"}}), 1.0);
   EXPECT_EQ(skin({{"integrator", "explicit_euler"}}), 0.3);
   EXPECT_EQ(skin({{"integrator", "rkc2"}, {"skin", 0.7}}), 0.7);

@@ -161,7 +161,7 @@ TEST_P(Determinism, SameSeedSameFileWithOneOrTwoThreads) {
       // 1,500 cells: the front measurement's loops (from 1,024 cells) and the nutrient sweeps split.
       patch = {{"stop", {{"time", 3.0}, {"cells", 1500}}}};
     } else if (what == "wide") {
-      // ~1,230 mobile cells per step on average (3,564 cells at the end), so that rkc2's
+      // ~1,230 mobile cells per step on average (3,564 cells at the end), so that rkc1's (the default)
       // per-stage loops split across threads (kParallelMinItems = 1024).
       patch = {{"params", {{"width", 120}}}, {"stop", {{"time", 0.6}}}};
     } else if (what == "wide_ros2") {

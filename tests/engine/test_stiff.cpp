@@ -21,7 +21,8 @@ namespace {
 using nlohmann::json;
 using test::config_for;
 
-// RKC2 applied to y' = lambda y (y0 = 1) with z = dt lambda: the amplification factor.
+// RKC2 (or RKC1, whose gt_j are 0) applied to y' = lambda y (y0 = 1) with z = dt lambda: the
+// amplification factor.
 double rkc2_amplification(const RkcCoefficients& c, double z) {
   const double F0 = z;  // dt F(y0)
   double ya = 0, yb = c.mut[1] * F0;
@@ -84,6 +85,41 @@ TEST(Rkc2, DampingTradesIntervalForHowHardStiffModesDecay) {
     const double e1 = std::fabs(rkc2_amplification(c, -0.02) - std::exp(-0.02));
     const double e2 = std::fabs(rkc2_amplification(c, -0.01) - std::exp(-0.01));
     EXPECT_NEAR(std::log2(e1 / e2), 3.0, 0.2) << r.eps;
+  }
+}
+
+// RKC1: stable on its whole interval, about three times RKC2's per stage, first order, and its
+// error factor is the local error's constant: R(z) - exp(z) ~ -error_factor z^2.
+TEST(Rkc1, StableOnTheWholeIntervalAndFirstOrder) {
+  for (double eps : {0.05, kRkc1Damping, 0.5})
+    for (int s : {2, 3, 5, 10, 40, 200}) {
+      const RkcCoefficients c = rkc1_coefficients(s, eps);
+      EXPECT_EQ(c.order, 1);
+      if (eps <= kRkc1Damping) {  // (2 - 4 eps / 3) s^2 is the small-eps form (Verwer 1996); 1.14x it at 0.5
+        const double approx = (2.0 - 4.0 * eps / 3.0) * s * s;
+        EXPECT_NEAR(c.stability_bound / approx, 1.0, s < 5 ? 0.1 : 0.02) << "s = " << s << ", eps = " << eps;
+        EXPECT_GT(c.stability_bound, 2.8 * rkc2_coefficients(s, 0.5).stability_bound) << s;
+      }
+      for (int k = 0; k <= 2000; ++k) {
+        const double z = -c.stability_bound * k / 2000.0;
+        ASSERT_LE(std::fabs(rkc2_amplification(c, z)), 1.0 + 1e-9) << "s = " << s << ", z = " << z;
+      }
+      const double e1 = rkc2_amplification(c, -0.02) - std::exp(-0.02);
+      const double e2 = rkc2_amplification(c, -0.01) - std::exp(-0.01);
+      EXPECT_NEAR(std::log2(std::fabs(e1 / e2)), 2.0, 0.05) << s;
+      EXPECT_NEAR(-e2 / (0.01 * 0.01), c.error_factor, 0.02 * c.error_factor) << s;
+    }
+  // eps = kRkc1Damping damps the stiff modes as hard as rkc2's default damping 0.5 does (s = 15,
+  // z < -5: 0.856 for rkc2), the reason for that default.
+  const RkcCoefficients c = rkc1_coefficients(15);
+  double stiff = 0;
+  for (int k = 0; k <= 4000; ++k)
+    stiff = std::max(stiff, std::fabs(rkc2_amplification(c, -5.0 - (c.stability_bound - 5.0) * k / 4000.0)));
+  EXPECT_NEAR(stiff, 0.86, 0.01);
+  for (double dt_rho : {0.1, 1.0, 5.0, 37.0, 1000.0, 1e5}) {
+    const int s = rkc1_stages(dt_rho);
+    EXPECT_GE(rkc1_coefficients(s).stability_bound, dt_rho);
+    if (s > 2) { EXPECT_LT(rkc1_coefficients(s - 1).stability_bound, dt_rho); }
   }
 }
 
@@ -300,9 +336,9 @@ PositionError position_errors(const Simulation& sa, const Simulation& sref) {
 }
 double position_error(const Simulation& a, const Simulation& ref) { return position_errors(a, ref).max; }
 
-TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRkc2AndRos2AreStableAt100xThatStep) {
+TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRkc2Rkc1AndRos2AreStableAt100xThatStep) {
   // The grown strip relaxing (no growth in the window): explicit Euler's limit found by
-  // bisection; rkc2 and ros2 each hold 100x the blow-up step. (With a 5 um skin rkc2 at 100x
+  // bisection; rkc2, rkc1 and ros2 each hold 100x the blow-up step. (With a 5 um skin rkc2 at 100x
   // took 3 of 12 steps at full size: its inner stages passed half the skin, so the list was
   // rebuilt and the step halved. That is list cost, not stability; hence the 20 um skin.)
   const double safe = explicit_safe_step();
@@ -343,7 +379,7 @@ TEST(StiffMechanics, ExplicitEulerBlowsUpWhereRkc2AndRos2AreStableAt100xThatStep
   // full 100x step; a skin that keeps the list valid over it (set below). Stability is tested here; what
   // such a step costs in accuracy is docs/NUMERICS.md's work-precision chart.
   const double factor = 100;
-  for (const char* m : {"rkc2", "ros2"}) {
+  for (const char* m : {"rkc2", "rkc1", "ros2"}) {
     const double big = factor * bad;
     auto sim = relax({{"integrator", m}, {"dt", big}, {"dt_max", big}, {"skin", 5.0}, {"cg_max_iterations", 5000}});
     Numerics n = sim->config().numerics;
@@ -399,7 +435,7 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
   const double ref_err = position_error(*ref2, *ref);
   std::printf("reference error ~ %.3g um\n", ref_err);
   ASSERT_LT(ref_err, 5e-4);
-  for (const char* m : {"rkc2", "ros2"}) {
+  for (const char* m : {"rkc2", "rkc1", "ros2"}) {
     std::vector<double> err;
     for (double tol : {1e-2, 1e-3, 1e-4}) {
       auto sim = relax({{"integrator", m}, {"tolerance", tol}, {"dt_max", T}, {"skin", 0.3}});  // the reference's skin: same pair order
@@ -416,12 +452,13 @@ TEST(StiffMechanics, ErrorFallsWithTheToleranceTowardsTheExplicitReference) {
     // The tolerance bounds the RMS local error; the largest error of one cell falls with it
     // (rkc2: 2.1e-3, 2.7e-4, 1.3e-4 um). ros2's estimate is first order and filtered through
     // (Z + gamma dt K)^-1, so its error falls more slowly with the tolerance (0.021, 0.012,
-    // 4.5e-3 um; docs/NUMERICS.md's work-precision chart shows the same).
-    const bool rkc = std::string(m) == "rkc2";
+    // 4.5e-3 um; docs/NUMERICS.md's work-precision chart shows the same). rkc1 is first order:
+    // its step grows as the tolerance to the 1/2, not the 1/3 (6.3e-3, 2.1e-3, 8.6e-4 um).
+    const std::string name = m;
     EXPECT_LT(err[1], err[0]) << m;
     EXPECT_LT(err[2], err[1]) << m;
-    EXPECT_LT(err[2], (rkc ? 0.1 : 0.3) * err[0]) << m;
-    EXPECT_LT(err[2], rkc ? 1e-3 : 1e-2) << m << ": near the reference at tolerance 1e-4 um";
+    EXPECT_LT(err[2], (name == "rkc2" ? 0.1 : name == "rkc1" ? 0.2 : 0.3) * err[0]) << m;
+    EXPECT_LT(err[2], name == "rkc2" ? 1e-3 : name == "rkc1" ? 2e-3 : 1e-2) << m << ": near the reference at tolerance 1e-4 um";
   }
 }
 
@@ -432,7 +469,7 @@ namespace colony {
 namespace {
 
 TEST(StiffMechanics, ATolerancePastReachEndsTheRunWithTheReason) {
-  for (const char* m : {"rkc2", "ros2"}) {
+  for (const char* m : {"rkc2", "rkc1", "ros2"}) {
     // Below rounding: no step, however short, meets it (a merely tiny tolerance is met by a tiny step).
     auto sim = from_strip({{"integrator", m}, {"tolerance", 1e-30}});
     EXPECT_FALSE(sim->advance_to(sim->time() + 0.01)) << m;
