@@ -205,8 +205,8 @@ int main(int argc, char** argv) {
               p.neighbours, static_cast<long long>(p.list_builds), static_cast<long long>(p.drift_checks), p.contacts, p.integrate, p.growth,
               p.uptake, p.division, p.nutrient);
   const colony::IntegratorKind kind = sim.config().numerics.integrator;
-  if (kind == colony::IntegratorKind::Rkc2 || kind == colony::IntegratorKind::Ros2)
-    std::printf("# error-controlled steps: %lld force evaluations, %lld rkc2 stages, %lld CG iterations, %lld rejected, "
+  if (kind == colony::IntegratorKind::Rkc2 || kind == colony::IntegratorKind::Rkc1 || kind == colony::IntegratorKind::Ros2)
+    std::printf("# error-controlled steps: %lld force evaluations, %lld rkc stages, %lld CG iterations, %lld rejected, "
                 "%lld redone (list drift, overlap, solve); %lld wakes\n",
                 static_cast<long long>(p.force_evals), static_cast<long long>(p.stages), static_cast<long long>(p.cg_iterations),
                 static_cast<long long>(p.rejected), static_cast<long long>(p.retries), static_cast<long long>(p.wakes));

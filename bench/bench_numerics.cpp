@@ -120,7 +120,10 @@ double explicit_limit(const Simulation& grown, double guess) {
 // not the method's stability, which is what this map is about.
 bool stiff_holds(const Simulation& grown, const std::string& method, double dt, int steps = 5) {
   Numerics n = grown.config().numerics;
-  n.integrator = method == "rkc2" ? colony::IntegratorKind::Rkc2 : colony::IntegratorKind::Ros2;
+  n.integrator = method == "rkc2"   ? colony::IntegratorKind::Rkc2
+                 : method == "rkc1" ? colony::IntegratorKind::Rkc1
+                                    : colony::IntegratorKind::Ros2;
+  if (method == "rkc1") n.rkc_damping = 0.15;  // its run-spec default (the colony was grown with rkc2's)
   n.dt = n.dt_max = dt;
   n.tolerance = 1e9;
   n.skin = 20.0;
@@ -166,7 +169,7 @@ Simulation grow_radial(double E, std::size_t cells) {
 }
 
 void stability(const std::string& out) {
-  struct Row { std::string sweep; double E; std::size_t cells; double estimate, limit, rkc2, ros2; };
+  struct Row { std::string sweep; double E; std::size_t cells; double estimate, limit, rkc2, rkc1, ros2; };
   std::vector<Row> rows;
   const std::vector<double> factors = {1, 3, 10, 30, 100, 300, 1000};
   auto largest_held = [&](const Simulation& g, const std::string& m, double limit) {
@@ -181,23 +184,27 @@ void stability(const std::string& out) {
     const Simulation g = grow_radial(E, N);
     const double est = 2 / lambda_estimate(g);
     const double lim = explicit_limit(g, 4 * est);
-    Row r{sweep, E, g.cells().size(), est, lim, largest_held(g, "rkc2", lim), largest_held(g, "ros2", lim)};
-    std::printf("| %s | %.0e | %zu | %.3g | %.3g | %.3g (%.0fx) | %.3g (%.0fx) |\n", sweep.c_str(), E, r.cells, est, lim,
-                r.rkc2, r.rkc2 / lim, r.ros2, r.ros2 / lim);
+    Row r{sweep, E, g.cells().size(), est, lim, largest_held(g, "rkc2", lim), largest_held(g, "rkc1", lim),
+          largest_held(g, "ros2", lim)};
+    std::printf("| %s | %.0e | %zu | %.3g | %.3g | %.3g (%.0fx) | %.3g (%.0fx) | %.3g (%.0fx) |\n", sweep.c_str(), E, r.cells,
+                est, lim, r.rkc2, r.rkc2 / lim, r.rkc1, r.rkc1 / lim, r.ros2, r.ros2 / lim);
     std::fflush(stdout);
     rows.push_back(r);
   };
-  std::printf("| sweep | E (Pa) | cells | 2/lambda_est (h) | explicit blow-up (h) | rkc2 held (h) | ros2 held (h) |\n|---|---|---|---|---|---|---|\n");
+  std::printf("| sweep | E (Pa) | cells | 2/lambda_est (h) | explicit blow-up (h) | rkc2 held (h) | rkc1 held (h) | ros2 held (h) |\n"
+              "|---|---|---|---|---|---|---|---|\n");
   for (double E : {1e5, 1e6, 4e6, 1e7, 3e7, 1e8}) measure("E", E, 1000);
   for (std::size_t N : {100, 300, 1000, 3000}) measure("size", 4e6, N);
 
   std::ofstream csv(out + "/stability.csv");
-  csv << "sweep,E,cells,explicit_estimate_h,explicit_blowup_h,rkc2_held_h,ros2_held_h\n";
+  csv << "sweep,E,cells,explicit_estimate_h,explicit_blowup_h,rkc2_held_h,rkc1_held_h,ros2_held_h\n";
   for (const Row& r : rows)
-    csv << r.sweep << ',' << r.E << ',' << r.cells << ',' << r.estimate << ',' << r.limit << ',' << r.rkc2 << ',' << r.ros2 << '\n';
+    csv << r.sweep << ',' << r.E << ',' << r.cells << ',' << r.estimate << ',' << r.limit << ',' << r.rkc2 << ',' << r.rkc1 << ','
+        << r.ros2 << '\n';
   for (const std::string sweep : {"E", "size"}) {
     Series est{"explicit: 2 / lambda_est", {}, {}, {}}, lim{"explicit: measured blow-up", {}, {}, {}},
-        rk{"rkc2: largest step held (of 1-1000x the blow-up)", {}, {}, {}}, ro{"ros2: largest step held (of 1-1000x the blow-up)", {}, {}, {}};
+        rk{"rkc2: largest step held (of 1-1000x the blow-up)", {}, {}, {}},
+        r1{"rkc1: largest step held (of 1-1000x the blow-up)", {}, {}, {}}, ro{"ros2: largest step held (of 1-1000x the blow-up)", {}, {}, {}};
     est.dashed = true;
     for (const Row& r : rows) {
       if (r.sweep != sweep) continue;
@@ -205,12 +212,13 @@ void stability(const std::string& out) {
       est.x.push_back(x); est.y.push_back(r.estimate);
       lim.x.push_back(x); lim.y.push_back(r.limit);
       rk.x.push_back(x); rk.y.push_back(r.rkc2);
+      r1.x.push_back(x); r1.y.push_back(r.rkc1);
       ro.x.push_back(x); ro.y.push_back(r.ros2);
     }
     Chart c(sweep == "E" ? "Largest stable step against E (radial2d, 1000 cells, relaxing)"
                          : "Largest stable step against colony size (radial2d, E = 4e6 Pa, relaxing)",
             sweep == "E" ? "E (Pa)" : "cells", "dt (h)", true, true);
-    c.add(est).add(lim).add(rk).add(ro);
+    c.add(est).add(lim).add(rk).add(r1).add(ro);
     c.write_svg(out + "/stability_" + sweep + ".svg");
   }
 }
@@ -280,7 +288,7 @@ void precision(const std::string& out, double blend, bool growth) {
   for (double md : {0.2, 0.05, 0.0125})
     methods.push_back({"adaptive_euler max_displacement " + std::to_string(md).substr(0, 6), "adaptive_euler",
                        {{"integrator", "adaptive_euler"}, {"max_displacement", md}}});
-  for (const char* m : {"rkc2", "ros2"})
+  for (const char* m : {"rkc2", "rkc1", "ros2"})
     for (double skin : {0.3, 1.0})
       for (double tol : {1e-1, 1e-2, 1e-3, 1e-4})
         methods.push_back({std::string(m) + " skin " + std::to_string(skin).substr(0, 3) + " tol " + std::to_string(tol),
@@ -366,6 +374,8 @@ void front(const std::string& out, int seeds, double width, double time, double 
     methods.push_back({"explicit_euler dt " + fmt_g(dt), "explicit_euler", {{"integrator", "explicit_euler"}, {"dt", dt}}});
   for (double tol : {1e-1, 3e-2, 1e-2})
     methods.push_back({"rkc2 tol " + fmt_g(tol), "rkc2", {{"integrator", "rkc2"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
+  for (double tol : {1e-1, 3e-2, 1e-2})
+    methods.push_back({"rkc1 tol " + fmt_g(tol), "rkc1", {{"integrator", "rkc1"}, {"tolerance", tol}, {"skin", 1.0}, {"dt_max", 0.002}}});
   methods.push_back({"rkc2 tol 0.03 skin 0.3", "rkc2 skin 0.3", {{"integrator", "rkc2"}, {"tolerance", 0.03}, {"skin", 0.3}, {"dt_max", 0.002}}});
   // Freezing side by side, with the default method.
   methods.push_back({"rkc2 tol 0.03 (freeze off)", "rkc2 freeze off",
