@@ -158,7 +158,7 @@ std::vector<FieldDef> make_fields() {
                     "implicit_euler (agents1d): backward Euler, Newton on the chain's tridiagonal Jacobian. "
                     "rkc2 (2D agent scenes): second-order Runge-Kutta-Chebyshev, as many stages as the contact stiffness "
                     "needs for the step, dt set by numerics.tolerance. rkc1 (2D agent scenes): first-order (damped "
-                    "Chebyshev) Runge-Kutta-Chebyshev, three times rkc2's stability interval per stage, dt set by "
+                    "Chebyshev) Runge-Kutta-Chebyshev, 2.9x rkc2's stability interval per stage, dt set by "
                     "numerics.tolerance. ros2 (2D agent scenes): second-order L-stable "
                     "Rosenbrock-W with the Gauss-Newton contact Hessian, conjugate gradients, dt set by numerics.tolerance "
                     "(docs/NUMERICS.md).";
@@ -173,15 +173,15 @@ std::vector<FieldDef> make_fields() {
     f.scenes = kAgents;
     v.push_back(f);
   }
-  v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler and implicit_euler (first step of adaptive_euler, rkc2 and ros2); the continuum scenes' step.", 0.0, true, 1.0, json()),
+  v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler and implicit_euler (first step of adaptive_euler, rkc2, rkc1 and ros2); the continuum scenes' step.", 0.0, true, 1.0, json()),
                       "0.01 zeta / E (BiofilmDES's step) for explicit and adaptive Euler; 0.001 / phi for implicit_euler and the continuum scenes",
                       [](const json& r) {
                         const std::string sc = r.at("scene");
                         const bool implicit = sc.rfind("continuum1d", 0) == 0 || r["numerics"].value("integrator", "") == "implicit_euler";
                         return implicit ? 0.001 / num(r, "params", "phi") : 0.01 * num(r, "params", "zeta") / num(r, "params", "E");
                       }));
-  v.push_back(only(derived(number("numerics", "tolerance", "um", "rkc2, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured to keep the front speed within 1% and the roughness and biomass rate within their seed-to-seed error, for the front the spec's beta gives (derived.tolerance_reason; docs/NUMERICS.md).", 0.0, true, 1.0, json()),
-                           "0.1 for rkc2 in strip2d and radial2d when params.beta <= 0.9 (smooth fronts: strip2d front speed -0.2% at beta = 0.5 and +0.6% at beta = 0.9 against tighter tolerances, roughness within its error bar); 0.03 otherwise (at beta = 2 tolerance 0.1 lost 27% of the roughness and 5% of the biomass rate, 0.05 3.8% of the biomass rate)",
+  v.push_back(only(derived(number("numerics", "tolerance", "um", "rkc2, rkc1, ros2: local error per step, RMS over the mobile cells of the centre's error plus half-length x the angle's error. The default is the loosest measured to keep the front speed within 1% and the roughness and biomass rate within their seed-to-seed error, for the front the spec's beta gives (derived.tolerance_reason; docs/NUMERICS.md).", 0.0, true, 1.0, json()),
+                           "0.1 for rkc1 in strip2d and radial2d when params.beta <= 0.5 (its default there: front speed +0.3% against rkc2 at 0.03, roughness within its error bar); 0.1 for rkc2 in strip2d and radial2d when params.beta <= 0.9 (smooth fronts: strip2d front speed -0.2% at beta = 0.5 and +0.6% at beta = 0.9 against tighter tolerances, roughness within its error bar); 0.03 otherwise (at beta = 2 tolerance 0.1 lost 27% of the roughness and 5% of the biomass rate, 0.05 3.8% of the biomass rate)",
                            [](const json& r) { return json(loose_tolerance_holds(r) ? kLooseTolerance : kTightTolerance); }),
                    kAgents2D));
   {
@@ -189,9 +189,9 @@ std::vector<FieldDef> make_fields() {
     f.type = FieldType::Integer;
     v.push_back(f);
   }
-  v.push_back(only(derived(number("numerics", "rkc_damping", "", "rkc2, rkc1: damping eps of the Chebyshev stability polynomial (w0 = 1 + eps / s^2). Larger damps stiff modes harder per step (rkc2: the amplification away from z = 0 is at most 0.95 at Sommeijer's 2/13, 0.86 at 0.5, 0.75 at 1) for a slightly shorter stability interval per stage (rkc2: 0.650, 0.623, 0.589 s^2; rkc1: ~(2 - 4 eps / 3) s^2). rkc2's default is the one measured fastest on strip2d W = 500 um with the front speed within its seed-to-seed error; rkc1's damps the stiff modes as hard (0.86 at s = 15) (docs/NUMERICS.md).", 0.0, true, 4.0, json()),
+  v.push_back(only(derived(number("numerics", "rkc_damping", "", "rkc2, rkc1: damping eps of the Chebyshev stability polynomial (w0 = 1 + eps / s^2). Larger damps stiff modes harder per step (rkc2: the amplification away from z = 0 is at most 0.95 at Sommeijer's 2/13, 0.86 at 0.5, 0.75 at 1) for a slightly shorter stability interval per stage (rkc2: 0.650, 0.623, 0.589 s^2; rkc1: ~(2 - 4 eps / 3) s^2 for small eps, 1.82 s^2 at 0.15). rkc2's default is the one measured fastest on strip2d W = 500 um with the front speed within its seed-to-seed error; rkc1's damps the stiff modes as hard (0.86 at s = 15) (docs/NUMERICS.md).", 0.0, true, 4.0, json()),
                            "0.5 for rkc2, 0.15 for rkc1", [](const json& r) {
-                             return json(r["numerics"].value("integrator", "") == "rkc1" ? 0.15 : 0.5);
+                             return json(r["numerics"].value("integrator", "") == "rkc1" ? kRkc1Damping : 0.5);
                            }), kAgents2D));
   v.push_back(only(number("numerics", "cg_tolerance", "", "ros2: relative residual at which the conjugate-gradient solves stop.", 0.0, true, 0.1, 1e-3), kAgents2D));
   {
@@ -642,7 +642,7 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
             "within 1% (+0.3%) and the roughness within its error bar in half of rkc2's stages (radial2d to 2e5 cells: 1.4x faster)";
     else
       why = "rkc2: beta = " + fmt_num(beta) + " > 0.5, where rkc1 biased the strip2d front speed by +1.0% at tolerance 0.1 "
-            "and +0.7% at 0.03 (beta = 0.9), and rkc2 at 0.1 by +0.3%";
+            "and +0.7% at 0.03 (beta = 0.9), and rkc2 at 0.1 by +0.4%";
     r["derived"]["integrator_reason"] = why;
   }
   if (r["params"].contains("E")) {

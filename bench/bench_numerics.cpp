@@ -123,7 +123,7 @@ bool stiff_holds(const Simulation& grown, const std::string& method, double dt, 
   n.integrator = method == "rkc2"   ? colony::IntegratorKind::Rkc2
                  : method == "rkc1" ? colony::IntegratorKind::Rkc1
                                     : colony::IntegratorKind::Ros2;
-  if (method == "rkc1") n.rkc_damping = 0.15;  // its run-spec default (the colony was grown with rkc2's)
+  if (method == "rkc1") n.rkc_damping = colony::kRkc1Damping;  // its run-spec default (the colony was grown with rkc2's)
   n.dt = n.dt_max = dt;
   n.tolerance = 1e9;
   n.skin = 20.0;

@@ -22,9 +22,12 @@ enum class IntegratorKind {
   AdaptiveEuler,  // explicit Euler, dt bounded by displacement and a stability estimate
   ImplicitEuler,  // backward Euler, Newton on the banded Jacobian (agents1d: tridiagonal)
   Rkc2,           // Runge-Kutta-Chebyshev, 2nd order, stages from the stiffness, error-controlled
-  Rkc1,           // Runge-Kutta-Chebyshev, 1st order: 3x rkc2's stability interval per stage
+  Rkc1,           // Runge-Kutta-Chebyshev, 1st order: 2.9x rkc2's stability interval per stage
   Ros2,           // Rosenbrock-W, 2nd order, L-stable, matrix-free CG, error-controlled
 };
+
+// rkc1's default damping: it damps the stiff modes as hard as rkc2's 0.5 (engine/stiff.hpp).
+inline constexpr double kRkc1Damping = 0.15;
 
 struct PhysicsParams {
   double E = 4e6;            // Hertz modulus, Pa
@@ -94,7 +97,7 @@ struct Numerics {
   double tolerance = 0.03;
   int max_stages = 400;           // rkc2, rkc1: a step needing more stages is shortened
   // rkc2, rkc1: the damping eps of the stability polynomial (w0 = 1 + eps / s^2; engine/stiff.hpp;
-  // the run spec's default is 0.5 for rkc2, 0.15 for rkc1).
+  // the run spec's default is 0.5 for rkc2, kRkc1Damping for rkc1).
   double rkc_damping = 0.5;
   double cg_tolerance = 1e-3;     // ros2: relative residual of the linear solves
   int cg_max_iterations = 300;    // ros2: a solve needing more fails the attempt (step shortened)

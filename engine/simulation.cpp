@@ -22,14 +22,14 @@ struct StageTimer {
   ~StageTimer() { acc += wall_seconds() - t0; }
 };
 
-// rkc2's inner stages evaluate only the pairs within this gap of touching at the last full pass
+// rkc2's and rkc1's inner stages evaluate only the pairs within this gap of touching at the last full pass
 // (HertzContacts::near_skin; the forces are the same for any value). The pass used to fall back
 // to the whole list whenever any cell had moved past near_skin / 2, which at 0.2 d happened in
 // 16% of the passes (W = 200 um), so 0.4 d was the default. Since the pairs of such cells are
 // checked instead (HertzContacts::moved_cells_apart), the narrower skin pays: on strip2d W = 500
 // um to 0.8 h the near-pair passes cost 14.0-14.8 s at 0.2 d against 16.8-18.2 s at 0.4 d (0.1-0.15
 // d: no better, and more fallbacks), with 48% of the listed pairs against 62%. rkc1's steps are
-// ~2x longer, so more cells pass near_skin / 2 within one: at 0.2 d a quarter of its passes fell
+// ~1.8x longer, so more cells pass near_skin / 2 within one: at 0.2 d a quarter of its passes fell
 // back to the whole list (strip2d W = 60 um, 3 h), at 0.3 d 4%, at 0.4 d 0.3% (docs/NUMERICS.md).
 double near_skin(const Numerics& n, const PhysicsParams& p) {
   if (n.integrator == IntegratorKind::Rkc2) return 0.2 * p.diameter;

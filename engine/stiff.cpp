@@ -92,8 +92,10 @@ RkcCoefficients rkc1_coefficients(int s, double damping) {
 }
 
 int rkc1_stages(double dt_rho, double damping) {
-  // Start from (2 - 4 eps / 3) s^2 (floored) and correct with the exact bound.
-  const double per_s2 = std::max(0.5, 2.0 - 4.0 * damping / 3.0);
+  // Start from the large-s interval, 2 tanh(sqrt(2 eps)) / sqrt(2 eps) s^2 (~2 - 4 eps / 3 for
+  // small eps), and correct with the exact bound.
+  const double q = std::sqrt(2.0 * damping);
+  const double per_s2 = q > 1e-8 ? 2.0 * std::tanh(q) / q : 2.0;
   int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
   while (s > 2 && rkc1_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
   while (rkc1_coefficients(s, damping).stability_bound < dt_rho) ++s;

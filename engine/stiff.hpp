@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "engine/cells.hpp"
+#include "engine/config.hpp"
 #include "engine/contact_forces.hpp"
 #include "engine/neighbour_list.hpp"
 
@@ -49,9 +50,9 @@ RkcCoefficients rkc2_coefficients(int s, double damping = kRkcDampingSommeijer);
 int rkc2_stages(double dt_rho, double damping = kRkcDampingSommeijer);
 // RKC1, the first-order damped Chebyshev method (Verwer 1996, Appl. Numer. Math. 22, 359):
 // R(z) = T_s(w0 + w1 z) / T_s(w0), w1 = T_s(w0) / T_s'(w0). Its
-// real stability interval is ~(2 - 4 eps / 3) s^2, three times RKC2's per stage at equal damping
-// of the stiff modes (eps 0.15 here against 0.5 there: docs/NUMERICS.md).
-inline constexpr double kRkc1Damping = 0.15;
+// real stability interval is ~2 tanh(sqrt(2 eps)) / sqrt(2 eps) s^2 (~(2 - 4 eps / 3) s^2 for small
+// eps), 2.9x RKC2's per stage at equal damping of the stiff modes (eps 0.15 here against 0.5
+// there: docs/NUMERICS.md).
 RkcCoefficients rkc1_coefficients(int s, double damping = kRkc1Damping);
 int rkc1_stages(double dt_rho, double damping = kRkc1Damping);
 

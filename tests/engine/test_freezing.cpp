@@ -27,8 +27,9 @@ std::vector<std::uint32_t> unfrozen(const Cells& c) {
 
 TEST(MobileCells, ListFollowsTheFrozenFlagsThroughARun) {
   // A shallow freeze depth, so that most cells are frozen and the sparse loops run.
-  for (const char* integrator : {"explicit_euler", "rkc2"}) {
-    const json numerics = {{"freeze_depth", 10}};
+  for (const char* integrator : {"explicit_euler", "rkc2", "rkc1"}) {
+    json numerics = {{"freeze_depth", 10}};
+    if (std::string(integrator) != "explicit_euler") numerics["integrator"] = integrator;
     Simulation sim(config_for("strip2d", {{"numerics", numerics}, {"stop", {{"time", 0.6}}}, {"params", {{"width", 20}}}}));
     if (std::string(integrator) == "explicit_euler") {  // the explicit steps from 0.45 h only
       ASSERT_TRUE(sim.advance_to(0.45)) << sim.message();
@@ -81,7 +82,7 @@ std::uint8_t frozen_flag(const Simulation& sim, std::int64_t id) {
 }
 
 TEST(Waking, AFrozenCellPushedPastWakeOverlapMovesAgain) {
-  for (const char* integrator : {"explicit_euler", "rkc2"}) {
+  for (const char* integrator : {"explicit_euler", "rkc2", "rkc1"}) {
     Simulation sim = pushed_row(integrator, 0.8);  // overlap 0.2 d > wake_overlap 0.05
     ASSERT_TRUE(sim.step()) << sim.message();  // its first force pass sees the overlap
     EXPECT_EQ(frozen_flag(sim, 4), 0) << integrator;
