@@ -60,6 +60,8 @@ bool front_scene(const json& r) {
   const std::string sc = r.at("scene");
   return sc == "strip2d" || sc == "radial2d";
 }
+// The default integrator of strip2d and radial2d for the spec's front.
+std::string front_default_integrator(const json& r) { return num(r, "params", "beta") <= kRkc1BetaMax ? "rkc1" : "rkc2"; }
 bool loose_tolerance_holds(const json& r) {
   const std::string integ = r["numerics"].value("integrator", "");
   const double beta = num(r, "params", "beta");
@@ -168,7 +170,7 @@ std::vector<FieldDef> make_fields() {
       const std::string sc = r.at("scene");
       if (sc == "agents1d") return json("implicit_euler");
       if (sc == "vertical2d") return json("adaptive_euler");
-      return json(num(r, "params", "beta") <= kRkc1BetaMax ? "rkc1" : "rkc2");
+      return json(front_default_integrator(r));
     };
     f.scenes = kAgents;
     v.push_back(f);
@@ -633,11 +635,11 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
   if (r["numerics"].contains("integrator") && front_scene(r)) {
     const std::string integ = r["numerics"]["integrator"];
     const double beta = num(r, "params", "beta");
-    const bool rkc1 = beta <= kRkc1BetaMax;
+    const std::string def = front_default_integrator(r);
     std::string why;
-    if (integ != (rkc1 ? "rkc1" : "rkc2"))
-      why = std::string("set by the spec (the default here: ") + (rkc1 ? "rkc1" : "rkc2") + ")";
-    else if (rkc1)
+    if (integ != def)
+      why = "set by the spec (the default here: " + def + ")";
+    else if (def == "rkc1")
       why = "rkc1: beta = " + fmt_num(beta) + " <= 0.5, a smooth front, where rkc1 at tolerance 0.1 kept the strip2d front speed "
             "within 1% (+0.3%) and the roughness within its error bar in half of rkc2's stages (radial2d to 2e5 cells: 1.4x faster)";
     else

@@ -147,7 +147,7 @@ class Simulation final : public Model {
   // stiff-step state
   std::vector<double> x0_, y0_, ux0_, uy0_;
   std::vector<double> a0_;   // their axis half-lengths (l - d) / 2
-  Eigen::VectorXd F0_;       // the start velocities Z^-1 f0 (save_start; rkc2 and its power iteration)
+  Eigen::VectorXd F0_;       // the start velocities Z^-1 f0 (save_start; rkc2, rkc1 and their power iteration)
   double start_drift_ = 0;   // the largest list drift bound of the moving cells at the start pose
   std::vector<std::uint8_t> fixed_;  // frozen at the step start
   std::vector<std::uint32_t> integrated_;  // cells the step's vectors hold, ascending

@@ -25,6 +25,15 @@ void chebyshev(int s, double w0, std::vector<double>& T, std::vector<double>& dT
     d2T[j] = 4 * dT[j - 1] + 2 * w0 * d2T[j - 1] - d2T[j - 2];
   }
 }
+
+// Fewest stages (>= 2) whose stability interval covers dt_rho: a first guess from the interval
+// per s^2, corrected with the exact bound of `coefficients(s, damping)`.
+int fewest_stages(double dt_rho, double damping, double per_s2, RkcCoefficients (*coefficients)(int, double)) {
+  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
+  while (s > 2 && coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
+  while (coefficients(s, damping).stability_bound < dt_rho) ++s;
+  return s;
+}
 }  // namespace
 
 RkcCoefficients rkc2_coefficients(int s, double damping) {
@@ -57,12 +66,8 @@ RkcCoefficients rkc2_coefficients(int s, double damping) {
 
 int rkc2_stages(double dt_rho, double damping) {
   // beta(s) / s^2 is 0.650 at eps = 2/13, 0.623 at 0.5, 0.589 at 1, 0.535 at 2 (for s = 15);
-  // start from a fit to that and correct with the exact bound.
-  const double per_s2 = std::max(0.3, 0.667 - 0.055 * damping);
-  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
-  while (s > 2 && rkc2_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
-  while (rkc2_coefficients(s, damping).stability_bound < dt_rho) ++s;
-  return s;
+  // start from a fit to that.
+  return fewest_stages(dt_rho, damping, std::max(0.3, 0.667 - 0.055 * damping), rkc2_coefficients);
 }
 
 RkcCoefficients rkc1_coefficients(int s, double damping) {
@@ -93,13 +98,9 @@ RkcCoefficients rkc1_coefficients(int s, double damping) {
 
 int rkc1_stages(double dt_rho, double damping) {
   // Start from the large-s interval, 2 tanh(sqrt(2 eps)) / sqrt(2 eps) s^2 (~2 - 4 eps / 3 for
-  // small eps), and correct with the exact bound.
+  // small eps).
   const double q = std::sqrt(2.0 * damping);
-  const double per_s2 = q > 1e-8 ? 2.0 * std::tanh(q) / q : 2.0;
-  int s = std::max(2, static_cast<int>(std::ceil(std::sqrt(dt_rho / per_s2))));
-  while (s > 2 && rkc1_coefficients(s - 1, damping).stability_bound >= dt_rho) --s;
-  while (rkc1_coefficients(s, damping).stability_bound < dt_rho) ++s;
-  return s;
+  return fewest_stages(dt_rho, damping, q > 1e-8 ? 2.0 * std::tanh(q) / q : 2.0, rkc1_coefficients);
 }
 
 void ContactOperator::capture(const Cells& cells, const NeighbourList& list,

@@ -72,7 +72,7 @@ void Simulation::save_start() {
     mobile_count_ = integrated_.size();
   }
   // The start pose of the integrated cells, in their order, their start forces f0, friction
-  // diagonal z and start velocities F0 = f0 / z (rkc2's first stage and its power iteration).
+  // diagonal z and start velocities F0 = f0 / z (the RKC methods' first stage and power iteration).
   const std::size_t mi = integrated_.size();
   x0_.resize(mi); y0_.resize(mi); ux0_.resize(mi); uy0_.resize(mi); a0_.resize(mi);
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(mi);
@@ -340,8 +340,13 @@ Simulation::Attempt Simulation::rkc_attempt(double dt, double& err) {
     const double* __restrict z = z_.data();
     const double* __restrict f0 = F0_.data();
     double* __restrict out = yc_.data();
-#pragma omp parallel for simd schedule(static) if (m >= static_cast<Eigen::Index>(3 * kParallelMinItems))
-    for (Eigen::Index k = 0; k < m; ++k) out[k] = mu * b[k] + nuj * a[k] + mut * (fa[k] / z[k]) + gt * f0[k];
+    if (first_order) {  // gt_j = 0: no start-velocity stream to read
+#pragma omp parallel for simd schedule(static) if (split)
+      for (Eigen::Index k = 0; k < m; ++k) out[k] = mu * b[k] + nuj * a[k] + mut * (fa[k] / z[k]);
+    } else {
+#pragma omp parallel for simd schedule(static) if (split)
+      for (Eigen::Index k = 0; k < m; ++k) out[k] = mu * b[k] + nuj * a[k] + mut * (fa[k] / z[k]) + gt * f0[k];
+    }
     std::swap(ya_, yb_);
     std::swap(yb_, yc_);
   }
