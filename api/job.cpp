@@ -1,5 +1,6 @@
 #include "api/job.hpp"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 
@@ -131,24 +132,39 @@ json process_description(const std::string& id) {
   return d;
 }
 
-ResolvedSpec resolve_execute_request(const json& body, const std::string& process_id) {
+ResolvedSpec resolve_execute_request(const json& body, const std::string& process_id, const RunLimits& limits) {
   if (!body.is_object()) throw SpecError("", "the request body must be a JSON object");
   if (body.contains("inputs")) {
-    // OGC execute request: {"inputs": {...}, "outputs"?: ..., "response"?: ...}
+    // OGC execute request: {"inputs": {...}, "outputs"?, "response"?, "mode"?, "subscriber"?}
     for (const auto& [k, v] : body.items()) {
-      if (k == "inputs" || k == "outputs" || k == "response" || k == "subscriber") continue;
-      throw SpecError(k, "unknown member of an execute request (expected inputs, outputs, response)");
+      if (k == "inputs" || k == "outputs" || k == "response" || k == "subscriber" || k == "mode") continue;
+      throw SpecError(k, "unknown member of an execute request (expected inputs, outputs, response, mode, subscriber)");
     }
     if (body.contains("response") && !(body["response"] == "document" || body["response"] == "raw"))
       throw SpecError("response", "must be \"document\" or \"raw\"");
+    // Every job runs asynchronously (jobControlOptions: async-execute): "auto" and "async" mean that.
+    if (body.contains("mode") && !(body["mode"] == "async" || body["mode"] == "auto"))
+      throw SpecError("mode", "must be \"async\" or \"auto\": this server runs every job asynchronously (got " +
+                                  body["mode"].dump() + ")");
+    if (body.contains("outputs")) {
+      if (!body["outputs"].is_object()) throw SpecError("outputs", "must be an object keyed by output id (result.h5)");
+      for (const auto& [k, v] : body["outputs"].items()) {
+        const auto& names = result_names();
+        if (std::find(names.begin(), names.end(), k) == names.end())
+          throw SpecError("outputs." + k, "unknown output (this process has: result.h5)");
+        if (!v.is_object()) throw SpecError("outputs." + k, "must be an object");
+        if (v.contains("transmissionMode") && v["transmissionMode"] != "reference")
+          throw SpecError("outputs." + k + ".transmissionMode", "must be \"reference\" (results are files to download)");
+      }
+    }
     if (!body["inputs"].is_object()) throw SpecError("inputs", "must be a JSON object (the run spec)");
     try {
-      return resolve_spec(body["inputs"], process_id);
+      return resolve_spec(body["inputs"], process_id, limits);
     } catch (const SpecError& e) {
-      throw SpecError(e.path().empty() ? "inputs" : "inputs." + e.path(), e.reason());
+      throw SpecError(e.path().empty() ? "inputs" : "inputs." + e.path(), e.reason(), e.rule());
     }
   }
-  return resolve_spec(body, process_id);
+  return resolve_spec(body, process_id, limits);
 }
 
 const std::vector<std::string>& result_names() {

@@ -44,8 +44,9 @@ nlohmann::json process_description(const std::string& id);
 nlohmann::json process_summary(const std::string& id);
 
 // The body of POST /processes/{id}/execution: either {"inputs": {...run spec...}} (OGC) or the
-// run spec itself. Throws SpecError naming the field.
-ResolvedSpec resolve_execute_request(const nlohmann::json& body, const std::string& process_id);
+// run spec itself. Throws SpecError naming the field. `limits`: the daemon's (resolve_spec).
+ResolvedSpec resolve_execute_request(const nlohmann::json& body, const std::string& process_id,
+                                     const RunLimits& limits = RunLimits{});
 
 // The file names a finished job offers for download (in its own folder).
 const std::vector<std::string>& result_names();

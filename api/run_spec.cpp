@@ -1,5 +1,7 @@
 #include "api/run_spec.hpp"
 
+#include "api/json_input.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -22,6 +24,10 @@ const std::vector<std::string> kOneD = {"agents1d", "continuum1d-incompressible"
 
 bool is_one_d(const std::string& scene) { return std::find(kOneD.begin(), kOneD.end(), scene) != kOneD.end(); }
 const std::vector<std::string> kSections = {"params", "numerics", "stop", "output"};
+const std::vector<std::string> kStopFields = {"time", "cells", "front_distance", "wall_seconds"};
+// Shortest sample interval (h, 3.6 ms of colony time): below it sample times stop being distinct
+// doubles over a long run, and no scene steps that finely.
+constexpr double kMinInterval = 1e-6;
 constexpr double kRho0 = 1.0;  // close-packed biomass per unit area (2D)
 
 double num(const json& r, const char* section, const char* name) {
@@ -155,6 +161,10 @@ std::vector<FieldDef> make_fields() {
     FieldDef f;
     f.section = "numerics"; f.name = "integrator"; f.type = FieldType::String;
     f.choices = {"explicit_euler", "adaptive_euler", "implicit_euler", "rkc2", "rkc1", "ros2"};
+    f.scene_choices = [](const std::string& sc) {
+      return sc == "agents1d" ? std::vector<std::string>{"explicit_euler", "implicit_euler"}
+                              : std::vector<std::string>{"explicit_euler", "adaptive_euler", "rkc2", "rkc1", "ros2"};
+    };
     f.description = "explicit_euler: fixed dt (the reference method of the field). adaptive_euler (2D agent scenes): "
                     "explicit Euler with dt bounded by max_displacement and by stability_safety x 2 / lambda_max. "
                     "implicit_euler (agents1d): backward Euler, Newton on the chain's tridiagonal Jacobian. "
@@ -277,10 +287,20 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(number("numerics", "newton_tolerance", "", "Implicit solves: Newton stops when every residual is below this (relative to d or rho0).", 0.0, true, 1e-3, 1e-10),
                    std::vector<std::string>{"agents1d", "continuum1d-compressible"}));
   // stop
-  v.push_back(number("stop", "time", "h", "Simulated time to run.", 0.0, true, 1e6, 1.0));
+  // The stop conditions the spec names are the ones that end the run (the first reached); the
+  // defaults apply only to a spec that names none (resolve_spec). Safety limits stay on top.
   {
-    FieldDef f = number("stop", "cells", "", "Stop when the colony has this many cells.", 1.0, false, 1e9, 100000);
+    FieldDef f = number("stop", "time", "h", "Stop at this simulated time (null: no limit).", 0.0, true, 1e6, 1.0);
+    f.nullable = true;
+    f.default_rule = "1 when the spec names no stop condition, otherwise null";
+    v.push_back(f);
+  }
+  {
+    FieldDef f = number("stop", "cells", "", "Stop when the colony has this many cells (null: no limit; the runner's "
+                        "cell limit, colony run or colonyd --max-cells, still applies).", 1.0, false, 1e9, 100000);
     f.type = FieldType::Integer;
+    f.nullable = true;
+    f.default_rule = "100000 when the spec names no stop condition, otherwise null";
     f.scenes = kAgents;
     v.push_back(f);
   }
@@ -293,8 +313,10 @@ std::vector<FieldDef> make_fields() {
     v.push_back(w);
   }
   // output
-  v.push_back(number("output", "metrics_interval", "h", "Simulated time between metrics samples (observables, progress events).", 0.0, true, 1e6, 0.01));
-  v.push_back(number("output", "snapshot_interval", "h", "Simulated time between snapshots of the cells and the nutrient field.", 0.0, true, 1e6, 0.1));
+  v.push_back(number("output", "metrics_interval", "h", "Simulated time between metrics samples (observables, progress events); at most one "
+                     "per step. stop.time / metrics_interval may not exceed the runner's limit (1e6 samples).", kMinInterval, false, 1e6, 0.01));
+  v.push_back(number("output", "snapshot_interval", "h", "Simulated time between snapshots of the cells and the nutrient field; at most one per "
+                     "step. stop.time / snapshot_interval may not exceed the runner's limit (1e4 snapshots).", kMinInterval, false, 1e6, 0.1));
   {
     FieldDef f;
     f.section = "output"; f.name = "nutrient_snapshots"; f.type = FieldType::Boolean;
@@ -329,7 +351,12 @@ bool applies(const FieldDef& f, const std::string& scene) {
   return f.scenes.empty() || std::find(f.scenes.begin(), f.scenes.end(), scene) != f.scenes.end();
 }
 
-void check_value(const FieldDef& f, const json& v) {
+std::vector<std::string> choices_for(const FieldDef& f, const std::string& scene) {
+  return f.scene_choices ? f.scene_choices(scene) : f.choices;
+}
+
+// The checks a JSON Schema states too (type, enum, range): json_schema() says the same.
+void check_value(const FieldDef& f, const json& v, const std::string& scene) {
   const std::string p = f.path();
   if (v.is_null()) {
     if (f.nullable) return;
@@ -339,10 +366,12 @@ void check_value(const FieldDef& f, const json& v) {
     case FieldType::String: {
       if (!v.is_string()) throw SpecError(p, std::string("must be a string (got ") + type_name(v) + ")");
       const auto s = v.get<std::string>();
-      if (std::find(f.choices.begin(), f.choices.end(), s) == f.choices.end()) {
+      const auto choices = choices_for(f, scene);
+      if (std::find(choices.begin(), choices.end(), s) == choices.end()) {
         std::string all;
-        for (const auto& c : f.choices) all += (all.empty() ? "" : ", ") + c;
-        throw SpecError(p, "must be one of " + all + " (got \"" + s + "\")");
+        for (const auto& c : choices) all += (all.empty() ? "" : ", ") + c;
+        throw SpecError(p, "must be one of " + all + (choices.size() < f.choices.size() ? " for " + scene : "") +
+                               " (got \"" + s + "\")");
       }
       return;
     }
@@ -350,7 +379,10 @@ void check_value(const FieldDef& f, const json& v) {
       if (!v.is_boolean()) throw SpecError(p, std::string("must be true or false (got ") + type_name(v) + ")");
       return;
     case FieldType::Integer:
-      if (!v.is_number_integer()) throw SpecError(p, std::string("must be an integer (got ") + type_name(v) + ")");
+      // As in JSON Schema, a number with no fractional part (1.0, 1e3) is an integer.
+      if (!v.is_number_integer() && !(v.is_number_float() && std::isfinite(v.get<double>()) &&
+                                      v.get<double>() == std::floor(v.get<double>())))
+        throw SpecError(p, std::string("must be an integer (got ") + type_name(v) + ")");
       break;
     case FieldType::Number:
       if (!v.is_number()) throw SpecError(p, std::string("must be a number (got ") + type_name(v) + ")");
@@ -416,8 +448,9 @@ RunConfig to_config(const json& r) {
   get(n, "rkc_damping", nu.rkc_damping);
   get(n, "cg_tolerance", nu.cg_tolerance); get(n, "cg_max_iterations", nu.cg_max_iterations);
   const json& s = r.at("stop");
-  c.stop.time = s.at("time");
-  get(s, "cells", c.stop.cells);
+  c.stop.time = s.at("time").is_null() ? std::numeric_limits<double>::infinity() : s.at("time").get<double>();
+  c.stop.cells = !s.contains("cells") || s.at("cells").is_null() ? std::numeric_limits<std::int64_t>::max()
+                                                                 : s.at("cells").get<std::int64_t>();
   if (!s.at("front_distance").is_null()) c.stop.front_distance = s.at("front_distance").get<double>();
   if (!s.at("wall_seconds").is_null()) c.stop.wall_seconds = s.at("wall_seconds").get<double>();
   const json& o = r.at("output");
@@ -436,29 +469,76 @@ void check_cross_fields(const json& r) {
     const double W = num(r, "params", "width");
     const double need = 2 * (lmax + num(r, "numerics", "skin"));
     if (W < need)
-      throw SpecError("params.width", "must be at least 2 x (longest cell + skin) = " + fmt_num(need) + " um (got " + fmt_num(W) + ")");
+      throw SpecError("params.width", "must be at least 2 x (longest cell + skin) = " + fmt_num(need) + " um (got " + fmt_num(W) + ")", "strip-width");
     if (W / num(r, "numerics", "grid_spacing") < 3)
       throw SpecError("numerics.grid_spacing", "must give at least 3 grid cells across the strip (width / grid_spacing = " +
-                                                    fmt_num(W / num(r, "numerics", "grid_spacing")) + ")");
-  }
-  if (r["numerics"].contains("integrator")) {
-    const std::string integ = r["numerics"]["integrator"];
-    if (integ == "implicit_euler" && scene != "agents1d")
-      throw SpecError("numerics.integrator", "implicit_euler is available for agents1d only (this spec is " + scene + ")");
-    if ((integ == "adaptive_euler" || integ == "rkc2" || integ == "rkc1" || integ == "ros2") && scene == "agents1d")
-      throw SpecError("numerics.integrator", "agents1d offers explicit_euler and implicit_euler (got " + integ + ")");
+                                                    fmt_num(W / num(r, "numerics", "grid_spacing")) + ")", "strip-grid");
   }
   if (is_one_d(scene)) {
     const double L = num(r, "numerics", "domain_length"), h = num(r, "numerics", "grid_spacing");
     const double x0 = num(r, "numerics", "initial_length"), margin = num(r, "numerics", "domain_margin");
     if (L / h < 10)
-      throw SpecError("numerics.grid_spacing", "must give at least 10 nodes over domain_length (got " + fmt_num(L / h) + ")");
+      throw SpecError("numerics.grid_spacing", "must give at least 10 nodes over domain_length (got " + fmt_num(L / h) + ")", "domain-grid");
     if (x0 + margin >= L)
       throw SpecError("numerics.initial_length", "initial_length + domain_margin must be below domain_length = " + fmt_num(L) +
-                                                     " um (got " + fmt_num(x0) + " + " + fmt_num(margin) + ")");
+                                                     " um (got " + fmt_num(x0) + " + " + fmt_num(margin) + ")", "domain-fit");
     if (scene == "agents1d" && x0 < lmax)
       throw SpecError("numerics.initial_length", "must hold at least one cell: >= l_max (1 + division_noise) = " + fmt_num(lmax) +
-                                                     " um (got " + fmt_num(x0) + ")");
+                                                     " um (got " + fmt_num(x0) + ")", "domain-fit");
+  }
+}
+
+// The largest colony a run can reach: its cell stop, or the runner's cell limit.
+double max_cells(const json& r, const RunLimits& limits) {
+  const json& c = r["stop"].contains("cells") ? r["stop"]["cells"] : json();
+  return std::min<double>(c.is_null() ? static_cast<double>(limits.cells) : c.get<double>(), static_cast<double>(limits.cells));
+}
+
+// Upper estimate of the nutrient grid a run will hold at once (2D points, 1D nodes): what its
+// memory grows with besides the cells. radial2d and vertical2d grow their box with the colony
+// (to 1.25x what is needed), so their estimate is at the largest colony the run can reach.
+double grid_points_estimate(const json& r, const RunLimits& limits) {
+  const std::string sc = r.at("scene");
+  const double h = num(r, "numerics", "grid_spacing");
+  if (is_one_d(sc)) return num(r, "numerics", "domain_length") / h;
+  const double ahead = num(r, "numerics", "nutrient_ahead");
+  const double lmax = num(r, "params", "aspect_ratio") * (1 + num(r, "params", "division_noise"));
+  if (sc == "strip2d")
+    return std::ceil(num(r, "params", "width") / h) *
+           (std::ceil((ahead + num(r, "numerics", "freeze_depth") + 5 * lmax) / h) + 4);
+  // Mean cell area ~ 0.75 l_max d (d = 1 um), packed at ~0.7 on average over the colony.
+  const double area = max_cells(r, limits) * 0.75 * lmax / 0.7;
+  if (sc == "radial2d") {
+    const double side = 2 * 1.25 * (std::sqrt(area / std::numbers::pi) + ahead + lmax);
+    return std::pow(std::ceil(side / h), 2);
+  }
+  const double half_width = 1.25 * (std::sqrt(2 * area / std::numbers::pi) + ahead + lmax);  // vertical2d
+  return std::ceil(2 * half_width / h) * std::ceil(ahead / h);
+}
+
+// What a spec fixes in advance, against the runner's limits: refused before anything runs.
+void check_resources(const json& r, const RunLimits& limits) {
+  const json& stop = r.at("stop");
+  const std::string from = " (" + limits.origin + ")";
+  if (stop.contains("cells") && !stop["cells"].is_null() && stop["cells"].get<double>() > static_cast<double>(limits.cells))
+    throw SpecError("stop.cells", "exceeds the limit of " + std::to_string(limits.cells) + " cells" + from, "limit-cells");
+  if (limits.wall_seconds && !stop["wall_seconds"].is_null() && stop["wall_seconds"].get<double>() > *limits.wall_seconds)
+    throw SpecError("stop.wall_seconds", "exceeds the limit of " + fmt_num(*limits.wall_seconds) + " s of wall time" + from, "limit-wall");
+  const double grid = grid_points_estimate(r, limits);
+  const std::int64_t grid_limit = is_one_d(r.at("scene")) ? limits.grid_nodes_1d : limits.grid_points;
+  if (grid > static_cast<double>(grid_limit))
+    throw SpecError("numerics.grid_spacing", "the nutrient grid would need about " + fmt_num(grid) + " points, more than the limit of " +
+                                                 std::to_string(grid_limit) + from +
+                                                 ": use a coarser grid_spacing, a smaller domain or a smaller colony", "limit-grid");
+  if (!stop["time"].is_null()) {
+    const double T = stop["time"].get<double>();
+    const double samples = T / num(r, "output", "metrics_interval"), snaps = T / num(r, "output", "snapshot_interval");
+    if (samples > static_cast<double>(limits.metrics_samples))
+      throw SpecError("output.metrics_interval", "stop.time / metrics_interval = " + fmt_num(samples) + " samples, more than the limit of " +
+                                                     std::to_string(limits.metrics_samples) + from, "limit-samples");
+    if (snaps > static_cast<double>(limits.snapshots))
+      throw SpecError("output.snapshot_interval", "stop.time / snapshot_interval = " + fmt_num(snaps) + " snapshots, more than the limit of " +
+                                                      std::to_string(limits.snapshots) + from, "limit-snapshots");
   }
 }
 
@@ -475,9 +555,12 @@ bool scene_runnable(const std::string& scene) {
   return std::find(kScenes.begin(), kScenes.end(), scene) != kScenes.end();
 }
 
-ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& scene_override) {
+ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& scene_override,
+                          const RunLimits& limits) {
   if (!given.is_object()) throw SpecError("", std::string("the run spec must be a JSON object (got ") + type_name(given) + ")");
   const auto& fields = field_definitions();
+  if (given.contains("derived") && !given["derived"].is_object())
+    throw SpecError("derived", std::string("must be an object (got ") + type_name(given["derived"]) + ")");
 
   // Unknown keys first, so a typo is reported as such rather than as a missing default.
   for (const auto& [key, val] : given.items()) {
@@ -512,7 +595,7 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
   // The scene decides which fields apply.
   std::string scene = "strip2d";
   if (const json* s = given_value(fields[0])) {
-    check_value(fields[0], *s);
+    check_value(fields[0], *s, "strip2d");
     scene = s->get<std::string>();
   }
   if (scene_override) {
@@ -521,6 +604,19 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
     scene = *scene_override;
   }
   if (!scene_runnable(scene)) throw SpecError("scene", "\"" + scene + "\" is not available in this build");
+
+  // Does the spec name a stop condition (a non-null one)? Then only those it names apply.
+  bool stop_named = false, stop_given = false;
+  if (given.contains("stop") && given["stop"].is_object()) {
+    for (const auto& name : kStopFields) {
+      if (!given["stop"].contains(name)) continue;
+      stop_given = true;
+      stop_named |= !given["stop"][name].is_null();
+    }
+  }
+  if (stop_given && !stop_named)
+    throw SpecError("stop", "every stop condition given is null: name at least one of time, cells, front_distance, "
+                            "wall_seconds (or leave stop out for the defaults)", "stop-named");
 
   std::string section;
   auto finish_params = [&]() {
@@ -532,7 +628,7 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
       const double kb = b->get<double>() * phi * c0 / kRho0;
       if (std::fabs(kb - k->get<double>()) > 1e-9 * std::fabs(kb))
         throw SpecError("params", "give exactly one of k and beta (k = " + fmt_num(k->get<double>()) +
-                                      " and beta = " + fmt_num(b->get<double>()) + " disagree)");
+                                      " and beta = " + fmt_num(b->get<double>()) + " disagree)", "k-beta");
       r["params"]["k"] = *k;
       r["params"]["beta"] = *b;
     } else if (k) {
@@ -560,13 +656,22 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
     }
     if (f.name == "scene") { r["scene"] = scene; continue; }
     if (v) {
-      check_value(f, *v);
-      if (!f.optional_pair) slot(f) = *v;
+      check_value(f, *v, scene);
+      if (f.type == FieldType::Integer && v->is_number_float()) {
+        // Stored as an integer; the range check above keeps it within a double's exact integers.
+        if (!f.optional_pair) slot(f) = static_cast<std::int64_t>(v->get<double>());
+      } else if (!f.optional_pair) {
+        slot(f) = *v;
+      }
+    } else if (f.section == "stop") {
+      // A spec that names a stop condition gets only the ones it names.
+      slot(f) = stop_named ? json() : f.fixed_default;
     } else if (!f.optional_pair) {
       slot(f) = f.derived_default ? f.derived_default(r) : f.fixed_default;
     }
   }
   check_cross_fields(r);
+  check_resources(r, limits);
 
   const double D = num(r, "params", "D");
   r["derived"] = {
@@ -654,26 +759,45 @@ ResolvedSpec resolve_spec(const json& given, const std::optional<std::string>& s
     r["derived"]["G"] = E / (zeta * D);  // E / (mu D rho0) with mu rho0 = zeta / d, d = 1 um
   }
 
+
   ResolvedSpec out;
   out.given = given;
+  out.given.erase("derived");  // output only: recomputed, never stored as given
   out.resolved = r;
   out.config = to_config(r);
-  out.config.spec_json = given.dump();
+  out.config.limits = limits;
+  out.config.spec_json = out.given.dump();
   out.config.resolved_spec_json = r.dump();
   return out;
 }
 
-ResolvedSpec resolve_spec_text(const std::string& text, const std::optional<std::string>& scene_override) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw SpecError("", std::string("malformed JSON: ") + e.what());
-  }
-  return resolve_spec(j, scene_override);
+ResolvedSpec resolve_spec_text(const std::string& text, const std::optional<std::string>& scene_override,
+                               const RunLimits& limits) {
+  return resolve_spec(parse_json(text), scene_override, limits);
 }
 
-json json_schema(const std::optional<std::string>& scene) {
+namespace {
+
+// The checks beyond a JSON Schema's reach (SpecError::rule), listed in the schema itself so that
+// a validator's user knows what else `colony validate` refuses.
+json cross_field_rules() {
+  return {
+      {"k-beta", "params.k and params.beta both given must agree: beta = k rho0 / (phi c0)"},
+      {"stop-named", "a stop block whose conditions are all null names none: give one, or leave stop out"},
+      {"strip-width", "strip2d: params.width >= 2 (aspect_ratio (1 + division_noise) + numerics.skin)"},
+      {"strip-grid", "strip2d: params.width / numerics.grid_spacing >= 3"},
+      {"domain-grid", "1D scenes: numerics.domain_length / numerics.grid_spacing >= 10"},
+      {"domain-fit", "1D scenes: initial_length + domain_margin < domain_length, and agents1d's initial_length >= the longest cell"},
+      {"limit-cells", "stop.cells within the runner's cell limit (derived.limits.cells)"},
+      {"limit-wall", "stop.wall_seconds within the runner's wall-clock limit"},
+      {"limit-grid", "the nutrient grid the run would hold (estimated from the domain, or the largest colony the limits allow) within the runner's limit"},
+      {"limit-samples", "stop.time / output.metrics_interval within the runner's sample limit"},
+      {"limit-snapshots", "stop.time / output.snapshot_interval within the runner's snapshot limit"},
+  };
+}
+
+// The properties (top level and sections) a spec of `scene` may have, or of any scene.
+json schema_properties(const std::optional<std::string>& scene) {
   json props = json::object();
   for (const auto& s : kSections)
     props[s] = {{"type", "object"}, {"additionalProperties", false}, {"properties", json::object()}};
@@ -682,11 +806,10 @@ json json_schema(const std::optional<std::string>& scene) {
     json p;
     switch (f.type) {
       case FieldType::Number: p["type"] = f.nullable ? json::array({"number", "null"}) : json("number"); break;
-      case FieldType::Integer: p["type"] = "integer"; break;
-      case FieldType::String: p["type"] = "string"; p["enum"] = f.choices; break;
+      case FieldType::Integer: p["type"] = f.nullable ? json::array({"integer", "null"}) : json("integer"); break;
+      case FieldType::String: p["type"] = "string"; p["enum"] = scene ? choices_for(f, *scene) : f.choices; break;
       case FieldType::Boolean: p["type"] = "boolean"; break;
     }
-    if (f.name == "scene" && scene) p["enum"] = json::array({*scene});
     if (f.minimum) p[f.exclusive_minimum ? "exclusiveMinimum" : "minimum"] = *f.minimum;
     if (f.maximum) p["maximum"] = *f.maximum;
     std::string desc = f.description;
@@ -694,20 +817,43 @@ json json_schema(const std::optional<std::string>& scene) {
     if (!f.default_rule.empty()) { p["x-default-rule"] = f.default_rule; desc += " Default: " + f.default_rule + "."; }
     else if (!f.fixed_default.is_null()) p["default"] = f.fixed_default;
     if (!f.scenes.empty()) p["x-scenes"] = f.scenes;
+    if (f.name == "scene" && scene) {
+      p["enum"] = json::array({*scene});
+      p["default"] = *scene;
+    }
     p["description"] = desc;
     if (f.section.empty()) props[f.name] = p;
     else props[f.section]["properties"][f.name] = p;
   }
   props["derived"] = {{"type", "object"},
                       {"description", "Output only: quantities computed from the parameters (ignored on input)."}};
-  return {
+  return props;
+}
+
+}  // namespace
+
+json json_schema(const std::optional<std::string>& scene) {
+  json schema = {
       {"$schema", "https://json-schema.org/draft/2020-12/schema"},
       {"$id", "urn:colony:run-spec"},
       {"title", scene ? "colony run spec (" + *scene + ")" : std::string("colony run spec")},
       {"type", "object"},
       {"additionalProperties", false},
-      {"properties", props},
+      {"properties", schema_properties(scene)},
+      {"x-cross-field-rules", cross_field_rules()},
   };
+  if (!scene) {
+    // Each scene allows its own fields and choices: a spec (no scene: strip2d) must also match
+    // its scene's schema, as colony validate --scene would check it.
+    json all_of = json::array();
+    for (const auto& sc : kScenes) {
+      json cond = {{"properties", {{"scene", {{"const", sc}}}}}};
+      if (sc != "strip2d") cond["required"] = json::array({"scene"});
+      all_of.push_back({{"if", cond}, {"then", {{"properties", schema_properties(sc)}, {"additionalProperties", false}}}});
+    }
+    schema["allOf"] = all_of;
+  }
+  return schema;
 }
 
 std::string spec_reference_markdown() {

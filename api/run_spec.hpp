@@ -17,16 +17,20 @@
 namespace colony::api {
 
 // A bad spec: `path` is the JSON path of the offending field ("params.E"), `reason` says why.
+// `rule` names a check that needs several fields at once (or the runner's limits), which a JSON
+// Schema cannot say; "" for a check the schema states too (json_schema lists the rules under
+// x-cross-field-rules, so a validator and this checker agree on everything else).
 class SpecError : public std::runtime_error {
  public:
-  SpecError(std::string path, std::string reason)
+  SpecError(std::string path, std::string reason, std::string rule = "")
       : std::runtime_error(path.empty() ? reason : path + ": " + reason),
-        path_(std::move(path)), reason_(std::move(reason)) {}
+        path_(std::move(path)), reason_(std::move(reason)), rule_(std::move(rule)) {}
   const std::string& path() const { return path_; }
   const std::string& reason() const { return reason_; }
+  const std::string& rule() const { return rule_; }
 
  private:
-  std::string path_, reason_;
+  std::string path_, reason_, rule_;
 };
 
 enum class FieldType { Number, Integer, String, Boolean };
@@ -40,6 +44,8 @@ struct FieldDef {
   std::optional<double> minimum, maximum;
   bool exclusive_minimum = false;
   std::vector<std::string> choices;  // allowed strings
+  // Allowed strings by scene, where they differ (numerics.integrator); empty: `choices`.
+  std::function<std::vector<std::string>(const std::string& scene)> scene_choices;
   bool nullable = false;             // null means "no limit"
   std::vector<std::string> scenes;   // empty: every scene
   nlohmann::json fixed_default;      // used when no rule is given
@@ -62,12 +68,17 @@ struct ResolvedSpec {
 };
 
 // Throws SpecError. `scene_override`: the scene named by the caller (an HTTP process id); a spec
-// that names another scene is an error.
+// that names another scene is an error. `limits`: the runner's safety bounds; a spec that would
+// exceed one it fixes in advance (grid points, sample counts, a named cell count or wall time)
+// is refused here, before anything runs. They are the runner's, not the spec's: the resolved
+// spec (and so the result file) does not depend on them.
 ResolvedSpec resolve_spec(const nlohmann::json& given,
-                          const std::optional<std::string>& scene_override = std::nullopt);
-// Parses text first; malformed JSON is a SpecError with an empty path.
+                          const std::optional<std::string>& scene_override = std::nullopt,
+                          const RunLimits& limits = RunLimits{});
+// Parses text first (api/json_input.hpp: depth-bounded, errors name the field).
 ResolvedSpec resolve_spec_text(const std::string& text,
-                               const std::optional<std::string>& scene_override = std::nullopt);
+                               const std::optional<std::string>& scene_override = std::nullopt,
+                               const RunLimits& limits = RunLimits{});
 
 // JSON Schema (2020-12) of the run spec; restricted to one scene's fields when given.
 nlohmann::json json_schema(const std::optional<std::string>& scene = std::nullopt);

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -103,11 +104,30 @@ struct Numerics {
   int cg_max_iterations = 300;    // ros2: a solve needing more fails the attempt (step shortened)
 };
 
+// The conditions the user asked for; the first one reached ends the run successfully. An
+// unset one never fires (time: infinity, cells: the largest count).
 struct StopCondition {
-  double time = 1;                       // h
+  double time = 1;                       // h; std::numeric_limits<double>::infinity(): none
   std::int64_t cells = 100000;           // stop when the colony reaches this many cells
   std::optional<double> front_distance;  // um moved by the mean front
   std::optional<double> wall_seconds;    // wall-clock budget
+  bool has_time() const { return std::isfinite(time); }
+  bool has_cells() const { return cells < std::numeric_limits<std::int64_t>::max(); }
+};
+
+// Safety bounds of whoever runs the spec (the CLI's defaults, colonyd's --max-* options), not
+// the user's stop: a run that reaches one stops cleanly with status LimitReached, saying which
+// and where it was set (`origin`), partial result kept. The amounts a spec fixes in advance (grid
+// points, sample counts, a named cell count) are checked against these before anything runs.
+struct RunLimits {
+  std::int64_t cells = 10'000'000;            // colony size (memory: ~1 KiB per cell)
+  std::optional<double> wall_seconds;         // wall clock of one run
+  std::optional<std::int64_t> result_bytes;   // size of the result file, checked after each write
+  std::int64_t snapshots = 10'000;            // snapshots written
+  std::int64_t metrics_samples = 1'000'000;   // metrics samples written
+  std::int64_t grid_points = 100'000'000;     // 2D nutrient grid points (~18 B each; spec check)
+  std::int64_t grid_nodes_1d = 10'000'000;    // 1D grid nodes (~40 B each; spec check)
+  std::string origin = "colony run's default limits";  // says where a limit came from
 };
 
 struct OutputSchedule {
@@ -122,6 +142,7 @@ struct RunConfig {
   PhysicsParams physics;
   Numerics numerics;
   StopCondition stop;
+  RunLimits limits;
   OutputSchedule output;
   // Opaque to the engine: copied into /parameters of the result file.
   std::string spec_json;

@@ -318,6 +318,11 @@ void ResultWriter::set_status(const std::string& status, const std::string& mess
   write_string_attr(static_cast<hid_t>(file_), "message", message);
 }
 
+std::int64_t ResultWriter::bytes() const {
+  hsize_t size = 0;
+  return H5Fget_filesize(file_, &size) < 0 ? 0 : static_cast<std::int64_t>(size);
+}
+
 void ResultWriter::commit() {
   for (auto& [name, s] : series_) {
     H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);

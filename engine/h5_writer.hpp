@@ -56,6 +56,8 @@ class ResultWriter {
   void set_status(const std::string& status, const std::string& message);
   void commit();
 
+  // Size of the file as written so far (bytes; what a result-size limit is checked against).
+  std::int64_t bytes() const;
   const std::string& final_path() const { return final_path_; }
   const std::string& temporary_path() const { return tmp_path_; }
 

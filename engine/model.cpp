@@ -14,6 +14,7 @@ const char* status_name(RunStatus s) {
     case RunStatus::Successful: return "successful";
     case RunStatus::Unstable: return "unstable";
     case RunStatus::Cancelled: return "cancelled";
+    case RunStatus::LimitReached: return "limit_reached";
   }
   return "?";
 }

@@ -16,7 +16,8 @@ namespace colony {
 
 class ResultWriter;
 
-enum class RunStatus { Running, Successful, Unstable, Cancelled };
+// LimitReached: stopped by a safety limit (RunLimits), not by the spec's stop condition.
+enum class RunStatus { Running, Successful, Unstable, Cancelled, LimitReached };
 const char* status_name(RunStatus s);
 
 class Model {

@@ -4,8 +4,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 namespace colony {
+
+namespace {
+std::string format_number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", x);
+  return buf;
+}
+}  // namespace
 
 RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observer,
                           double progress_seconds) {
@@ -32,9 +41,9 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     p.time = sim.time();
     p.wall_seconds = wall_seconds() - t_start;
     p.cell_steps = sim.cell_steps();
-    double f = sim.time() / stop.time;
+    double f = stop.has_time() ? sim.time() / stop.time : 0.0;
     // Cell counts grow exponentially at first: report their share on a log scale.
-    if (stop.cells > 1) f = std::max(f, std::log(std::max<double>(p.cells, 1)) / std::log(static_cast<double>(stop.cells)));
+    if (stop.has_cells() && stop.cells > 1) f = std::max(f, std::log(std::max<double>(p.cells, 1)) / std::log(static_cast<double>(stop.cells)));
     if (stop.front_distance) f = std::max(f, front_moved / *stop.front_distance);
     if (stop.wall_seconds) f = std::max(f, p.wall_seconds / *stop.wall_seconds);
     p.fraction = std::clamp(f, 0.0, 1.0);
@@ -48,6 +57,28 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
   double front_moved = 0;
   snapshot();
   double next_metrics = out.metrics_interval, next_snapshot = out.snapshot_interval;
+  std::int64_t samples = 1, snapshots = 1;
+  // The first multiple of `interval` after t. Computed, not stepped to: a step may cross many
+  // sample times, and adding an interval too small to change the sum would never end.
+  auto next_after = [](double t, double interval) {
+    const double k = std::floor(t * (1 + 1e-12) / interval) + 1;
+    return k * interval;
+  };
+  // Which safety limit (RunLimits) the run has reached, or "".
+  auto limit_reached = [&](double wall) -> std::string {
+    const RunLimits& lim = cfg.limits;
+    if (sim.cell_count() >= lim.cells)
+      return "stopped at the limit of " + std::to_string(lim.cells) + " cells (" + lim.origin + ")";
+    if (lim.wall_seconds && wall >= *lim.wall_seconds)
+      return "stopped at the limit of " + format_number(*lim.wall_seconds) + " s of wall time (" + lim.origin + ")";
+    if (lim.result_bytes && writer && writer->bytes() >= *lim.result_bytes)
+      return "stopped at the limit of " + std::to_string(*lim.result_bytes) + " bytes of result file (" + lim.origin + ")";
+    if (snapshots >= lim.snapshots)
+      return "stopped at the limit of " + std::to_string(lim.snapshots) + " snapshots (" + lim.origin + ")";
+    if (samples >= lim.metrics_samples)
+      return "stopped at the limit of " + std::to_string(lim.metrics_samples) + " metrics samples (" + lim.origin + ")";
+    return "";
+  };
   double next_progress = t_start + progress_seconds;
   bool sampled_now = true, snapped_now = true;
   std::string reason;
@@ -62,21 +93,27 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
       const Metrics m = sample();
       front_moved = m.front_position - front0;
       sampled_now = true;
-      while (next_metrics <= t * (1 + 1e-12)) next_metrics += out.metrics_interval;
+      ++samples;
+      next_metrics = next_after(t, out.metrics_interval);
     }
     if (t >= next_snapshot * (1 - 1e-12)) {
       snapshot();
       snapped_now = true;
-      while (next_snapshot <= t * (1 + 1e-12)) next_snapshot += out.snapshot_interval;
+      ++snapshots;
+      next_snapshot = next_after(t, out.snapshot_interval);
     }
     const double w = wall_seconds();
     if (w >= next_progress) { progress(front_moved); next_progress = w + progress_seconds; }
-    if (t >= stop.time * (1 - 1e-12)) { reason = "reached stop.time"; break; }
-    if (sim.cell_count() > 0 && sim.cell_count() >= stop.cells) { reason = "reached stop.cells"; break; }
+    if (stop.has_time() && t >= stop.time * (1 - 1e-12)) { reason = "reached stop.time"; break; }
+    if (stop.has_cells() && sim.cell_count() > 0 && sim.cell_count() >= stop.cells) { reason = "reached stop.cells"; break; }
     if (stop.front_distance && front_moved >= *stop.front_distance) { reason = "reached stop.front_distance"; break; }
     if (stop.wall_seconds && w - t_start >= *stop.wall_seconds) { reason = "reached stop.wall_seconds"; break; }
     if (obs.cancel_requested()) {
       sim.set_status(RunStatus::Cancelled, "cancelled at t = " + std::to_string(t) + " h");
+      break;
+    }
+    if (std::string why = limit_reached(w - t_start); !why.empty()) {
+      sim.set_status(RunStatus::LimitReached, why + " at t = " + format_number(t) + " h");
       break;
     }
   }

@@ -1,9 +1,11 @@
 // colony: the command-line runner.
 //   colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]
 //   colony validate SPEC.json       prints the resolved spec
+//   colony validate --jsonl         one spec per line of stdin, one verdict per line of stdout
 //   colony schema [--scene NAME]    prints the JSON Schema of the run spec
 // Exit codes: 0 success, 2 bad input (message on stderr, no output file), 3 unstable run (file
-// written, status recorded in it), 4 cancelled, 1 any other failure.
+// written, status recorded in it), 4 cancelled, 5 stopped at a safety limit (--max-cells,
+// --max-wall-seconds; file written, the limit named in its status), 1 any other failure.
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -12,6 +14,7 @@
 #include <sstream>
 #include <string>
 
+#include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
 
@@ -19,8 +22,8 @@ namespace {
 
 int usage(const char* msg = nullptr) {
   if (msg) std::cerr << "colony: " << msg << "\n";
-  std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]\n"
-               "       colony validate SPEC.json\n"
+  std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--max-cells N] [--max-wall-seconds S]\n"
+               "       colony validate SPEC.json | --jsonl\n"
                "       colony schema [--scene NAME]\n"
                "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n";
   return 2;
@@ -58,10 +61,35 @@ class StderrProgress : public colony::RunObserver {
   }
 };
 
-colony::api::ResolvedSpec load(const std::string& path) {
+colony::api::ResolvedSpec load(const std::string& path, const colony::RunLimits& limits = colony::RunLimits{}) {
   std::string text;
   if (!read_file(path, text)) throw colony::api::SpecError("", "cannot read " + path);
-  return colony::api::resolve_spec_text(text);
+  return colony::api::resolve_spec_text(text, std::nullopt, limits);
+}
+
+// One verdict per input line: {"valid": true} or {"valid": false, "field", "reason", "rule"}.
+// For checking many specs against the JSON Schema in one process (tests/api/schema_agreement.py).
+int validate_lines() {
+  std::string line;
+  while (std::getline(std::cin, line)) {
+    nlohmann::json out;
+    try {
+      colony::api::resolve_spec_text(line);
+      out = {{"valid", true}};
+    } catch (const colony::api::SpecError& e) {
+      out = {{"valid", false}, {"field", e.path()}, {"reason", e.reason()}, {"rule", e.rule()}};
+    }
+    std::cout << out.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+  }
+  return 0;
+}
+
+bool parse_number(const char* v, double lo, double hi, double& out) {
+  char* end = nullptr;
+  const double x = std::strtod(v, &end);
+  if (!*v || *end || !(x >= lo && x <= hi)) return false;
+  out = x;
+  return true;
 }
 
 }  // namespace
@@ -85,6 +113,7 @@ int main(int argc, char** argv) {
     }
     if (cmd == "validate") {
       if (argc != 3) return usage();
+      if (!std::strcmp(argv[2], "--jsonl")) return validate_lines();
       std::cout << load(argv[2]).resolved.dump(2) << "\n";
       return 0;
     }
@@ -92,6 +121,8 @@ int main(int argc, char** argv) {
       std::string spec_path, out_path;
       int threads = 0;
       bool quiet = false;
+      colony::RunLimits limits;
+      limits.origin = "colony run --max-cells / --max-wall-seconds";
       for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
         if ((a == "-o" || a == "--output") && i + 1 < argc) out_path = argv[++i];
@@ -100,13 +131,21 @@ int main(int argc, char** argv) {
           const long t = std::strtol(argv[++i], &end, 10);
           if (!end || *end || t < 1 || t > 1024) return usage("--threads must be an integer from 1 to 1024");
           threads = static_cast<int>(t);
+        } else if (a == "--max-cells" && i + 1 < argc) {
+          double x = 0;
+          if (!parse_number(argv[++i], 1, 1e9, x) || x != std::floor(x)) return usage("--max-cells must be an integer from 1 to 1e9");
+          limits.cells = static_cast<std::int64_t>(x);
+        } else if (a == "--max-wall-seconds" && i + 1 < argc) {
+          double x = 0;
+          if (!parse_number(argv[++i], 1e-3, 1e9, x)) return usage("--max-wall-seconds must be a number from 0.001 to 1e9");
+          limits.wall_seconds = x;
         } else if (a == "--quiet") quiet = true;
         else if (spec_path.empty() && (a.empty() || a[0] != '-' || a == "-")) spec_path = a;
         else return usage(("unknown argument " + a).c_str());
       }
       if (spec_path.empty()) return usage("run needs a spec file");
       if (out_path.empty()) return usage("run needs -o OUT.h5");
-      const auto spec = load(spec_path);
+      const auto spec = load(spec_path, limits);
       StderrProgress progress;
       const auto o = colony::api::run_to_file(spec, out_path, quiet ? nullptr : &progress, threads);
       std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s) -> %s\n",
@@ -115,6 +154,7 @@ int main(int argc, char** argv) {
                    o.wall_seconds, out_path.c_str());
       if (o.status == colony::RunStatus::Unstable) return 3;
       if (o.status == colony::RunStatus::Cancelled) return 4;
+      if (o.status == colony::RunStatus::LimitReached) return 5;
       return 0;
     }
     return usage(("unknown command " + cmd).c_str());

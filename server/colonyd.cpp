@@ -57,6 +57,10 @@ const char* kUsage =
     "  --token TOKEN           require 'Authorization: Bearer TOKEN' on every request but /health\n"
     "                          (also read from $COLONYD_TOKEN)\n"
     "  --max-body-bytes N      largest request body (default 1048576)\n"
+    "  --max-cells N           per job: a colony stops at N cells (status failed, 'limit reached',\n"
+    "                          partial result kept); a spec asking for more answers 400 (default 1e7)\n"
+    "  --max-job-seconds S     per job: wall-clock limit, likewise (default 86400)\n"
+    "  --max-result-bytes N    per job: result file size limit, likewise (default 17179869184, 16 GiB)\n"
     "  --max-streams N         concurrent event streams (default 64)\n"
     "  --heartbeat-seconds S   event-stream heartbeat (default 5)\n"
     "  --drain-seconds S       on SIGTERM/SIGINT, running jobs get S seconds to finish, then\n"
@@ -88,6 +92,9 @@ double number_arg(const std::string& name, const char* v, double lo, double hi) 
 Options parse(int argc, char** argv) {
   Options o;
   if (const char* t = std::getenv("COLONYD_TOKEN")) o.service.token = t;
+  o.service.limits.wall_seconds = 86400;
+  o.service.limits.result_bytes = std::int64_t{16} << 30;
+  o.service.limits.origin = "this server's limits: colonyd --max-cells, --max-job-seconds, --max-result-bytes";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") { std::cout << kUsage; std::exit(0); }
@@ -103,6 +110,9 @@ Options parse(int argc, char** argv) {
     else if (a == "--max-queued") o.service.max_queued = integer_arg(a, v, 0, 1000000);
     else if (a == "--token") o.service.token = v;
     else if (a == "--max-body-bytes") o.service.max_body_bytes = static_cast<std::size_t>(integer_arg(a, v, 1024, 1L << 30));
+    else if (a == "--max-cells") o.service.limits.cells = integer_arg(a, v, 1, 1000000000);
+    else if (a == "--max-job-seconds") o.service.limits.wall_seconds = number_arg(a, v, 1, 1e8);
+    else if (a == "--max-result-bytes") o.service.limits.result_bytes = integer_arg(a, v, 1 << 20, 1L << 50);
     else if (a == "--max-streams") o.service.max_streams = static_cast<int>(integer_arg(a, v, 1, 4096));
     else if (a == "--heartbeat-seconds") o.service.heartbeat_seconds = number_arg(a, v, 0.05, 3600);
     else if (a == "--drain-seconds") o.drain_seconds = number_arg(a, v, 0, 86400);
@@ -188,6 +198,7 @@ int main(int argc, char** argv) {
     wo.workers = opt.workers;
     wo.threads_per_job = opt.threads_per_job;
     wo.data_dir = opt.data_dir;
+    wo.limits = opt.service.limits;
     WorkerPool pool(store, hub, wo, [&](const JobRecord& r) { return service_ptr->status_info(r); }, log_line);
     Service service(store, hub, pool, opt.service, log_line);
     service_ptr = &service;

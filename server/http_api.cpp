@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "api/job.hpp"
+#include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 
 namespace colony::server {
@@ -309,20 +310,16 @@ void Service::execute(const Request& req, Response& res) {
                   "the body must be application/json (got " + ct + ")");
     return;
   }
-  json body;
-  try {
-    body = json::parse(req.body);
-  } catch (const json::parse_error& e) {
-    write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON",
-                  std::string("the body is not valid JSON: ") + e.what(), {{"byte", e.byte}});
-    return;
-  }
   api::ResolvedSpec spec;
   try {
-    spec = api::resolve_execute_request(body, pid);
+    const json body = api::parse_json(req.body);
+    spec = api::resolve_execute_request(body, pid, opt_.limits);
   } catch (const api::SpecError& e) {
-    write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid run spec", e.what(),
-                  {{"field", e.path()}, {"reason", e.reason()}});
+    if (e.rule() == api::kMalformedJson)
+      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
+    else
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid run spec", e.what(),
+                    {{"field", e.path()}, {"reason", e.reason()}});
     return;
   }
   JobRecord r;

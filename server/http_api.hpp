@@ -30,6 +30,7 @@ struct ServiceOptions {
   int max_streams = 64;            // concurrent event streams; more answer 503
   double heartbeat_seconds = 5;    // SSE comment when nothing else was sent
   int metrics_replay = 5000;       // newest samples a late SSE subscriber is sent first
+  colony::RunLimits limits;        // per job; a spec exceeding one it fixes in advance answers 400
 };
 
 // The {name} segments of an OpenAPI path, in order.

@@ -198,7 +198,7 @@ void WorkerPool::run_one(const JobRecord& job) {
   double cell_steps = 0;
   try {
     fs::create_directories(dir);
-    const api::ResolvedSpec spec = api::resolve_spec(job.spec_given, job.process);
+    const api::ResolvedSpec spec = api::resolve_spec(job.spec_given, job.process, opt_.limits);
     Reporter rep(store_, hub_, job.id, opt_.store_flush_seconds, state->cancel, [&](double cs, double wall) {
       std::lock_guard lock(mu_);
       state->cell_steps = cs;
@@ -213,6 +213,9 @@ void WorkerPool::run_one(const JobRecord& job) {
     } else if (o.status == "unstable") {
       status = kFailed;
       message = "unstable: " + o.message + " (the result file keeps the last finite state)";
+    } else if (o.status == "limit_reached") {
+      status = kFailed;
+      message = "limit reached: " + o.message + "; partial result kept";
     } else {
       status = state->requeue ? kAccepted : kDismissed;
       message = state->requeue ? "re-queued: the daemon stopped while it ran"

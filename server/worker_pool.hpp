@@ -16,6 +16,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "engine/config.hpp"  // RunLimits: resource bounds, no physics
 #include "server/event_hub.hpp"
 #include "server/job_store.hpp"
 
@@ -26,6 +27,7 @@ struct WorkerOptions {
   int threads_per_job = 1;        // OpenMP threads of each running job
   std::string data_dir;           // results go to data_dir/jobs/<id>/
   double store_flush_seconds = 0.5;  // progress and metrics reach the store at most this often
+  colony::RunLimits limits;       // per job: colonyd --max-cells, --max-job-seconds, --max-result-bytes
 };
 
 // The statusInfo-shaped JSON of a job, as the hub publishes it (the HTTP layer adds links).

@@ -22,10 +22,16 @@ target_link_libraries(colony_engine_tests PRIVATE colony_test_support GTest::gte
 set(COLONY_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
 gtest_discover_tests(colony_engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine ENVIRONMENT "${COLONY_TEST_ENV}")
 
-add_executable(colony_api_tests api/test_run_spec.cpp)
+add_executable(colony_api_tests api/test_run_spec.cpp api/test_spec_bounds.cpp)
 target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_main)
 target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")
+
+# The JSON Schema and the checker agree on random and boundary specs of every scene (Debian's
+# python3-jsonschema as the independent validator).
+add_test(NAME api.schema_agreement
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/schema_agreement.py $<TARGET_FILE:colony>)
+set_tests_properties(api.schema_agreement PROPERTIES LABELS api TIMEOUT 300)
 
 add_test(NAME cli.exit_codes
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)

@@ -72,7 +72,7 @@ TEST(RunSpec, StiffIntegratorsAndTheirTolerance) {
   EXPECT_DOUBLE_EQ(r.config.numerics.tolerance, 0.01);
   expect_error({{"numerics", {{"integrator", "rkc2"}, {"tolerance", 0}}}}, "numerics.tolerance", "must be > 0");
   expect_error({{"numerics", {{"integrator", "ros2"}, {"cg_max_iterations", 0.5}}}}, "numerics.cg_max_iterations", "must be an integer");
-  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc2"}}}}, "numerics.integrator", "agents1d offers");
+  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc2"}}}}, "numerics.integrator", "explicit_euler, implicit_euler for agents1d");
   expect_error({{"numerics", {{"integrator", "rk4"}}}}, "numerics.integrator", "rkc2");
 }
 
@@ -123,7 +123,7 @@ TEST(RunSpec, IntegratorDefaultFollowsTheFront) {
   EXPECT_EQ(resolve_spec({{"scene", "strip2d"}, {"numerics", {{"integrator", "rkc2"}}}}).config.numerics.rkc_damping, 0.5);
   EXPECT_EQ(pick({{"scene", "vertical2d"}}), IntegratorKind::AdaptiveEuler);
   EXPECT_FALSE(resolve_spec({{"scene", "vertical2d"}}).resolved["derived"].contains("integrator_reason"));
-  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc1"}}}}, "numerics.integrator", "agents1d offers");
+  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "rkc1"}}}}, "numerics.integrator", "explicit_euler, implicit_euler for agents1d");
 }
 
 // The skin default per method (the engine's list and retries depend on it; the physics does not).
@@ -215,8 +215,8 @@ TEST(RunSpec, FieldsOfOtherRungsAreRejectedByName) {
   expect_error({{"scene", "continuum1d-incompressible"}, {"params", {{"E", 1e6}}}}, "params.E", "only for scenes");
   expect_error({{"scene", "strip2d"}, {"numerics", {{"domain_length", 100}}}}, "numerics.domain_length", "only for scenes");
   expect_error({{"scene", "radial2d"}, {"params", {{"cell_adhesion", 1}}}}, "params.cell_adhesion", "only for scene vertical2d");
-  expect_error({{"scene", "strip2d"}, {"numerics", {{"integrator", "implicit_euler"}}}}, "numerics.integrator", "agents1d only");
-  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "adaptive_euler"}}}}, "numerics.integrator", "explicit_euler and implicit_euler");
+  expect_error({{"scene", "strip2d"}, {"numerics", {{"integrator", "implicit_euler"}}}}, "numerics.integrator", "rkc1, ros2 for strip2d");
+  expect_error({{"scene", "agents1d"}, {"numerics", {{"integrator", "adaptive_euler"}}}}, "numerics.integrator", "explicit_euler, implicit_euler for agents1d");
   expect_error({{"scene", "agents1d"}, {"numerics", {{"domain_length", 100}, {"initial_length", 60}}}}, "numerics.initial_length",
                "below domain_length");
   expect_error({{"scene", "agents1d"}, {"numerics", {{"initial_length", 2}}}}, "numerics.initial_length", "at least one cell");

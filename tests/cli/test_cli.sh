@@ -30,6 +30,17 @@ echo '{"params": {"E": 1e6,}}' > "$dir/malformed.json"
 "$colony" run "$dir/malformed.json" -o "$dir/m.h5" 2> "$dir/err.txt"; check malformed 2 $?
 grep -q 'malformed JSON' "$dir/err.txt"; check malformed-message 0 $?
 
+# Numbers a double cannot hold and hostile nesting: exit 2 naming the field, never exit 1.
+echo '{"params": {"phi": 1e400}}' > "$dir/huge.json"
+"$colony" validate "$dir/huge.json" > /dev/null 2> "$dir/err.txt"; check number-overflow 2 $?
+grep -q 'params.phi: the number 1e400 is out of range' "$dir/err.txt"; check number-overflow-message 0 $?
+printf '{"derived": %s%s}' "$(printf '[%.0s' $(seq 5000))" "$(printf ']%.0s' $(seq 5000))" > "$dir/deep.json"
+"$colony" validate "$dir/deep.json" > /dev/null 2> "$dir/err.txt"; check deep-nesting 2 $?
+grep -q 'nested deeper than' "$dir/err.txt"; check deep-nesting-message 0 $?
+# The stop condition the spec names ends the run (stop.time did default to 1 h beside it).
+echo '{"stop": {"cells": 1000}}' > "$dir/cells.json"
+"$colony" validate "$dir/cells.json" | grep -q '"time": null'; check named-stop-only 0 $?
+
 "$colony" run "$dir/missing.json" -o "$dir/x.h5" 2> /dev/null; check missing-file 2 $?
 "$colony" run "$examples/strip2d.json" 2> /dev/null; check missing-output 2 $?
 "$colony" frobnicate 2> /dev/null; check unknown-command 2 $?
@@ -47,6 +58,15 @@ JSON
 "$colony" run "$dir/unstable.json" -o "$dir/unstable.h5" --quiet 2> "$dir/err.txt"; check unstable 3 $?
 grep -q 'unstable' "$dir/err.txt"; check unstable-message 0 $?
 [ -s "$dir/unstable.h5" ]; check unstable-file 0 $?
+
+# A safety limit that fires: exit 5, the limit named, the partial result kept.
+echo '{"scene": "radial2d", "stop": {"time": 50}}' > "$dir/limit.json"
+"$colony" run "$dir/limit.json" -o "$dir/limit.h5" --quiet --max-cells 60 2> "$dir/err.txt"; check limit-reached 5 $?
+grep -q 'limit_reached: stopped at the limit of 60 cells (colony run --max-cells' "$dir/err.txt"; check limit-message 0 $?
+[ -s "$dir/limit.h5" ]; check limit-file 0 $?
+echo '{"scene": "radial2d", "stop": {"cells": 100}}' > "$dir/over.json"
+"$colony" run "$dir/over.json" -o "$dir/over.h5" --max-cells 60 2> "$dir/err.txt"; check limit-before-run 2 $?
+grep -q 'stop.cells: exceeds the limit of 60 cells' "$dir/err.txt"; check limit-before-run-message 0 $?
 
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
