@@ -21,6 +21,7 @@
 
 #include "server/event_hub.hpp"
 #include "server/http_api.hpp"
+#include "server/http_front.hpp"
 #include "server/job_store.hpp"
 #include "server/worker_pool.hpp"
 
@@ -203,16 +204,15 @@ int main(int argc, char** argv) {
     Service service(store, hub, pool, opt.service, log_line);
     service_ptr = &service;
 
-    httplib::Server svr;
-    // Each connection holds a pool thread for its life: room for every allowed event stream
-    // plus the ordinary requests, so that streams can never starve /health.
-    const std::size_t threads = static_cast<std::size_t>(opt.service.max_streams) + 32;
-    svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    // Requests are read whole by the front's event loop; a worker thread is taken only by a whole
+    // request. Room for every allowed event stream plus the ordinary requests, so that streams
+    // can never starve /health.
+    FrontOptions front;
+    front.workers = opt.service.max_streams + 32;
+    front.max_body_bytes = opt.service.max_body_bytes;
+    front.log = log_line;
+    GuardedServer svr(front);
     svr.set_tcp_nodelay(true);  // headers and body go in two writes: without it, Nagle + delayed ACK add 40 ms
-    svr.set_keep_alive_timeout(2);
-    svr.set_keep_alive_max_count(100);
-    svr.set_read_timeout(10);
-    svr.set_write_timeout(30);
     service.install(svr);
 
     int port = opt.port;
@@ -278,6 +278,7 @@ int main(int argc, char** argv) {
     drained = true;
     pthread_kill(signals.native_handle(), SIGTERM);
     signals.join();
+    svr.shutdown_front();
     log_line("colonyd stopped");
     return 0;
   } catch (const std::exception& e) {

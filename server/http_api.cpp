@@ -54,6 +54,28 @@ bool wants_html(const Request& req) {
 
 thread_local double t_request_start = 0;
 
+// The media type of a Content-Type value, lower case, without parameters (RFC 9110 8.3.1:
+// "Application/JSON; charset=utf-8" is application/json; "application/jsonp" is not).
+std::string media_type(const std::string& content_type) {
+  std::string t = content_type.substr(0, content_type.find(';'));
+  const auto a = t.find_first_not_of(" \t"), b = t.find_last_not_of(" \t");
+  t = a == std::string::npos ? "" : t.substr(a, b - a + 1);
+  for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return t;
+}
+
+// The credentials of an Authorization header of the Bearer scheme (the scheme name is
+// case-insensitive, RFC 9110 11.1), or "" for any other.
+std::string bearer_token(const std::string& authorization) {
+  const auto sp = authorization.find(' ');
+  if (sp == std::string::npos) return "";
+  std::string scheme = authorization.substr(0, sp);
+  for (char& c : scheme) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (scheme != "bearer") return "";
+  const auto from = authorization.find_first_not_of(' ', sp);
+  return from == std::string::npos ? "" : authorization.substr(from);
+}
+
 }  // namespace
 
 std::vector<std::string> path_parameters(const std::string& path) {
@@ -159,7 +181,18 @@ void Service::install(httplib::Server& svr) {
   svr.set_payload_max_length(opt_.max_body_bytes);
   svr.set_pre_routing_handler([this](const Request& req, Response& res) {
     t_request_start = now_seconds();
-    if (opt_.token.empty() || req.path == "/health") return httplib::Server::HandlerResponse::Unhandled;
+    // After authentication, before httplib reads the body (it would parse a multipart one
+    // itself): a body this API cannot take is refused here.
+    auto check_body = [&]() {
+      if (req.method == "POST" && req.has_header("Content-Type") &&
+          media_type(req.get_header_value("Content-Type")) != "application/json") {
+        write_problem(res, 415, kProblems + "unsupported-media-type", "Unsupported Media Type",
+                      "the body must be application/json (got " + req.get_header_value("Content-Type") + ")");
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      return httplib::Server::HandlerResponse::Unhandled;
+    };
+    if (opt_.token.empty() || req.path == "/health") return check_body();
     // The token as a bearer header (API clients), ?access_token= (RFC 6750; a browser's first
     // visit) or the cookie that visit sets (the page's own assets and event streams).
     const std::string auth = req.get_header_value("Authorization");
@@ -176,15 +209,15 @@ void Service::install(httplib::Server& svr) {
       }
     }
     const bool by_query = req.has_param("access_token");
-    const std::string given = auth.rfind("Bearer ", 0) == 0 ? auth.substr(7)
-                              : by_query ? req.get_param_value("access_token") : cookie;
+    const std::string bearer = bearer_token(auth);
+    const std::string given = !bearer.empty() ? bearer : by_query ? req.get_param_value("access_token") : cookie;
     // Constant-time comparison: the time taken does not tell how much of a guess was right.
     unsigned diff = given.size() != opt_.token.size();
     for (std::size_t i = 0; i < given.size(); ++i) diff |= static_cast<unsigned>(given[i] ^ opt_.token[i % opt_.token.size()]);
     if (diff == 0) {
       if (by_query && cookie != given)
         res.set_header("Set-Cookie", "colonyd_token=" + given + "; Path=/; HttpOnly; SameSite=Strict");
-      return httplib::Server::HandlerResponse::Unhandled;
+      return check_body();
     }
     res.set_header("WWW-Authenticate", "Bearer realm=\"colonyd\"");
     write_problem(res, 401, kProblems + "unauthorized", "Unauthorized",
@@ -302,12 +335,6 @@ void Service::execute(const Request& req, Response& res) {
   if (draining_) {
     res.set_header("Retry-After", "30");
     write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is shutting down; submit again after it restarts");
-    return;
-  }
-  const std::string ct = req.get_header_value("Content-Type");
-  if (!ct.empty() && ct.rfind("application/json", 0) != 0) {
-    write_problem(res, 415, kProblems + "unsupported-media-type", "Unsupported Media Type",
-                  "the body must be application/json (got " + ct + ")");
     return;
   }
   api::ResolvedSpec spec;

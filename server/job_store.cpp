@@ -103,13 +103,17 @@ constexpr const char* kColumns =
     "seq, id, process, spec_given, spec_resolved, status, message, progress, progress_detail, metrics, "
     "created, started, finished, updated, result_file, attempts, cancel_requested";
 
+constexpr const char* kListColumns =
+    "seq, id, process, NULL, NULL, status, message, progress, progress_detail, metrics, "
+    "created, started, finished, updated, result_file, attempts, cancel_requested";
+
 JobRecord read_row(const Stmt& s) {
   JobRecord r;
   r.seq = s.integer(0);
   r.id = s.text(1);
   r.process = s.text(2);
-  r.spec_given = json::parse(s.text(3));
-  r.spec_resolved = json::parse(s.text(4));
+  r.spec_given = s.null(3) ? json() : json::parse(s.text(3));
+  r.spec_resolved = s.null(4) ? json() : json::parse(s.text(4));
   r.status = s.text(5);
   r.message = s.text(6);
   r.progress = s.real(7);
@@ -220,7 +224,9 @@ std::optional<JobRecord> JobStore::get(const std::string& id) {
 
 std::vector<JobRecord> JobStore::list(const JobFilter& f) {
   std::lock_guard lock(mu_);
-  std::string sql = std::string("SELECT ") + kColumns + " FROM jobs WHERE 1";
+  // Without the specs: a listing shows status, and parsing every stored spec made each poll of
+  // the jobs page cost 0.5 s and 256 MiB with 60 jobs of 1 MB specs.
+  std::string sql = std::string("SELECT ") + kListColumns + " FROM jobs WHERE 1";
   auto in = [&](const char* col, std::size_t n) {
     if (n == 0) return;
     sql += std::string(" AND ") + col + " IN (";

@@ -68,7 +68,7 @@ class JobStore {
   JobRecord insert(const std::string& process, const nlohmann::json& given,
                    const nlohmann::json& resolved, std::int64_t max_queued);
   std::optional<JobRecord> get(const std::string& id);
-  std::vector<JobRecord> list(const JobFilter& f);  // newest first
+  std::vector<JobRecord> list(const JobFilter& f);  // newest first, without the specs (null)
   // The oldest accepted job, now running (attempts + 1), or nothing.
   std::optional<JobRecord> claim_next();
   void set_result_file(const std::string& id, const std::string& path);

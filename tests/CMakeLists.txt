@@ -38,7 +38,7 @@ add_test(NAME cli.exit_codes
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
 
 # The daemon, end to end over HTTP on 127.0.0.1 (each test starts its own colonyd).
-add_executable(colony_server_tests server/daemon.cpp server/test_colonyd.cpp server/test_job_store.cpp
+add_executable(colony_server_tests server/daemon.cpp server/test_colonyd.cpp server/test_job_store.cpp server/test_hostile.cpp
                server/test_jobs_page.cpp)
 target_link_libraries(colony_server_tests PRIVATE colony_test_support colony_server GTest::gtest_main)
 add_dependencies(colony_server_tests colonyd colony)
