@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -13,11 +15,19 @@ namespace colony {
 
 namespace {
 
+// Why a write failed, where the system said (HDF5's file driver leaves write()'s errno): a full
+// disk must read as one, not as an internal error.
+[[noreturn]] void fail(const char* what) {
+  const int e = errno;
+  std::string why = std::string("HDF5: ") + what + " failed";
+  if (e == ENOSPC || e == EDQUOT || e == EFBIG || e == EIO) why += std::string(" (") + std::strerror(e) + ")";
+  throw std::runtime_error(why);
+}
 void check(herr_t r, const char* what) {
-  if (r < 0) throw std::runtime_error(std::string("HDF5: ") + what + " failed");
+  if (r < 0) fail(what);
 }
 hid_t checked(hid_t id, const char* what) {
-  if (id < 0) throw std::runtime_error(std::string("HDF5: ") + what + " failed");
+  if (id < 0) fail(what);
   return id;
 }
 
@@ -124,7 +134,13 @@ ResultWriter::ResultWriter(std::string final_path) : final_path_(std::move(final
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   tmp_path_ = final_path_ + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(tmp_counter++);
   hid_t fcpl = H5Pcreate(H5P_FILE_CREATE);
-  file_ = H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT);
+  // Strong close: H5Fclose closes every object still open in the file, so a write that failed
+  // half-way (a full disk) cannot leave the file open in HDF5's tables, to be flushed again, and
+  // crash, when the library shuts down at exit.
+  hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  H5Pset_fclose_degree(fapl, H5F_CLOSE_STRONG);
+  file_ = H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC, fcpl, fapl);
+  H5Pclose(fapl);
   H5Pclose(fcpl);
   if (file_ < 0) throw std::runtime_error("cannot create result file " + tmp_path_);
 }
@@ -133,6 +149,11 @@ ResultWriter::~ResultWriter() {
   for (auto& [name, s] : series_) {
     H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
     delete s;
+  }
+  if (!committed_) {
+    // Abandoned (an error, perhaps a full disk): give the space back first, so that the close's
+    // own flush has room, then close and remove. Nothing was ever under the final name.
+    if (::truncate(tmp_path_.c_str(), 0) != 0) { /* removed below all the same */ }
   }
   if (file_ >= 0) H5Fclose(static_cast<hid_t>(file_));
   if (!committed_) std::remove(tmp_path_.c_str());

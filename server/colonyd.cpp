@@ -190,7 +190,8 @@ int main(int argc, char** argv) {
     fs::create_directories(fs::path(opt.data_dir) / "jobs");
     JobStore store((fs::path(opt.data_dir) / "jobs.sqlite").string());
     const auto requeued = store.recover_interrupted();
-    for (const auto& id : requeued) log_line("job " + id + ": running -> accepted (the previous daemon stopped while it ran)");
+    for (const auto& id : requeued)
+      if (const auto r = store.get(id)) log_line("job " + id + ": running -> " + r->status + " (" + r->message + ")");
     remove_stale_files(opt.data_dir, requeued);
 
     EventHub hub;

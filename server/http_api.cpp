@@ -142,7 +142,7 @@ void Service::build_routes() {
       {"GET", "/api", "getAPIDefinition", "This OpenAPI 3 document", {200}, bind(&Service::api_doc)},
       {"GET", "/processes", "getProcesses", "The processes (one per scene)", {200}, bind(&Service::processes)},
       {"GET", "/processes/{processID}", "getProcessDescription", "A process and its inputs (the run spec's JSON Schema)", {200, 404}, bind(&Service::process)},
-      {"POST", "/processes/{processID}/execution", "execute", "Submit a run: body {\"inputs\": run spec} or the run spec itself", {201, 400, 404, 413, 415, 429, 503}, bind(&Service::execute)},
+      {"POST", "/processes/{processID}/execution", "execute", "Submit a run: body {\"inputs\": run spec} or the run spec itself", {201, 400, 404, 411, 413, 415, 429, 503, 507}, bind(&Service::execute)},
       {"GET", "/jobs", "getJobs", "Jobs, newest first (filters status, processID, limit)", {200, 400}, bind(&Service::jobs)},
       {"GET", "/jobs/{jobID}", "getStatus", "Status, progress and latest metrics of a job", {200, 404}, bind(&Service::job)},
       {"DELETE", "/jobs/{jobID}", "dismiss", "Cancel a queued or running job (partial result kept) or remove a finished one's results", {200, 404}, bind(&Service::dismiss)},
@@ -355,6 +355,12 @@ void Service::execute(const Request& req, Response& res) {
   } catch (const QueueFull& e) {
     res.set_header("Retry-After", "10");
     write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
+    return;
+  }
+  catch (const StoreFull& e) {
+    res.set_header("Retry-After", "60");
+    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
+                  std::string("the job was not accepted: ") + e.what());
     return;
   }
   log_("job " + r.id + " " + pid + ": submitted -> accepted");

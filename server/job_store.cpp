@@ -60,6 +60,7 @@ class Stmt {
     const int rc = sqlite3_step(s_);
     if (rc == SQLITE_ROW) return true;
     if (rc == SQLITE_DONE) return false;
+    if (rc == SQLITE_FULL) throw StoreFull(std::string("the job store's disk is full: ") + sqlite3_errmsg(db_));
     throw StoreError(std::string("sqlite step: ") + sqlite3_errmsg(db_));
   }
   void reset() { sqlite3_reset(s_); sqlite3_clear_bindings(s_); }
@@ -89,9 +90,10 @@ class Transaction {
  private:
   void run(const char* sql) {
     char* err = nullptr;
-    if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    if (const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err); rc != SQLITE_OK) {
       std::string m = err ? err : "?";
       sqlite3_free(err);
+      if (rc == SQLITE_FULL) throw StoreFull(std::string("the job store's disk is full: ") + m);
       throw StoreError(std::string("sqlite ") + sql + ": " + m);
     }
   }
@@ -382,18 +384,30 @@ std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* p
   return r;
 }
 
-std::vector<std::string> JobStore::recover_interrupted() {
+std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   std::vector<std::string> ids;
-  std::vector<std::pair<std::string, bool>> rows;
+  struct Row {
+    std::string id;
+    bool cancelled;
+    std::int64_t attempts;
+  };
+  std::vector<Row> rows;
   {
-    Stmt s(db_, "SELECT id, cancel_requested FROM jobs WHERE status = 'running' ORDER BY seq");
-    while (s.step()) rows.emplace_back(s.text(0), s.integer(1) != 0);
+    Stmt s(db_, "SELECT id, cancel_requested, attempts FROM jobs WHERE status = 'running' ORDER BY seq");
+    while (s.step()) rows.push_back({s.text(0), s.integer(1) != 0, s.integer(2)});
   }
   const std::string now = utc_now_rfc3339();
-  for (const auto& [id, cancelled] : rows) {
-    if (cancelled) {
+  for (const auto& [id, cancelled, attempts] : rows) {
+    if (!cancelled && attempts >= max_attempts) {
+      Stmt u(db_, "UPDATE jobs SET status = 'failed', message = ?, finished = ?, updated = ? WHERE id = ?");
+      u.bind(1, "failed: the daemon stopped while it ran, " + std::to_string(attempts) +
+                    " times; not re-queued again (its last partial result, if any, is removed)")
+          .bind(2, now).bind(3, now).bind(4, id);
+      u.step();
+      ids.push_back(id);  // its stale files are removed like a re-queued job's
+    } else if (cancelled) {
       Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed (the daemon stopped before the cancel took effect)',"
                   " finished = ?, updated = ? WHERE id = ?");
       u.bind(1, now).bind(2, now).bind(3, id);

@@ -51,6 +51,12 @@ class StoreError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The disk holding the store is full (SQLITE_FULL): nothing was changed.
+class StoreFull : public StoreError {
+ public:
+  using StoreError::StoreError;
+};
+
 struct JobFilter {
   std::vector<std::string> status, process;  // empty: any
   int limit = 100;
@@ -88,7 +94,9 @@ class JobStore {
   std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr);
   // At start-up: jobs left running by a daemon that died are queued again (or dismissed if a
   // cancel had been asked). Returns their ids.
-  std::vector<std::string> recover_interrupted();
+  // A job that was already started `max_attempts` times fails instead ("interrupted N times"):
+  // a run that kills the daemon (or fills its disk) must not do so forever.
+  std::vector<std::string> recover_interrupted(int max_attempts = 3);
   std::map<std::string, std::int64_t> count_by_status();
 
  private:

@@ -222,8 +222,13 @@ void WorkerPool::run_one(const JobRecord& job) {
                                : "dismissed: " + o.message + "; partial result kept";
     }
   } catch (const std::exception& e) {
+    // The partial result file is gone (the writer removes its temporary file), so a full disk
+    // has room again for this record.
+    const std::string what = e.what();
+    const bool full = what.find("No space left") != std::string::npos || what.find("Disk quota") != std::string::npos ||
+                      dynamic_cast<const StoreFull*>(&e) != nullptr;
     status = kFailed;
-    message = std::string("internal error: ") + e.what();
+    message = (full ? "disk full: " : "internal error: ") + what;
   }
 
   // Recorded in the store, retried: a job must not stay "running" because of one failed write

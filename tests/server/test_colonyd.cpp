@@ -334,7 +334,7 @@ TEST(Colonyd, KillDashNineDuringARunLosesNothing) {
     EXPECT_EQ(bs["status"], "successful") << bs.dump();
     EXPECT_EQ(cs["status"], "successful") << cs.dump();
     EXPECT_EQ(bs["attempts"], 2);
-    EXPECT_NE(d.log().find("running -> accepted (the previous daemon stopped while it ran)"), std::string::npos);
+    EXPECT_NE(d.log().find("running -> accepted (re-queued: the daemon stopped while it ran)"), std::string::npos);
     // Finished results are still there, byte for byte.
     EXPECT_EQ(d.get("/jobs/" + a + "/results/result.h5")->body, a_bytes);
     // The re-run job's result is the one an uninterrupted run gives.

@@ -12,6 +12,7 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -336,6 +337,89 @@ TEST(Hostile, TooManyConnectionsFromOneClientDropTheOldestNotTheNewest) {
   const std::string first = read_until_close(fds[0], 2);
   EXPECT_EQ(status_of(first), 503) << first;
   for (int fd : fds) ::close(fd);
+}
+
+}  // namespace
+}  // namespace colony::test
+
+namespace colony::test {
+namespace {
+
+// A small tmpfs as the data dir (root only: skipped elsewhere), unmounted at the end.
+class SmallDisk {
+ public:
+  explicit SmallDisk(const std::string& size) {
+    dir_ = (std::filesystem::temp_directory_path() / ("colony_small_disk_" + std::to_string(::getpid()))).string();
+    std::filesystem::create_directories(dir_);
+    mounted_ = std::system(("mount -t tmpfs -o size=" + size + " tmpfs " + dir_ + " 2>/dev/null").c_str()) == 0;
+  }
+  ~SmallDisk() {
+    if (mounted_) (void)!std::system(("umount " + dir_).c_str());
+    std::error_code ec;
+    std::filesystem::remove_all(dir_, ec);
+  }
+  bool mounted() const { return mounted_; }
+  const std::string& dir() const { return dir_; }
+
+ private:
+  std::string dir_;
+  bool mounted_ = false;
+};
+
+TEST(Hostile, DiskFullFailsTheJobKeepsServingAndLeavesNothingHalfWritten) {
+  SmallDisk disk("3m");
+  if (!disk.mounted()) GTEST_SKIP() << "needs root to mount a tmpfs";
+  {
+    Daemon d({"--workers", "1"}, disk.dir());
+    // Snapshots of a growing colony fill 3 MiB long before 30,000 cells.
+    const std::string id = d.submit("radial2d", {{"stop", {{"cells", 30000}}}, {"output", {{"snapshot_interval", 0.01}}}});
+    const json s = d.wait_final(id, 120);
+    EXPECT_EQ(s["status"], "failed");
+    EXPECT_NE(s["message"].get<std::string>().find("disk full"), std::string::npos) << s.dump();
+    // Nothing under a final name, no temporary file left holding the space.
+    for (const auto& f : std::filesystem::directory_iterator(std::filesystem::path(disk.dir()) / "jobs" / id))
+      ADD_FAILURE() << "left behind: " << f.path();
+    auto r = d.get("/jobs/" + id + "/results/result.h5");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 404);
+    // The daemon keeps serving: a small job runs to the end.
+    json small = short_strip_spec();
+    small["output"] = {{"snapshot_interval", 1.0}, {"nutrient_snapshots", false}};
+    const std::string ok = d.submit("strip2d", small);
+    EXPECT_EQ(d.wait_final(ok)["status"], "successful");
+    // The store's disk full: a submission answers 507 and changes nothing.
+    const auto before = d.get_json("/jobs")["jobs"].size();
+    {
+      std::ofstream ballast(disk.dir() + "/ballast");
+      std::string mb(1 << 20, 'x');
+      for (int i = 0; i < 8 && ballast.write(mb.data(), static_cast<std::streamsize>(mb.size())); ++i) {}
+    }
+    auto full = d.post_json("/processes/strip2d/execution", short_strip_spec().dump());
+    ASSERT_TRUE(full);
+    EXPECT_EQ(full->status, 507) << full->body;
+    std::filesystem::remove(disk.dir() + "/ballast");
+    EXPECT_EQ(d.get_json("/jobs")["jobs"].size(), before);
+    EXPECT_TRUE(d.get("/health"));
+    EXPECT_EQ(d.terminate(30), 0);  // SIGTERM after a disk-full failure: a clean exit
+  }
+}
+
+TEST(Hostile, AJobThatKeepsKillingTheDaemonIsNotRequeuedForever) {
+  std::string dir = (std::filesystem::temp_directory_path() / ("colony_requeue_" + std::to_string(::getpid()))).string();
+  std::filesystem::create_directories(dir);
+  std::string id;
+  for (int round = 1; round <= 3; ++round) {
+    Daemon d({"--workers", "1"}, dir);
+    if (round == 1) id = d.submit("strip2d", long_strip_spec(5.0));
+    d.wait_for(id, [](const json& s) { return s["status"] == "running"; }, 60);
+    d.kill9();
+  }
+  Daemon d({"--workers", "1"}, dir);
+  const json s = d.get_json("/jobs/" + id);
+  EXPECT_EQ(s["status"], "failed") << s.dump();
+  EXPECT_NE(s["message"].get<std::string>().find("3 times"), std::string::npos) << s.dump();
+  d.terminate(30);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
