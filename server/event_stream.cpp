@@ -19,7 +19,9 @@ namespace {
 std::string sse_event(const std::string& type, const json& data, std::int64_t id = 0) {
   std::string s = "event: " + type + "\n";
   if (id > 0) s += "id: " + std::to_string(id) + "\n";
-  s += "data: " + data.dump() + "\n\n";
+  json d = data;
+  absolute_links(d);  // on the request's own thread: its base URL
+  s += "data: " + d.dump() + "\n\n";
   return s;
 }
 

@@ -1,7 +1,10 @@
 #include "server/http_api.hpp"
 
 #include <chrono>
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 #include <thread>
@@ -26,7 +29,8 @@ double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-void write_json(Response& res, int status, const json& body) {
+void write_json(Response& res, int status, json body) {
+  absolute_links(body);
   res.status = status;
   res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
@@ -53,6 +57,23 @@ bool wants_html(const Request& req) {
 }
 
 thread_local double t_request_start = 0;
+thread_local std::string t_base_url;  // of the request this thread is answering (request_base_url)
+
+// A forwarded value is used only when it is plainly a host (or a path prefix): nothing that could
+// break a header or a link.
+bool plain_host(const std::string& h) {
+  return !h.empty() && h.size() <= 255 &&
+         std::all_of(h.begin(), h.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || std::strchr(".-:[]_", c); });
+}
+bool plain_prefix(const std::string& p) {
+  return p.size() <= 255 &&
+         std::all_of(p.begin(), p.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || std::strchr("/-._~", c); });
+}
+std::string first_of_list(const std::string& v) {
+  std::string f = v.substr(0, v.find(','));
+  const auto a = f.find_first_not_of(" \t"), b = f.find_last_not_of(" \t");
+  return a == std::string::npos ? "" : f.substr(a, b - a + 1);
+}
 
 // The media type of a Content-Type value, lower case, without parameters (RFC 9110 8.3.1:
 // "Application/JSON; charset=utf-8" is application/json; "application/jsonp" is not).
@@ -77,6 +98,49 @@ std::string bearer_token(const std::string& authorization) {
 }
 
 }  // namespace
+
+std::string request_base_url(const httplib::Request& req) {
+  std::string proto = "http", host = req.get_header_value("Host"), prefix;
+  // RFC 7239 Forwarded (its first element), then the X-Forwarded-* de-facto headers.
+  if (req.has_header("Forwarded")) {
+    std::stringstream ss(first_of_list(req.get_header_value("Forwarded")));
+    std::string pair;
+    while (std::getline(ss, pair, ';')) {
+      const auto eq = pair.find('=');
+      if (eq == std::string::npos) continue;
+      std::string k = first_of_list(pair.substr(0, eq)), v = first_of_list(pair.substr(eq + 1));
+      for (char& c : k) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      if (v.size() >= 2 && v.front() == '"' && v.back() == '"') v = v.substr(1, v.size() - 2);
+      if (k == "proto" && (v == "http" || v == "https")) proto = v;
+      if (k == "host" && plain_host(v)) host = v;
+    }
+  }
+  if (const std::string p = first_of_list(req.get_header_value("X-Forwarded-Proto")); p == "http" || p == "https") proto = p;
+  if (const std::string h = first_of_list(req.get_header_value("X-Forwarded-Host")); plain_host(h)) host = h;
+  if (const std::string p = first_of_list(req.get_header_value("X-Forwarded-Prefix")); !p.empty() && plain_prefix(p)) {
+    prefix = p.front() == '/' ? p : "/" + p;
+    while (!prefix.empty() && prefix.back() == '/') prefix.pop_back();
+  }
+  if (!plain_host(host)) host = req.local_addr.find(':') != std::string::npos ? "[" + req.local_addr + "]:" + std::to_string(req.local_port)
+                                                                               : req.local_addr + ":" + std::to_string(req.local_port);
+  return proto + "://" + host + prefix;
+}
+
+void absolute_links(json& j) {
+  if (t_base_url.empty()) return;
+  if (j.is_object()) {
+    for (auto& [k, v] : j.items()) {
+      if (k == "href" && v.is_string()) {
+        const std::string h = v.get<std::string>();
+        if (!h.empty() && h[0] == '/') v = t_base_url + h;
+      } else if (k != "inputs" && k != "x-run-spec-schema") {  // schemas hold no links
+        absolute_links(v);
+      }
+    }
+  } else if (j.is_array()) {
+    for (auto& v : j) absolute_links(v);
+  }
+}
 
 std::vector<std::string> path_parameters(const std::string& path) {
   std::vector<std::string> names;
@@ -181,6 +245,7 @@ void Service::install(httplib::Server& svr) {
   svr.set_payload_max_length(opt_.max_body_bytes);
   svr.set_pre_routing_handler([this](const Request& req, Response& res) {
     t_request_start = now_seconds();
+    t_base_url = request_base_url(req);
     // After authentication, before httplib reads the body (it would parse a multipart one
     // itself): a body this API cannot take is refused here.
     auto check_body = [&]() {
@@ -365,7 +430,7 @@ void Service::execute(const Request& req, Response& res) {
   }
   log_("job " + r.id + " " + pid + ": submitted -> accepted");
   pool_.notify();
-  res.set_header("Location", "/jobs/" + r.id);
+  res.set_header("Location", t_base_url + "/jobs/" + r.id);
   write_json(res, 201, status_info(r));
 }
 

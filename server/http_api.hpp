@@ -33,6 +33,14 @@ struct ServiceOptions {
   colony::RunLimits limits;        // per job; a spec exceeding one it fixes in advance answers 400
 };
 
+// The URL this server is reached at by the request's client, for absolute links: scheme, host
+// and path prefix, from a reverse proxy's Forwarded / X-Forwarded-Proto, -Host, -Prefix headers
+// when it sets them, else from Host (else the local address). No trailing slash.
+std::string request_base_url(const httplib::Request& req);
+// Prefixes every "href" that is an absolute path ("/jobs/..") with the base URL of the request
+// this thread is answering (links in JSON answers are absolute: OWSLib needs them so).
+void absolute_links(nlohmann::json& j);
+
 // The {name} segments of an OpenAPI path, in order.
 std::vector<std::string> path_parameters(const std::string& path);
 

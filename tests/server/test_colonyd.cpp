@@ -68,7 +68,9 @@ TEST(Colonyd, SubmitPollDownloadOpen) {
   ASSERT_EQ(r->status, 201) << r->body;
   const json created = json::parse(r->body);
   const std::string id = created["jobID"];
-  EXPECT_EQ(r->get_header_value("Location"), "/jobs/" + id);
+  // Absolute (OWSLib follows only those), at the address the client used.
+  const std::string base = "http://127.0.0.1:" + std::to_string(d.port());
+  EXPECT_EQ(r->get_header_value("Location"), base + "/jobs/" + id);
   EXPECT_EQ(created["status"], "accepted");
   EXPECT_EQ(id.size(), 32u);
 
@@ -78,7 +80,20 @@ TEST(Colonyd, SubmitPollDownloadOpen) {
   EXPECT_TRUE(fin.contains("started") && fin.contains("finished"));
   EXPECT_GT(fin["metrics"]["cells"].get<int>(), 20);
   const json res = d.get_json("/jobs/" + id + "/results");
-  EXPECT_EQ(res["result.h5"]["href"], "/jobs/" + id + "/results/result.h5");
+  EXPECT_EQ(res["result.h5"]["href"], base + "/jobs/" + id + "/results/result.h5");
+  // Behind a reverse proxy: its forwarded scheme, host and prefix.
+  {
+    auto p = d.get("/jobs/" + id, {{"X-Forwarded-Proto", "https"}, {"X-Forwarded-Host", "colony.example.org"},
+                                   {"X-Forwarded-Prefix", "/sim/"}});
+    ASSERT_TRUE(p);
+    EXPECT_EQ(json::parse(p->body)["links"][0]["href"], "https://colony.example.org/sim/jobs/" + id);
+    auto f = d.get("/jobs/" + id, {{"Forwarded", "for=1.2.3.4;proto=https;host=\"colony.example.org:8443\""}});
+    ASSERT_TRUE(f);
+    EXPECT_EQ(json::parse(f->body)["links"][0]["href"], "https://colony.example.org:8443/jobs/" + id);
+    auto bad = d.get("/jobs/" + id, {{"X-Forwarded-Host", "evil.org/\"><script>"}});
+    ASSERT_TRUE(bad);
+    EXPECT_EQ(json::parse(bad->body)["links"][0]["href"], base + "/jobs/" + id);
+  }
 
   const std::string path = d.data_dir() + "/../dl-" + id + ".h5";
   const std::string body = download(d, id, path);
