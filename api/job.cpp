@@ -111,6 +111,34 @@ json process_summary(const std::string& id) {
                                   {"type", "application/json"}}})}};
 }
 
+json openapi30_schema(const json& s) {
+  if (!s.is_object()) return s;
+  json o = json::object();
+  for (const auto& [k, v] : s.items()) {
+    if (k.rfind("x-", 0) == 0 || k == "$schema" || k == "$id" || k == "allOf") continue;
+    if (k == "type" && v.is_array()) {
+      json types = json::array();
+      for (const auto& t : v)
+        if (t != "null") types.push_back(t);
+      o["type"] = types.size() == 1 ? types[0] : types;
+      if (types.size() != v.size()) o["nullable"] = true;
+    } else if (k == "exclusiveMinimum" && v.is_number()) {
+      o["minimum"] = v;
+      o["exclusiveMinimum"] = true;
+    } else if (k == "const") {
+      o["enum"] = json::array({v});
+    } else if (k == "properties") {
+      o[k] = json::object();
+      for (const auto& [name, sub] : v.items()) o[k][name] = openapi30_schema(sub);
+    } else if (k == "items" || (k == "additionalProperties" && v.is_object())) {
+      o[k] = openapi30_schema(v);
+    } else {
+      o[k] = v;
+    }
+  }
+  return o;
+}
+
 json process_description(const std::string& id) {
   if (!scene_texts().count(id) || !scene_runnable(id)) throw std::out_of_range("unknown process " + id);
   json d = process_summary(id);
@@ -118,7 +146,7 @@ json process_description(const std::string& id) {
   json inputs = json::object();
   for (const auto& [name, sub] : schema.at("properties").items()) {
     if (name == "derived") continue;  // output only
-    json in = {{"title", name}, {"schema", sub}, {"minOccurs", 0}, {"maxOccurs", 1}};
+    json in = {{"title", name}, {"schema", openapi30_schema(sub)}, {"minOccurs", 0}, {"maxOccurs", 1}};
     if (sub.contains("description")) in["description"] = sub["description"];
     inputs[name] = in;
   }
@@ -128,7 +156,7 @@ json process_description(const std::string& id) {
                     {"description", "Cell snapshots, observables time series, nutrient snapshots, the spec "
                                     "as given and as resolved, status attribute."},
                     {"schema", {{"type", "string"}, {"contentMediaType", "application/x-hdf5"}}}}}};
-  d["x-run-spec-schema"] = schema;
+  d["x-run-spec-schema"] = schema;  // the whole run spec, JSON Schema 2020-12 (colony schema --scene)
   return d;
 }
 

@@ -40,6 +40,12 @@ std::vector<std::string> process_ids();
 // OGC API - Processes description of one process (id, title, inputs with their JSON Schema,
 // outputs, jobControlOptions). Throws std::out_of_range for an unknown id.
 nlohmann::json process_description(const std::string& id);
+// A JSON Schema (2020-12, as json_schema() writes it) in the dialect OGC API - Processes 1.0
+// prescribes for process inputs and OpenAPI 3.0 for its documents: the OpenAPI 3.0 Schema
+// Object. One type (nullable for "or null"), a boolean exclusiveMinimum beside minimum, enum
+// for const, no extension or 2020-12-only keywords (the per-scene if/then is dropped: each
+// process's own inputs say their scene's fields). `colony schema` keeps the full 2020-12 form.
+nlohmann::json openapi30_schema(const nlohmann::json& schema);
 // Short form for the process list.
 nlohmann::json process_summary(const std::string& id);
 

@@ -1,6 +1,8 @@
 #include "server/http_api.hpp"
 
 #include <chrono>
+#include <cstdio>
+#include <ctime>
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -8,6 +10,7 @@
 #include <filesystem>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include "api/job.hpp"
 #include "api/json_input.hpp"
@@ -204,13 +207,13 @@ void Service::build_routes() {
       {"GET", "/", "getLandingPage", "Landing page: links (JSON), or the jobs page for a browser", {200}, bind(&Service::landing)},
       {"GET", "/conformance", "getConformanceClasses", "Conformance classes implemented", {200}, bind(&Service::conformance)},
       {"GET", "/api", "getAPIDefinition", "This OpenAPI 3 document", {200}, bind(&Service::api_doc)},
-      {"GET", "/processes", "getProcesses", "The processes (one per scene)", {200}, bind(&Service::processes)},
+      {"GET", "/processes", "getProcesses", "The processes (one per scene); limit (default 10) and offset", {200, 400}, bind(&Service::processes)},
       {"GET", "/processes/{processID}", "getProcessDescription", "A process and its inputs (the run spec's JSON Schema)", {200, 404}, bind(&Service::process)},
       {"POST", "/processes/{processID}/execution", "execute", "Submit a run: body {\"inputs\": run spec} or the run spec itself", {201, 400, 404, 411, 413, 415, 429, 503, 507}, bind(&Service::execute)},
-      {"GET", "/jobs", "getJobs", "Jobs, newest first (filters status, processID, limit)", {200, 400}, bind(&Service::jobs)},
+      {"GET", "/jobs", "getJobs", "Jobs, newest first: type, processID, status, datetime, minDuration, maxDuration, limit (default 10, at most 10000), paging links", {200, 400}, bind(&Service::jobs)},
       {"GET", "/jobs/{jobID}", "getStatus", "Status, progress and latest metrics of a job", {200, 404}, bind(&Service::job)},
       {"DELETE", "/jobs/{jobID}", "dismiss", "Cancel a queued or running job (partial result kept) or remove a finished one's results", {200, 404}, bind(&Service::dismiss)},
-      {"GET", "/jobs/{jobID}/results", "getResults", "Links to the result files of a finished job", {200, 404}, bind(&Service::results)},
+      {"GET", "/jobs/{jobID}/results", "getResults", "Links to the result files of a finished job (a failed one: an exception)", {200, 404, 500}, bind(&Service::results)},
       {"GET", "/jobs/{jobID}/results/{resultName}", "getResult", "A result file, streamed, with Range support", {200, 206, 404, 416}, bind(&Service::result_file)},
       {"GET", "/jobs/{jobID}/events", "getJobEvents", "Server-Sent Events: status, progress and metrics; ends after the final status", {200, 404, 503}, bind(&Service::events)},
       {"GET", "/health", "getHealth", "Liveness (never needs the token)", {200}, bind(&Service::health)},
@@ -368,15 +371,102 @@ void Service::conformance(const Request&, Response& res) {
   write_json(res, 200, {{"conformsTo", {b + "core", b + "json", b + "job-list", b + "dismiss", b + "oas30"}}});
 }
 
-void Service::api_doc(const Request&, Response& res) {
+void Service::api_doc(const Request& req, Response& res) {
+  json doc = openapi();
+  doc["servers"] = json::array({{{"url", request_base_url(req)}}});
   res.status = 200;
-  res.set_content(openapi().dump(2), "application/vnd.oai.openapi+json;version=3.0");
+  res.set_content(doc.dump(2), "application/vnd.oai.openapi+json;version=3.0");
 }
 
-void Service::processes(const Request&, Response& res) {
+namespace {
+
+// RFC 3339 date-time to the store's form (UTC, milliseconds: 2026-12-18T13:02:44.056Z), or "".
+std::string canonical_time(const std::string& v) {
+  int Y, M, D, h, m, sec, n = 0;
+  if (std::sscanf(v.c_str(), "%4d-%2d-%2d%*1[Tt ]%2d:%2d:%2d%n", &Y, &M, &D, &h, &m, &sec, &n) != 6 || n != 19) return "";
+  std::size_t p = 19;
+  double frac = 0;
+  if (p < v.size() && v[p] == '.') {
+    std::size_t q = p + 1;
+    while (q < v.size() && std::isdigit(static_cast<unsigned char>(v[q]))) ++q;
+    if (q == p + 1) return "";
+    frac = std::stod("0" + v.substr(p, q - p));
+    p = q;
+  }
+  long offset = 0;
+  if (p < v.size() && (v[p] == 'Z' || v[p] == 'z')) {
+    ++p;
+  } else if (p + 6 == v.size() && (v[p] == '+' || v[p] == '-') && v[p + 3] == ':') {
+    int oh = 0, om = 0;
+    if (std::sscanf(v.c_str() + p + 1, "%2d:%2d", &oh, &om) != 2) return "";
+    offset = (v[p] == '+' ? 1 : -1) * (oh * 3600L + om * 60L);
+    p += 6;
+  } else {
+    return "";
+  }
+  if (p != v.size() || M < 1 || M > 12 || D < 1 || D > 31 || h > 23 || m > 59 || sec > 60) return "";
+  std::tm tm{};
+  tm.tm_year = Y - 1900; tm.tm_mon = M - 1; tm.tm_mday = D; tm.tm_hour = h; tm.tm_min = m; tm.tm_sec = sec;
+  const std::time_t t = timegm(&tm) - offset;
+  std::tm u{};
+  gmtime_r(&t, &u);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", u.tm_year + 1900, u.tm_mon + 1, u.tm_mday, u.tm_hour,
+                u.tm_min, u.tm_sec, std::clamp(static_cast<int>(frac * 1000), 0, 999));
+  return buf;
+}
+
+// The request's query again, with `drop` left out and `add` appended (for paging links).
+std::string query_with(const Request& req, const std::vector<std::string>& drop, const std::string& add) {
+  std::string q;
+  auto append = [&q](const std::string& part) {
+    q += q.empty() ? '?' : '&';
+    q += part;
+  };
+  for (const auto& [k, v] : req.params) {
+    if (k == "access_token" || std::find(drop.begin(), drop.end(), k) != drop.end()) continue;
+    append(httplib::detail::encode_query_param(k) + "=" + httplib::detail::encode_query_param(v));
+  }
+  if (!add.empty()) append(add);
+  return q;
+}
+
+}  // namespace
+
+void Service::processes(const Request& req, Response& res) {
+  // limit (default 10, at most 10000) and offset, with next / prev links.
+  long limit = 10, offset = 0;
+  for (const auto& [key, lo, hi, out] : {std::tuple<const char*, long, long, long*>{"limit", 1, 10000, &limit},
+                                         std::tuple<const char*, long, long, long*>{"offset", 0, 1000000, &offset}}) {
+    if (!req.has_param(key)) continue;
+    const std::string v = req.get_param_value(key);
+    char* end = nullptr;
+    const long x = std::strtol(v.c_str(), &end, 10);
+    if (v.empty() || *end || x < lo || x > hi) {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    std::string(key) + ": must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")",
+                    {{"field", key}, {"reason", "out of range"}});
+      return;
+    }
+    *out = x;
+  }
+  for (const auto& [k, v] : req.params)
+    if (k != "limit" && k != "offset" && k != "access_token" && k != "f") {
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
+                    "unknown query parameter " + k + " (known: limit, offset)", {{"field", k}, {"reason", "unknown"}});
+      return;
+    }
+  const auto ids = api::process_ids();
   json list = json::array();
-  for (const auto& id : api::process_ids()) list.push_back(api::process_summary(id));
-  write_json(res, 200, {{"processes", list}, {"links", json::array({{{"href", "/processes"}, {"rel", "self"}, {"type", "application/json"}}})}});
+  for (long i = offset; i < static_cast<long>(ids.size()) && i < offset + limit; ++i) list.push_back(api::process_summary(ids[static_cast<std::size_t>(i)]));
+  json links = json::array({{{"href", "/processes" + query_with(req, {}, "")}, {"rel", "self"}, {"type", "application/json"}}});
+  if (offset + limit < static_cast<long>(ids.size()))
+    links.push_back({{"href", "/processes" + query_with(req, {"offset"}, "offset=" + std::to_string(offset + limit))},
+                     {"rel", "next"}, {"type", "application/json"}});
+  if (offset > 0)
+    links.push_back({{"href", "/processes" + query_with(req, {"offset"}, "offset=" + std::to_string(std::max(0L, offset - limit)))},
+                     {"rel", "prev"}, {"type", "application/json"}});
+  write_json(res, 200, {{"processes", list}, {"links", links}});
 }
 
 namespace {
@@ -429,20 +519,40 @@ void Service::execute(const Request& req, Response& res) {
     return;
   }
   log_("job " + r.id + " " + pid + ": submitted -> accepted");
+  // Every job runs asynchronously; a client that asks for that is told it was honoured.
+  {
+    std::string prefer = req.get_header_value("Prefer");
+    for (char& c : prefer) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    std::stringstream ss(prefer);
+    std::string token;
+    while (std::getline(ss, token, ',')) {
+      token = first_of_list(token.substr(0, token.find(';')));
+      if (token == "respond-async") res.set_header("Preference-Applied", "respond-async");
+    }
+  }
   pool_.notify();
   res.set_header("Location", t_base_url + "/jobs/" + r.id);
   write_json(res, 201, status_info(r));
 }
 
 void Service::jobs(const Request& req, Response& res) {
-  JobFilter f;
+  // OGC API - Processes 1.0, job list: type, processID, status, datetime (on created),
+  // minDuration and maxDuration (seconds from started to finished, or to now while running),
+  // limit (default 10, at most 10000); before / after are this server's paging cursors.
+  static const std::vector<std::string> known = {"type", "processID", "status", "datetime", "minDuration", "maxDuration",
+                                                 "limit", "before", "after", "access_token", "f"};
   for (const auto& [k, v] : req.params) {
-    if (k != "status" && k != "processID" && k != "limit" && k != "before" && k != "access_token" && k != "f") {
+    if (std::find(known.begin(), known.end(), k) == known.end()) {
       write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    "unknown query parameter " + k + " (known: status, processID, limit, before)", {{"field", k}, {"reason", "unknown"}});
+                    "unknown query parameter " + k + " (known: type, processID, status, datetime, minDuration, maxDuration, limit, before, after)",
+                    {{"field", k}, {"reason", "unknown"}});
       return;
     }
   }
+  auto invalid = [&](const std::string& key, const std::string& why) {
+    write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter", key + ": " + why,
+                  {{"field", key}, {"reason", why}});
+  };
   auto values = [&](const std::string& key) {
     std::vector<std::string> out;
     for (std::size_t i = 0; i < req.get_param_value_count(key); ++i) {
@@ -452,22 +562,34 @@ void Service::jobs(const Request& req, Response& res) {
     }
     return out;
   };
+  JobFilter f;
+  for (const auto& t : values("type"))
+    if (t != "process") return invalid("type", "\"" + t + "\" is not a job type of this server (process)");
   for (const auto& s : values("status")) {
-    if (!is_known_status(s)) {
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    "status: \"" + s + "\" is not one of accepted, running, successful, failed, dismissed",
-                    {{"field", "status"}, {"reason", "unknown status"}});
-      return;
-    }
+    if (!is_known_status(s)) return invalid("status", "\"" + s + "\" is not one of accepted, running, successful, failed, dismissed");
     f.status.push_back(s);
   }
   for (const auto& p : values("processID")) {
-    if (!known_process(p)) {
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    "processID: no process \"" + p + "\"", {{"field", "processID"}, {"reason", "unknown process"}});
-      return;
-    }
+    if (!known_process(p)) return invalid("processID", "no process \"" + p + "\"");
     f.process.push_back(p);
+  }
+  if (req.has_param("datetime")) {
+    const std::string v = req.get_param_value("datetime");
+    const auto slash = v.find('/');
+    if (slash == std::string::npos) {
+      f.created_min = f.created_max = canonical_time(v);
+      if (f.created_min.empty()) return invalid("datetime", "not an RFC 3339 date-time or interval (got \"" + v + "\")");
+    } else {
+      const std::string a = v.substr(0, slash), b = v.substr(slash + 1);
+      if ((a.empty() || a == "..") && (b.empty() || b == ".."))
+        return invalid("datetime", "an interval needs at least one end (got \"" + v + "\")");
+      if (!a.empty() && a != ".." && (f.created_min = canonical_time(a)).empty())
+        return invalid("datetime", "the interval's start is not an RFC 3339 date-time (got \"" + a + "\")");
+      if (!b.empty() && b != ".." && (f.created_max = canonical_time(b)).empty())
+        return invalid("datetime", "the interval's end is not an RFC 3339 date-time (got \"" + b + "\")");
+      if (!f.created_min.empty() && !f.created_max.empty() && f.created_max < f.created_min)
+        return invalid("datetime", "the interval ends before it starts");
+    }
   }
   auto integer = [&](const std::string& key, long lo, long hi, long& out) {
     if (!req.has_param(key)) return true;
@@ -475,25 +597,52 @@ void Service::jobs(const Request& req, Response& res) {
     char* end = nullptr;
     const long x = std::strtol(v.c_str(), &end, 10);
     if (v.empty() || *end || x < lo || x > hi) {
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    key + ": must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")",
-                    {{"field", key}, {"reason", "out of range"}});
+      invalid(key, "must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")");
       return false;
     }
     out = x;
     return true;
   };
-  long limit = 100, before = 0;
-  if (!integer("limit", 1, 10000, limit) || !integer("before", 1, 1L << 62, before)) return;
-  f.limit = static_cast<int>(limit);
+  long limit = 10, before = 0, after = 0, min_d = -1, max_d = -1;
+  if (!integer("limit", 1, 10000, limit) || !integer("before", 1, 1L << 62, before) || !integer("after", 1, 1L << 62, after) ||
+      !integer("minDuration", 0, 1L << 40, min_d) || !integer("maxDuration", 0, 1L << 40, max_d))
+    return;
+  if (before && after) return invalid("after", "give before or after, not both");
+  if (min_d >= 0) f.min_duration = static_cast<double>(min_d);
+  if (max_d >= 0) f.max_duration = static_cast<double>(max_d);
+  f.limit = static_cast<int>(limit) + 1;  // one more: is there a next page?
   f.before_seq = before;
-  const auto rows = store_.list(f);
+  f.after_seq = after;
+  auto rows = store_.list(f);
+  bool more_after_last = false, more_before_first = false;
+  if (static_cast<long>(rows.size()) > limit) {
+    // The page is `limit` rows; the extra one says there is more on the side paged towards.
+    if (after) rows.erase(rows.begin()); else rows.pop_back();
+    (after ? more_before_first : more_after_last) = true;
+  }
+  if (!rows.empty()) {
+    // The other side: is anything newer than the first row (or older than the last)?
+    JobFilter g = f;
+    g.limit = 1;
+    if (after) {
+      g.after_seq = 0;
+      g.before_seq = rows.back().seq;
+      more_after_last = !store_.list(g).empty();
+    } else if (before) {
+      g.before_seq = 0;
+      g.after_seq = rows.front().seq;
+      more_before_first = !store_.list(g).empty();
+    }
+  }
   json list = json::array();
   for (const auto& r : rows) list.push_back(status_info(r));
-  json links = json::array({{{"href", "/jobs"}, {"rel", "self"}, {"type", "application/json"}}});
-  if (static_cast<long>(rows.size()) == limit && !rows.empty())
-    links.push_back({{"href", "/jobs?limit=" + std::to_string(limit) + "&before=" + std::to_string(rows.back().seq)},
+  json links = json::array({{{"href", "/jobs" + query_with(req, {}, "")}, {"rel", "self"}, {"type", "application/json"}}});
+  if (more_after_last)
+    links.push_back({{"href", "/jobs" + query_with(req, {"before", "after"}, "before=" + std::to_string(rows.back().seq))},
                      {"rel", "next"}, {"type", "application/json"}});
+  if (more_before_first)
+    links.push_back({{"href", "/jobs" + query_with(req, {"before", "after"}, "after=" + std::to_string(rows.front().seq))},
+                     {"rel", "prev"}, {"type", "application/json"}});
   write_json(res, 200, {{"jobs", list}, {"links", links}});
 }
 
@@ -536,6 +685,18 @@ void Service::results(const Request& req, Response& res) {
   if (!is_final_status(r->status)) {
     write_problem(res, 404, kOgcExceptions + "result-not-ready", "Result not ready",
                   "job " + r->id + " is " + r->status + "; results exist once it has finished");
+    return;
+  }
+  if (r->status == kFailed) {
+    // An exception, as OGC API - Processes 1.0 requires of a failed job's results; a partial
+    // result file (an unstable run's last finite state, a run stopped at a limit) stays
+    // downloadable by its own link.
+    json extra = {{"jobID", r->id}};
+    if (!r->result_file.empty())
+      extra["links"] = json::array({{{"href", "/jobs/" + r->id + "/results/result.h5"}, {"rel", "enclosure"},
+                                     {"type", "application/x-hdf5"}, {"title", "partial result file (HDF5)"}}});
+    absolute_links(extra);
+    write_problem(res, 500, kProblems + "job-failed", "Job failed", r->message, extra);
     return;
   }
   if (r->result_file.empty()) {

@@ -1,5 +1,6 @@
 #include "server/job_store.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <random>
@@ -238,15 +239,33 @@ std::vector<JobRecord> JobStore::list(const JobFilter& f) {
   in("status", f.status.size());
   in("process", f.process.size());
   if (f.before_seq > 0) sql += " AND seq < ?";
-  sql += " ORDER BY seq DESC LIMIT ?";
+  if (f.after_seq > 0) sql += " AND seq > ?";
+  if (!f.created_min.empty()) sql += " AND created >= ?";
+  if (!f.created_max.empty()) sql += " AND created <= ?";
+  const char* duration = "(julianday(CASE WHEN finished != '' THEN finished ELSE ? END) - julianday(started)) * 86400.0";
+  if (f.min_duration || f.max_duration) sql += " AND started != ''";
+  if (f.min_duration) sql += std::string(" AND ") + duration + " >= ?";
+  if (f.max_duration) sql += std::string(" AND ") + duration + " <= ?";
+  // Newest first; a prev page is the oldest ones after its cursor, turned round below.
+  sql += f.after_seq > 0 ? " ORDER BY seq ASC LIMIT ?" : " ORDER BY seq DESC LIMIT ?";
   Stmt s(db_, sql.c_str());
   int k = 1;
   for (const auto& v : f.status) s.bind(k++, v);
   for (const auto& v : f.process) s.bind(k++, v);
   if (f.before_seq > 0) s.bind(k++, f.before_seq);
+  if (f.after_seq > 0) s.bind(k++, f.after_seq);
+  if (!f.created_min.empty()) s.bind(k++, f.created_min);
+  if (!f.created_max.empty()) s.bind(k++, f.created_max);
+  const std::string now = utc_now_rfc3339();
+  for (const auto& d : {f.min_duration, f.max_duration}) {
+    if (!d) continue;
+    s.bind(k++, now);
+    s.bind(k++, *d);
+  }
   s.bind(k++, static_cast<std::int64_t>(f.limit));
   std::vector<JobRecord> out;
   while (s.step()) out.push_back(read_row(s));
+  if (f.after_seq > 0) std::reverse(out.begin(), out.end());
   return out;
 }
 

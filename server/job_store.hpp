@@ -60,7 +60,12 @@ class StoreFull : public StoreError {
 struct JobFilter {
   std::vector<std::string> status, process;  // empty: any
   int limit = 100;
-  std::int64_t before_seq = 0;  // > 0: only jobs submitted before this one (paging)
+  std::int64_t before_seq = 0;  // > 0: only jobs submitted before this one (paging: next)
+  std::int64_t after_seq = 0;   // > 0: only jobs submitted after this one (paging: prev)
+  // created within [created_min, created_max], RFC 3339 UTC as utc_now_rfc3339 writes it; "" open.
+  std::string created_min, created_max;
+  // Seconds from started to finished (or to now while running); jobs not started are left out.
+  std::optional<double> min_duration, max_duration;
 };
 
 class JobStore {

@@ -57,7 +57,7 @@ json components() {
             {"processList", {{"type", "object"}, {"required", {"processes", "links"}},
                              {"properties", {{"processes", {{"type", "array"}, {"items", {{"type", "object"}}}}},
                                              {"links", {{"type", "array"}, {"items", ref("link")}}}}}}},
-            {"runSpec", api::json_schema()},
+            {"runSpec", api::openapi30_schema(api::json_schema())},
             {"execute", {{"type", "object"},
                          {"description", "OGC execute request; the bare run spec is accepted too"},
                          {"properties", {{"inputs", ref("runSpec")},
@@ -95,11 +95,14 @@ json response_for(const Route& r, int code) {
     case 206: return body("partial content (Range)", "application/x-hdf5", {{"type", "string"}, {"format", "binary"}});
     case 400: return problem("malformed JSON, a bad field (named in `field`) or a bad query parameter");
     case 404: return problem("no such process, job or result; `result-not-ready` while the job runs");
+    case 411: return problem("a body without Content-Length (Transfer-Encoding is not accepted)");
     case 413: return problem("body over --max-body-bytes");
     case 415: return problem("body is not application/json");
     case 416: return problem("range not satisfiable");
     case 429: return problem("queue full (--max-queued); Retry-After");
+    case 500: return problem("the job failed: an exception saying why (type job-failed), with a link to a partial result file if one was kept");
     case 503: return problem("draining, too many event streams, or the job store does not answer");
+    case 507: return problem("the job store's disk is full: nothing was accepted");
     default: return problem("error");
   }
 }
@@ -114,12 +117,35 @@ json Service::openapi() const {
     for (const auto& name : path_parameters(r.path))
       params.push_back({{"name", name}, {"in", "path"}, {"required", true}, {"schema", {{"type", "string"}}}});
     if (r.operation_id == "getJobs") {
-      params.push_back({{"name", "status"}, {"in", "query"}, {"schema", {{"type", "array"}, {"items", {{"type", "string"}}}}}, {"explode", true}});
-      params.push_back({{"name", "processID"}, {"in", "query"}, {"schema", {{"type", "array"}, {"items", {{"type", "string"}}}}}, {"explode", true}});
-      params.push_back({{"name", "limit"}, {"in", "query"}, {"schema", {{"type", "integer"}, {"minimum", 1}, {"maximum", 10000}, {"default", 100}}}});
+      auto list_param = [&](const char* name, const char* desc, json items) {
+        params.push_back({{"name", name}, {"in", "query"}, {"description", desc}, {"style", "form"}, {"explode", false},
+                          {"schema", {{"type", "array"}, {"items", items}}}});
+      };
+      list_param("type", "job types: process (the only one)", {{"type", "string"}, {"enum", {"process"}}});
+      list_param("processID", "jobs of these processes", {{"type", "string"}});
+      list_param("status", "jobs in these states", {{"type", "string"}, {"enum", {"accepted", "running", "successful", "failed", "dismissed"}}});
+      params.push_back({{"name", "datetime"}, {"in", "query"},
+                        {"description", "jobs created at this RFC 3339 date-time or within this interval (start/end, either may be .. or empty)"},
+                        {"schema", {{"type", "string"}}}});
+      for (const char* d : {"minDuration", "maxDuration"})
+        params.push_back({{"name", d}, {"in", "query"},
+                          {"description", "seconds from started to finished (or to now while running); jobs not started are left out"},
+                          {"schema", {{"type", "integer"}, {"minimum", 0}}}});
+      params.push_back({{"name", "limit"}, {"in", "query"}, {"schema", {{"type", "integer"}, {"minimum", 1}, {"maximum", 10000}, {"default", 10}}}});
       params.push_back({{"name", "before"}, {"in", "query"}, {"description", "paging: jobs submitted before this sequence number (links rel=next)"},
                         {"schema", {{"type", "integer"}, {"minimum", 1}}}});
+      params.push_back({{"name", "after"}, {"in", "query"}, {"description", "paging: jobs submitted after this sequence number (links rel=prev)"},
+                        {"schema", {{"type", "integer"}, {"minimum", 1}}}});
     }
+    if (r.operation_id == "getProcesses") {
+      params.push_back({{"name", "limit"}, {"in", "query"}, {"schema", {{"type", "integer"}, {"minimum", 1}, {"maximum", 10000}, {"default", 10}}}});
+      params.push_back({{"name", "offset"}, {"in", "query"}, {"description", "paging (links rel=next, prev)"},
+                        {"schema", {{"type", "integer"}, {"minimum", 0}}}});
+    }
+    if (r.operation_id == "execute")
+      params.push_back({{"name", "Prefer"}, {"in", "header"},
+                        {"description", "respond-async is honoured (Preference-Applied): every job runs asynchronously"},
+                        {"schema", {{"type", "string"}}}});
     if (r.operation_id == "getJobEvents")
       params.push_back({{"name", "Last-Event-ID"}, {"in", "header"}, {"description", "resume after this metrics sample"},
                         {"schema", {{"type", "integer"}}}});

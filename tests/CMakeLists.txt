@@ -33,6 +33,12 @@ add_test(NAME api.schema_agreement
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/schema_agreement.py $<TARGET_FILE:colony>)
 set_tests_properties(api.schema_agreement PROPERTIES LABELS api TIMEOUT 300)
 
+# OGC API - Processes clients: OWSLib, swagger-parser on /api, the job lifecycle and job list.
+add_test(NAME server.ogc_clients
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/ogc_clients.py $<TARGET_FILE:colonyd>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/openapi)
+set_tests_properties(server.ogc_clients PROPERTIES LABELS server TIMEOUT 300)
+
 add_test(NAME cli.exit_codes
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
