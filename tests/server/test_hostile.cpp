@@ -170,6 +170,66 @@ TEST(Hostile, SlowHeadersCannotStarveHealth) {
   for (int fd : fds) ::close(fd);
 }
 
+TEST(Hostile, StalledEventStreamsAndAStreamFloodCannotStarveHealth) {
+  Daemon d({"--workers", "1", "--max-streams", "16", "--heartbeat-seconds", "0.05"});
+  const std::string id = d.submit("strip2d", long_strip_spec(5.0));
+  d.wait_for(id, [](const json& s) { return s["status"] == "running"; });
+  // 16 readers that never read (their streams fill the socket buffers and stall), then a flood
+  // of 150 more stream requests: the cap answers them 503 at once.
+  std::vector<int> stalled;
+  for (int i = 0; i < 16; ++i) {
+    const int fd = connect_to(d.port());
+    ASSERT_GE(fd, 0);
+    int small = 4096;
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+    send_all(fd, "GET /jobs/" + id + "/events HTTP/1.1\r\nHost: x\r\n\r\n");
+    stalled.push_back(fd);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  std::atomic<int> refused{0};
+  std::vector<std::thread> flood;
+  for (int t = 0; t < 3; ++t)
+    flood.emplace_back([&] {
+      for (int i = 0; i < 50; ++i)
+        if (status_of(raw(d, "GET /jobs/" + id + "/events HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n", 5)) == 503) ++refused;
+    });
+  double worst = 0;
+  for (int k = 0; k < 20; ++k) {
+    const double t = now_s();
+    auto r = d.get("/health");
+    worst = std::max(worst, now_s() - t);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  for (auto& t : flood) t.join();
+  EXPECT_EQ(refused.load(), 150);
+  EXPECT_LT(worst, 0.1) << "/health took " << worst << " s beside 16 stalled streams and a flood";
+  for (int fd : stalled) ::close(fd);
+  d.del("/jobs/" + id);
+}
+
+TEST(Hostile, APerJobWallLimitStopsAJobAndSaysWhichLimit) {
+  Daemon d({"--workers", "1", "--max-job-seconds", "1"});
+  // stop.time 1e6 h would run for ever; the daemon's wall limit ends it, partial result kept.
+  json spec = long_strip_spec(5.0);
+  spec["stop"] = {{"time", 1e4}};
+  spec["output"] = {{"metrics_interval", 0.1}, {"snapshot_interval", 1.0}};
+  const std::string id = d.submit("strip2d", spec);
+  const json s = d.wait_final(id, 60);
+  EXPECT_EQ(s["status"], "failed");
+  EXPECT_NE(s["message"].get<std::string>().find("limit of 1 s of wall time (this server's limits: colonyd --max-cells, --max-job-seconds"),
+            std::string::npos) << s.dump();
+  auto r = d.get("/jobs/" + id + "/results/result.h5");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  // A spec asking for more than a limit allows is refused before it runs.
+  auto over = d.post_json("/processes/radial2d/execution", R"({"stop": {"cells": 20000000}})");
+  ASSERT_TRUE(over);
+  EXPECT_EQ(over->status, 400);
+  EXPECT_EQ(json::parse(over->body).value("field", ""), "stop.cells");
+}
+
 TEST(Hostile, AHeadThatNeverEndsIsCutAtItsDeadline) {
   Daemon d({"--workers", "1"});
   const int fd = connect_to(d.port());
