@@ -49,6 +49,16 @@ def get_json(url):
     return status, headers, json.loads(body) if body else None
 
 
+def wait_final(base, job, timeout_s=30):
+    """The job's statusInfo once it has finished (or the last one seen)."""
+    until = time.time() + timeout_s
+    while True:
+        _, _, st = get_json(base + f"/jobs/{job}")
+        if st["status"] in ("successful", "failed", "dismissed") or time.time() > until:
+            return st
+        time.sleep(0.05)
+
+
 data = tempfile.mkdtemp(prefix="colony_ogc_")
 port_file = os.path.join(data, "port")
 log = open(os.path.join(data, "log"), "w")
@@ -132,11 +142,7 @@ try:
     status, _, nr = get_json(base + f"/jobs/{job}/results")
     if status == 404:  # a fast job may be done already
         check("result-not-ready type", nr["type"].endswith("/result-not-ready"), nr)
-    for _ in range(600):
-        _, _, st = get_json(base + f"/jobs/{job}")
-        if st["status"] in ("successful", "failed", "dismissed"):
-            break
-        time.sleep(0.05)
+    st = wait_final(base, job)
     check("job successful", st["status"] == "successful", st)
     status, _, results = get_json(base + f"/jobs/{job}/results")
     check("results 200", status == 200 and results["result.h5"]["href"].startswith("http://"), results)
@@ -158,11 +164,7 @@ try:
     unstable = {"params": {"width": 30}, "numerics": {"integrator": "explicit_euler", "dt": 2e-4}, "stop": {"time": 0.5}}
     status, _, b = http("POST", base + "/processes/strip2d/execution", json.dumps(unstable), {"Content-Type": "application/json"})
     failed = json.loads(b)["jobID"]
-    for _ in range(600):
-        _, _, st = get_json(base + f"/jobs/{failed}")
-        if st["status"] in ("successful", "failed", "dismissed"):
-            break
-        time.sleep(0.05)
+    st = wait_final(base, failed)
     check("unstable job failed", st["status"] == "failed", st)
     status, headers, b = http("GET", base + f"/jobs/{failed}/results")
     exc = json.loads(b)

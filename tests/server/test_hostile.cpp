@@ -96,6 +96,19 @@ std::string header_of(const std::string& response, const std::string& name) {
   return v;
 }
 
+// The slowest of `n` GET /health answers, `pause_ms` apart (each must be 200).
+double worst_health_seconds(const Daemon& d, int n, int pause_ms) {
+  double worst = 0;
+  for (int k = 0; k < n; ++k) {
+    const double t = now_s();
+    auto r = d.get("/health");
+    worst = std::max(worst, now_s() - t);
+    EXPECT_TRUE(r && r->status == 200);
+    std::this_thread::sleep_for(std::chrono::milliseconds(pause_ms));
+  }
+  return worst;
+}
+
 TEST(Hostile, DeeplyNestedJsonIsA400NotACrash) {
   Daemon d({"--workers", "1", "--max-body-bytes", "262144"});
   // 70,000 levels in 140 KB inside `derived`: crashed colonyd with a stack overflow.
@@ -155,15 +168,7 @@ TEST(Hostile, SlowHeadersCannotStarveHealth) {
     }
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  double worst = 0;
-  for (int k = 0; k < 20; ++k) {
-    const double t = now_s();
-    auto r = d.get("/health");
-    worst = std::max(worst, now_s() - t);
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 200);
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const double worst = worst_health_seconds(d, 20, 100);
   stop = true;
   drip.join();
   EXPECT_LT(worst, 0.1) << "/health took " << worst << " s beside " << kSlow << " slow clients";
@@ -193,15 +198,7 @@ TEST(Hostile, StalledEventStreamsAndAStreamFloodCannotStarveHealth) {
       for (int i = 0; i < 50; ++i)
         if (status_of(raw(d, "GET /jobs/" + id + "/events HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n", 5)) == 503) ++refused;
     });
-  double worst = 0;
-  for (int k = 0; k < 20; ++k) {
-    const double t = now_s();
-    auto r = d.get("/health");
-    worst = std::max(worst, now_s() - t);
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 200);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  const double worst = worst_health_seconds(d, 20, 50);
   for (auto& t : flood) t.join();
   EXPECT_EQ(refused.load(), 150);
   EXPECT_LT(worst, 0.1) << "/health took " << worst << " s beside 16 stalled streams and a flood";
