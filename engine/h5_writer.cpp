@@ -2,6 +2,7 @@
 
 #include <hdf5.h>
 #include <fcntl.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -9,6 +10,7 @@
 #include <cstring>
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 #include <stdexcept>
 
 namespace colony {
@@ -249,6 +251,7 @@ void ResultWriter::append_frame(Series& s, std::int64_t step, double time, const
 }
 
 void ResultWriter::append_observables(const Metrics& m) {
+  ensure_space(13 * 3 * 2048);  // a new 256-sample chunk of every series
   auto put = [&](const char* name, double v) {
     Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_DOUBLE, 0.0);
     append_frame(s, m.step, m.time, &v, 1, 1);
@@ -274,6 +277,7 @@ void ResultWriter::append_observables(const Metrics& m) {
 
 void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, double period_x) {
   const std::size_t n = c.size();
+  ensure_space((n / 4096 + 1) * (64 + 64 + 32 + 32 + 8) * 1024);  // the frame's chunks of every array
   std::vector<double> pos(2 * n), ori(2 * n);
   for (std::size_t i = 0; i < n; ++i) {
     double x = c.x[i];
@@ -289,10 +293,12 @@ void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, 
 }
 
 void ResultWriter::append_front_profile(std::int64_t step, double time, const std::vector<double>& h) {
+  ensure_space((h.size() / 4096 + 1) * 64 * 1024);
   append_frame(series("observables/front_profile", 2, H5T_NATIVE_DOUBLE, 0.0), step, time, h.data(), h.size(), 1);
 }
 
 void ResultWriter::append_nutrient(std::int64_t step, double time, const NutrientField& field) {
+  ensure_space(field.values().size() * sizeof(double) + 8192);
   const hid_t f = static_cast<hid_t>(file_);
   hid_t g = make_group(f, "fields/nutrient/frames");
   char name[32];
@@ -314,6 +320,7 @@ void ResultWriter::append_nutrient(std::int64_t step, double time, const Nutrien
 
 void ResultWriter::append_field_1d(const std::string& name, std::int64_t step, double time,
                                    const std::vector<double>& values, double spacing) {
+  ensure_space((values.size() / 4096 + 1) * 64 * 1024);
   const std::string group = "fields/" + name;
   const bool fresh = series_.find(group) == series_.end();
   Series& s = series(group, 2, H5T_NATIVE_DOUBLE, 0.0);
@@ -337,6 +344,24 @@ void ResultWriter::write_timing(const std::vector<std::pair<std::string, double>
 void ResultWriter::set_status(const std::string& status, const std::string& message) {
   write_string_attr(static_cast<hid_t>(file_), "status", status);
   write_string_attr(static_cast<hid_t>(file_), "message", message);
+}
+
+void ResultWriter::ensure_space(std::size_t bytes) const {
+  // HDF5 does not recover from a failed write: the file stays half-flushed in its tables (the
+  // library then loops closing it at exit). So a write that would not fit is refused before
+  // HDF5 sees it, with room left for the metadata and the close.
+  constexpr std::size_t kMargin = 256 * 1024;
+  const std::size_t slash = tmp_path_.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? std::string(".") : tmp_path_.substr(0, slash + 1);
+  struct statvfs v{};
+  if (::statvfs(dir.c_str(), &v) != 0) return;  // cannot tell: let the write try
+  const double free_bytes = static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  if (free_bytes < static_cast<double>(bytes + kMargin)) {
+    std::ostringstream why;
+    why << "cannot write the result: " << bytes << " bytes needed, " << static_cast<long long>(free_bytes) << " free in "
+        << dir << " (" << std::strerror(ENOSPC) << ")";
+    throw std::runtime_error(why.str());
+  }
 }
 
 std::int64_t ResultWriter::bytes() const {

@@ -67,6 +67,8 @@ class ResultWriter {
   void append_frame(Series& s, std::int64_t step, double time, const void* data, std::size_t n,
                     std::size_t components);
 
+  void ensure_space(std::size_t bytes) const;  // throws (No space left on device) when they would not fit
+
   std::string final_path_, tmp_path_;
   std::int64_t file_ = -1;
   std::map<std::string, Series*> series_;

@@ -154,7 +154,7 @@ TEST(JobsPage, ListsASubmittedJobAndShowsItFinish) {
   ASSERT_EQ(last["status"], "successful") << last.dump();
   EXPECT_EQ(last["progress"], 100);
   EXPECT_FALSE(last["cancel"].get<bool>());
-  EXPECT_EQ(last["result"], "/jobs/" + id + "/results/result.h5");
+  EXPECT_EQ(last["result"], "http://127.0.0.1:" + std::to_string(d.port()) + "/jobs/" + id + "/results/result.h5");
   // The chart holds every metrics sample the job produced.
   long samples = 0;
   for (const auto& e : read_events(d, "/jobs/" + id + "/events", 30)) samples += e.type == "metrics";
