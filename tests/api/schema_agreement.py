@@ -98,6 +98,18 @@ def draw(scene):
     for section, name, prop in picked:
         target = spec if section is None else spec.setdefault(section, {})
         target[name] = value_for(prop)
+    if rng.random() < 0.05:
+        # k and beta both, consistent (beta = k rho0 / (phi c0), rho0 = 1): the checker accepts
+        # them as the schema does; an inconsistent pair is the k-beta rule.
+        p = spec.setdefault("params", {})
+        phi = p["phi"] if isinstance(p.get("phi"), (int, float)) and not isinstance(p.get("phi"), bool) and 0 < p["phi"] <= 1e4 else 10
+        c0 = p["c0"] if isinstance(p.get("c0"), (int, float)) and not isinstance(p.get("c0"), bool) and 0 < p["c0"] <= 1e6 else 1
+        p["phi"], p["c0"] = phi, c0
+        p["beta"] = rng.choice([0.1, 0.5, 0.9, 1.7, 3.0])
+        consistent = rng.random() < 0.8
+        p["k"] = p["beta"] * phi * c0 * (1 if consistent else 1.5)
+        if consistent:
+            spec["__consistent_pair"] = True
     if rng.random() < 0.03:
         spec.setdefault("params", {})["unknown_field"] = 1
     if rng.random() < 0.03:
@@ -106,6 +118,7 @@ def draw(scene):
 
 
 specs = [(sc, draw(sc)) for sc in scenes for _ in range(count)]
+consistent = [s.pop("__consistent_pair", False) for _, s in specs]
 lines = "".join(json.dumps(s) + "\n" for _, s in specs)
 out = subprocess.run([colony, "validate", "--jsonl"], input=lines, check=True, capture_output=True, text=True).stdout
 verdicts = [json.loads(line) for line in out.splitlines()]
@@ -113,7 +126,7 @@ assert len(verdicts) == len(specs), (len(verdicts), len(specs))
 
 passed = failed = 0
 stats = {sc: {"valid": 0, "schema_invalid": 0, "cross_field": 0} for sc in scenes}
-for (scene, spec), v in zip(specs, verdicts):
+for (scene, spec), v, pair in zip(specs, verdicts, consistent):
     schema_ok = validator.is_valid(spec)
     scene_ok = scene_schemas[scene].is_valid(spec)
     problems = []
@@ -121,6 +134,8 @@ for (scene, spec), v in zip(specs, verdicts):
         problems.append(f"the full schema says {schema_ok}, the {scene} schema {scene_ok}")
     if schema_ok and not v["valid"] and v["rule"] not in cross_rules:
         problems.append(f"schema accepts, checker refuses with no cross-field rule: {v['field']}: {v['reason']}")
+    if pair and not v["valid"] and v["rule"] == "k-beta":
+        problems.append(f"a consistent k and beta pair refused: {v['reason']}")
     if not schema_ok and v["valid"]:
         first = next(iter(validator.iter_errors(spec)))
         problems.append(f"schema refuses ({'/'.join(map(str, first.absolute_path))}: {first.message}), checker accepts")
