@@ -532,7 +532,9 @@ void check_resources(const json& r, const RunLimits& limits) {
                                                  ": use a coarser grid_spacing, a smaller domain or a smaller colony", "limit-grid");
   if (!stop["time"].is_null()) {
     const double T = stop["time"].get<double>();
-    const double samples = T / num(r, "output", "metrics_interval"), snaps = T / num(r, "output", "snapshot_interval");
+    // The run writes one at t = 0 and one at every multiple of the interval up to T.
+    const double samples = std::floor(T / num(r, "output", "metrics_interval")) + 1;
+    const double snaps = std::floor(T / num(r, "output", "snapshot_interval")) + 1;
     if (samples > static_cast<double>(limits.metrics_samples))
       throw SpecError("output.metrics_interval", "stop.time / metrics_interval = " + fmt_num(samples) + " samples, more than the limit of " +
                                                      std::to_string(limits.metrics_samples) + from, "limit-samples");

@@ -152,11 +152,10 @@ ResultWriter::~ResultWriter() {
     H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
     delete s;
   }
-  if (!committed_) {
-    // Abandoned (an error, perhaps a full disk): give the space back first, so that the close's
-    // own flush has room, then close and remove. Nothing was ever under the final name.
-    if (::truncate(tmp_path_.c_str(), 0) != 0) { /* removed below all the same */ }
-  }
+  // Abandoned (an error, perhaps a full disk: ensure_space keeps room for this close's own
+  // flush) or committed: closed, and an abandoned file removed. Nothing half-written was ever
+  // under the final name. (Truncating the file first made HDF5 fail the close and keep the file
+  // open until exit.)
   if (file_ >= 0) H5Fclose(static_cast<hid_t>(file_));
   if (!committed_) std::remove(tmp_path_.c_str());
 }
@@ -346,10 +345,13 @@ void ResultWriter::set_status(const std::string& status, const std::string& mess
   write_string_attr(static_cast<hid_t>(file_), "message", message);
 }
 
+void ResultWriter::flush() { check(H5Fflush(static_cast<hid_t>(file_), H5F_SCOPE_LOCAL), "H5Fflush"); }
+
 void ResultWriter::ensure_space(std::size_t bytes) const {
   // HDF5 does not recover from a failed write: the file stays half-flushed in its tables (the
-  // library then loops closing it at exit). So a write that would not fit is refused before
-  // HDF5 sees it, with room left for the metadata and the close.
+  // library then loops closing it at exit, or crashes). So a write that would not fit is refused
+  // before HDF5 sees it, with room left for what its caches hold since the last flush() (the
+  // run flushes after every snapshot: the metrics' open chunks and metadata) and for the close.
   constexpr std::size_t kMargin = 256 * 1024;
   const std::size_t slash = tmp_path_.find_last_of('/');
   const std::string dir = slash == std::string::npos ? std::string(".") : tmp_path_.substr(0, slash + 1);

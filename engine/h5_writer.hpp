@@ -53,6 +53,9 @@ class ResultWriter {
   void append_field_1d(const std::string& name, std::int64_t step, double time,
                        const std::vector<double>& values, double spacing);
   void write_timing(const std::vector<std::pair<std::string, double>>& figures);
+  // Writes out what HDF5's caches hold (chunks, metadata), so that the free space ensure_space
+  // sees is the space left; the run calls it after every snapshot.
+  void flush();
   void set_status(const std::string& status, const std::string& message);
   void commit();
 

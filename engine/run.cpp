@@ -26,7 +26,9 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
   const double t_start = wall_seconds();
 
   auto snapshot = [&]() {
-    if (writer) sim.write_snapshot(*writer);
+    if (!writer) return;
+    sim.write_snapshot(*writer);
+    writer->flush();
   };
   auto sample = [&]() {
     const Metrics m = sim.measure();

@@ -3,9 +3,11 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -175,6 +177,12 @@ void write_port_file(const std::string& path, int port) {
 
 int main(int argc, char** argv) {
   Options opt = parse(argc, argv);
+  // Room for every connection the front lets wait, plus the store's, the results' and the
+  // streams': the soft descriptor limit up to the hard one.
+  if (rlimit rl{}; getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur < rl.rlim_max) {
+    rl.rlim_cur = rl.rlim_max;
+    setrlimit(RLIMIT_NOFILE, &rl);
+  }
   opt.service.data_dir = opt.data_dir;
   opt.service.web_dir = opt.web_dir;
 
@@ -212,6 +220,8 @@ int main(int argc, char** argv) {
     front.workers = opt.service.max_streams + 32;
     front.max_body_bytes = opt.service.max_body_bytes;
     front.log = log_line;
+    if (rlimit rl{}; getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY)
+      front.max_waiting = static_cast<int>(std::clamp<rlim_t>(rl.rlim_cur / 2, 64, 1024));
     GuardedServer svr(front);
     svr.set_tcp_nodelay(true);  // headers and body go in two writes: without it, Nagle + delayed ACK add 40 ms
     service.install(svr);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "server/http_api.hpp"
+#include "server/http_front.hpp"
 
 namespace colony::server {
 
@@ -55,7 +56,25 @@ bool serve_file(const std::string& dir, const std::string& name, const std::stri
   // than the file ("bytes=-N", N >= size) as the file minus its first byte and gave the parts of
   // a multi-range answer a total length of 0. A syntactically invalid Range header never gets
   // here (the front drops it: served whole, as RFC 9110 says).
-  auto& ranges = const_cast<httplib::Request&>(req).ranges;
+  // The ranges as the front let them through (valid_range_header), parsed here: httplib's own
+  // parse is cleared before routing, so that no JSON answer is ever sliced by a Range header.
+  std::vector<std::pair<long long, long long>> ranges;  // first or -1 (suffix), last or -1 (open)
+  if (req.has_header("Range") && valid_range_header(req.get_header_value("Range"))) {
+    std::string v = req.get_header_value("Range");
+    v = v.substr(v.find('=') + 1);
+    std::size_t start = 0;
+    while (start <= v.size()) {
+      const std::size_t comma = v.find(',', start);
+      std::string spec = v.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+      spec.erase(0, spec.find_first_not_of(" \t"));
+      spec.erase(spec.find_last_not_of(" \t") + 1);
+      const std::size_t dash = spec.find('-');
+      const std::string a = spec.substr(0, dash), b = spec.substr(dash + 1);
+      ranges.emplace_back(a.empty() ? -1 : std::stoll(a), b.empty() ? -1 : std::stoll(b));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
   std::vector<std::pair<std::size_t, std::size_t>> parts;  // [first, last], satisfiable ones only
   for (const auto& [first, last] : ranges) {
     if (first < 0) {  // "bytes=-N": the last N bytes, the whole file when N >= size
@@ -68,7 +87,6 @@ bool serve_file(const std::string& dir, const std::string& name, const std::stri
     }
   }
   const bool ranged = !ranges.empty();
-  ranges.clear();
   if (ranged && parts.empty()) {
     res.set_header("Content-Range", "bytes */" + std::to_string(size));
     write_problem(res, 416, "urn:colony:problem:range-not-satisfiable", "Range Not Satisfiable",
@@ -105,6 +123,10 @@ bool serve_file(const std::string& dir, const std::string& name, const std::stri
   }
   std::size_t total = 0;
   for (const auto& seg : *segments) total += seg.size();
+  if (total == 0) {  // httplib would call a provider of length 0 for ever
+    res.set_content("", type);
+    return true;
+  }
   res.set_content_provider(total, type, [file, segments](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
     // 256 KiB at a time: memory stays flat whatever the file size.
     std::vector<char> buf(256 * 1024);

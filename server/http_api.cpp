@@ -249,6 +249,9 @@ void Service::install(httplib::Server& svr) {
   svr.set_pre_routing_handler([this](const Request& req, Response& res) {
     t_request_start = now_seconds();
     t_base_url = request_base_url(req);
+    // Byte ranges are serve_file's alone (it reads the Range header itself): httplib would
+    // otherwise slice the body of any answer, JSON included, and call it 200.
+    const_cast<Request&>(req).ranges.clear();
     // After authentication, before httplib reads the body (it would parse a multipart one
     // itself): a body this API cannot take is refused here.
     auto check_body = [&]() {

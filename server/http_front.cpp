@@ -76,6 +76,11 @@ class RequestStream : public httplib::Stream {
  public:
   RequestStream(int fd, std::string request, int write_timeout_s)
       : fd_(fd), data_(std::move(request)), write_timeout_ms_(write_timeout_s * 1000) {}
+  // A client that reads too slowly ends the response: the time its writes spent waiting may not
+  // exceed the write timeout plus what the bytes sent allow at kMinRate (64 KiB/s). A download
+  // at any real rate, or an event stream whose reader keeps up, never waits that long; a reader
+  // taking a few bytes every 29 s no longer holds a worker for ever.
+  static constexpr double kMinRate = 64 * 1024;
   bool is_readable() const override { return pos_ < data_.size(); }
   bool is_writable() const override {
     pollfd p{fd_, POLLOUT, 0};
@@ -89,12 +94,20 @@ class RequestStream : public httplib::Stream {
   }
   ssize_t write(const char* ptr, std::size_t size) override {
     while (true) {
-      const ssize_t n = ::send(fd_, ptr, size, MSG_NOSIGNAL);
-      if (n >= 0) return n;
+      const ssize_t n = ::send(fd_, ptr, size, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n >= 0) {
+        sent_ += static_cast<double>(n);
+        return n;
+      }
       if (errno == EINTR) continue;
       if (errno != EAGAIN && errno != EWOULDBLOCK) return -1;
+      const double allowed = write_timeout_ms_ / 1000.0 + sent_ / kMinRate - waited_;
+      if (allowed <= 0) return -1;
       pollfd p{fd_, POLLOUT, 0};
-      if (::poll(&p, 1, write_timeout_ms_) <= 0 || (p.revents & (POLLERR | POLLHUP | POLLNVAL))) return -1;
+      const double t0 = now_seconds();
+      const int ready = ::poll(&p, 1, static_cast<int>(std::min<double>(allowed, write_timeout_ms_ / 1000.0) * 1000) + 1);
+      waited_ += now_seconds() - t0;
+      if (ready <= 0 || (p.revents & (POLLERR | POLLHUP | POLLNVAL))) return -1;
     }
   }
   void get_remote_ip_and_port(std::string& ip, int& port) const override { ip_and_port(fd_, true, ip, port); }
@@ -106,6 +119,7 @@ class RequestStream : public httplib::Stream {
   std::string data_;
   std::size_t pos_ = 0;
   int write_timeout_ms_;
+  double sent_ = 0, waited_ = 0;  // bytes sent, seconds spent waiting for the client to read
 };
 
 }  // namespace
@@ -153,19 +167,10 @@ namespace {
 
 using Conn = GuardedServer::Connection;
 
+// One send that never waits: the event loop must not stall on a client that does not read.
+// The front's answers are small; a client whose socket buffer is full gets no answer.
 void send_all_best_effort(int fd, const std::string& s) {
-  std::size_t off = 0;
-  const double until = now_seconds() + 1.0;
-  while (off < s.size() && now_seconds() < until) {
-    const ssize_t n = ::send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL | MSG_DONTWAIT);
-    if (n > 0) { off += static_cast<std::size_t>(n); continue; }
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-      pollfd p{fd, POLLOUT, 0};
-      if (::poll(&p, 1, 100) <= 0) return;
-      continue;
-    }
-    return;
-  }
+  (void)!::send(fd, s.data(), s.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
 // A problem response written by the front itself; the connection is closed after it.
@@ -246,8 +251,14 @@ HeadVerdict check_head(Conn& c, const FrontOptions& opt) {
              "request bodies must have a Content-Length (Transfer-Encoding is not accepted); at most " +
                  std::to_string(opt.max_body_bytes) + " bytes");
       return HeadVerdict::Rejected;
-    } else if (name == "range" && !valid_range_header(value)) {
-      continue;  // not a bytes range set: ignored, the whole representation is served
+    } else if (name == "range") {
+      if (!valid_range_header(value)) continue;  // not a bytes range set: ignored, the whole file is served
+      // Written in the one form httplib's own parser takes (lower-case unit, no spaces).
+      std::string canon = "Range: bytes=";
+      for (char ch : value.substr(value.find('=') + 1))
+        if (ch != ' ' && ch != '\t') canon += ch;
+      head += canon + "\r\n";
+      continue;
     } else if (name == "expect") {
       if (lower(value) != "100-continue") {
         reject(c.fd, 417, "Expectation Failed", "only Expect: 100-continue is understood");
@@ -277,6 +288,9 @@ GuardedServer::GuardedServer(FrontOptions opt) : opt_(std::move(opt)) {
   ev.data.ptr = nullptr;  // the wake-up descriptor
   ::epoll_ctl(epoll_, EPOLL_CTL_ADD, wake_, &ev);
   workers_ = std::make_unique<httplib::ThreadPool>(static_cast<std::size_t>(opt_.workers));
+  // What httplib's Keep-Alive header advertises is what the front does.
+  set_keep_alive_timeout(static_cast<time_t>(opt_.keep_alive_seconds));
+  set_keep_alive_max_count(static_cast<std::size_t>(opt_.keep_alive_max_count));
   // The hand-over from httplib's accept loop is instantaneous: a small pool suffices.
   new_task_queue = [] { return new httplib::ThreadPool(2); };
   loop_thread_ = std::thread([this] { loop(); });
@@ -377,10 +391,16 @@ void GuardedServer::loop() {
           Connection* p = f.get();
           // Caps: the oldest waiting connection of this client, or of all, makes room.
           if (per_client[p->peer] >= opt_.max_waiting_per_client) {
-            if (Connection* o = oldest(p->peer)) { reject(o->fd, 503, "Service Unavailable", "too many connections from this client"); drop(o); }
+            if (Connection* o = oldest(p->peer)) {
+              if (o->in_request) reject(o->fd, 503, "Service Unavailable", "too many connections from this client");
+              drop(o);
+            }
           }
           if (static_cast<int>(conns.size()) >= opt_.max_waiting) {
-            if (Connection* o = oldest("")) { reject(o->fd, 503, "Service Unavailable", "too many connections"); drop(o); }
+            if (Connection* o = oldest("")) {
+              if (o->in_request) reject(o->fd, 503, "Service Unavailable", "too many connections");
+              drop(o);
+            }
           }
           p->waiting_since = now_seconds();
           epoll_event ev{};

@@ -167,6 +167,10 @@ JobStore::JobStore(const std::string& path) {
       " attempts INTEGER NOT NULL DEFAULT 0,"
       " cancel_requested INTEGER NOT NULL DEFAULT 0)");
   exec("CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status, seq)");
+  // Times the daemon died while the job ran (a graceful drain does not count). Added after the
+  // table: older stores get the column here.
+  if (sqlite3_exec(db_, "SELECT interruptions FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
+    exec("ALTER TABLE jobs ADD COLUMN interruptions INTEGER NOT NULL DEFAULT 0");
   exec(
       "CREATE TABLE IF NOT EXISTS job_metrics ("
       " job_seq INTEGER NOT NULL REFERENCES jobs(seq) ON DELETE CASCADE,"
@@ -414,13 +418,14 @@ std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
   };
   std::vector<Row> rows;
   {
-    Stmt s(db_, "SELECT id, cancel_requested, attempts FROM jobs WHERE status = 'running' ORDER BY seq");
+    Stmt s(db_, "SELECT id, cancel_requested, interruptions + 1 FROM jobs WHERE status = 'running' ORDER BY seq");
     while (s.step()) rows.push_back({s.text(0), s.integer(1) != 0, s.integer(2)});
   }
   const std::string now = utc_now_rfc3339();
   for (const auto& [id, cancelled, attempts] : rows) {
     if (!cancelled && attempts >= max_attempts) {
-      Stmt u(db_, "UPDATE jobs SET status = 'failed', message = ?, finished = ?, updated = ? WHERE id = ?");
+      Stmt u(db_, "UPDATE jobs SET status = 'failed', message = ?, finished = ?, updated = ?, result_file = '',"
+                  " interruptions = interruptions + 1 WHERE id = ?");
       u.bind(1, "failed: the daemon stopped while it ran, " + std::to_string(attempts) +
                     " times; not re-queued again (its last partial result, if any, is removed)")
           .bind(2, now).bind(3, now).bind(4, id);
@@ -436,7 +441,8 @@ std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
       d.bind(1, id);
       d.step();
       Stmt u(db_, "UPDATE jobs SET status = 'accepted', message = 're-queued: the daemon stopped while it ran',"
-                  " progress = 0, progress_detail = NULL, metrics = NULL, started = '', updated = ? WHERE id = ?");
+                  " progress = 0, progress_detail = NULL, metrics = NULL, started = '', updated = ?,"
+                  " interruptions = interruptions + 1 WHERE id = ?");
       u.bind(1, now).bind(2, id);
       u.step();
       ids.push_back(id);

@@ -99,8 +99,8 @@ class JobStore {
   std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr);
   // At start-up: jobs left running by a daemon that died are queued again (or dismissed if a
   // cancel had been asked). Returns their ids.
-  // A job that was already started `max_attempts` times fails instead ("interrupted N times"):
-  // a run that kills the daemon (or fills its disk) must not do so forever.
+  // A job the daemon has now died under `max_attempts` times fails instead ("N times"): a run
+  // that kills the daemon must not do so forever. Graceful drains do not count.
   std::vector<std::string> recover_interrupted(int max_attempts = 3);
   std::map<std::string, std::int64_t> count_by_status();
 

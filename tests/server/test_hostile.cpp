@@ -208,9 +208,9 @@ TEST(Hostile, StalledEventStreamsAndAStreamFloodCannotStarveHealth) {
 
 TEST(Hostile, APerJobWallLimitStopsAJobAndSaysWhichLimit) {
   Daemon d({"--workers", "1", "--max-job-seconds", "1"});
-  // stop.time 1e6 h would run for ever; the daemon's wall limit ends it, partial result kept.
+  // stop.time 5000 h would run for days; the daemon's wall limit ends it, partial result kept.
   json spec = long_strip_spec(5.0);
-  spec["stop"] = {{"time", 1e4}};
+  spec["stop"] = {{"time", 5e3}};
   spec["output"] = {{"metrics_interval", 0.1}, {"snapshot_interval", 1.0}};
   const std::string id = d.submit("strip2d", spec);
   const json s = d.wait_final(id, 60);
@@ -354,6 +354,15 @@ TEST(Hostile, RangesFollowRfc9110) {
     const std::string resp = range(r);
     EXPECT_EQ(status_of(resp), 200) << r;
     EXPECT_EQ(body_of(resp).size(), size) << r;
+  }
+  // The unit is case-insensitive, and space around parts is allowed (httplib's own parse refused both).
+  EXPECT_EQ(body_of(range("Bytes=0-9")), file.substr(0, 10));
+  EXPECT_EQ(body_of(range("bytes= 0-4 , 8-9")).find(file.substr(8, 2)) != std::string::npos, true);
+  // A JSON answer is never sliced by a Range header (it was: 200 with 11 bytes of JSON).
+  {
+    const std::string r = raw(d, "GET /jobs/" + id + " HTTP/1.1\r\nHost: x\r\nRange: bytes=0-10\r\nConnection: close\r\n\r\n");
+    EXPECT_EQ(status_of(r), 200);
+    EXPECT_NO_THROW(json::parse(body_of(r))) << body_of(r);
   }
   // A well-formed range past the end is still 416.
   EXPECT_EQ(status_of(range("bytes=" + std::to_string(size + 5) + "-")), 416);
