@@ -173,14 +173,29 @@ void send_all_best_effort(int fd, const std::string& s) {
   (void)!::send(fd, s.data(), s.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
+// Reads away what the client already sent (at most 256 KiB, never waiting): a socket closed
+// with unread input answers with a reset, which can destroy the response still in flight.
+void discard_input(int fd) {
+  char buf[16384];
+  for (int i = 0; i < 16 && ::recv(fd, buf, sizeof buf, MSG_DONTWAIT) > 0; ++i) {}
+}
+
 // A problem response written by the front itself; the connection is closed after it.
 void reject(int fd, int status, const char* reason, const std::string& detail) {
+  discard_input(fd);
   const nlohmann::json body = {{"type", "urn:colony:problem:http-" + std::to_string(status)},
                                {"title", reason}, {"status", status}, {"detail", detail}};
   const std::string b = body.dump();
   send_all_best_effort(fd, "HTTP/1.1 " + std::to_string(status) + " " + reason +
                                "\r\nContent-Type: application/problem+json\r\nContent-Length: " + std::to_string(b.size()) +
                                "\r\nConnection: close\r\n\r\n" + b);
+}
+
+// Has the client begun a request (bytes read, or waiting in the socket)? An idle keep-alive
+// connection is closed without an answer; one mid-request is told why.
+bool has_sent(const Conn& c) {
+  char ch;
+  return c.in_request || !c.buf.empty() || ::recv(c.fd, &ch, 1, MSG_PEEK | MSG_DONTWAIT) > 0;
 }
 
 // What to do with a connection whose buffer may hold a whole head.
@@ -392,13 +407,13 @@ void GuardedServer::loop() {
           // Caps: the oldest waiting connection of this client, or of all, makes room.
           if (per_client[p->peer] >= opt_.max_waiting_per_client) {
             if (Connection* o = oldest(p->peer)) {
-              if (o->in_request) reject(o->fd, 503, "Service Unavailable", "too many connections from this client");
+              if (has_sent(*o)) reject(o->fd, 503, "Service Unavailable", "too many connections from this client");
               drop(o);
             }
           }
           if (static_cast<int>(conns.size()) >= opt_.max_waiting) {
             if (Connection* o = oldest("")) {
-              if (o->in_request) reject(o->fd, 503, "Service Unavailable", "too many connections");
+              if (has_sent(*o)) reject(o->fd, 503, "Service Unavailable", "too many connections");
               drop(o);
             }
           }
