@@ -461,20 +461,47 @@ void GuardedServer::loop() {
 }
 
 void GuardedServer::serve(std::unique_ptr<Connection> c) {
-  std::string request = std::move(c->head);
-  request.append(c->buf, 0, c->need);
-  c->buf.erase(0, c->need);
-  c->head.clear();
-  c->need = 0;
-  c->in_request = false;
-  ++c->served;
-  RequestStream strm(c->fd, std::move(request), opt_.write_timeout_seconds);
-  const bool close_connection = c->served >= opt_.keep_alive_max_count || stopping_;
-  bool connection_closed = false;
-  const bool ok = process_request(strm, close_connection, connection_closed, nullptr);
-  if (!ok || close_connection || connection_closed || stopping_) return;  // c closes the socket
-  c->deadline = now_seconds() + opt_.keep_alive_seconds;
-  adopt(std::move(c));
+  while (true) {
+    std::string request = std::move(c->head);
+    request.append(c->buf, 0, c->need);
+    c->buf.erase(0, c->need);
+    c->head.clear();
+    c->need = 0;
+    c->in_request = false;
+    ++c->served;
+    RequestStream strm(c->fd, std::move(request), opt_.write_timeout_seconds);
+    const bool close_connection = c->served >= opt_.keep_alive_max_count || stopping_;
+    bool connection_closed = false;
+    const bool ok = process_request(strm, close_connection, connection_closed, nullptr);
+    if (!ok || close_connection || connection_closed || stopping_) return;  // c closes the socket
+    // A keep-alive client usually sends its next request at once: wait for it here a moment
+    // (kFollowUpMs), and serve it on this thread if it arrives whole, saving two hand-overs
+    // through the event loop. Anything slower or partial goes back to the loop, which bounds it.
+    constexpr int kFollowUpMs = 2;
+    if (c->buf.empty()) {
+      pollfd p{c->fd, POLLIN, 0};
+      if (::poll(&p, 1, kFollowUpMs) > 0 && (p.revents & POLLIN)) {
+        char buf[16384];
+        const ssize_t got = ::recv(c->fd, buf, sizeof buf, MSG_DONTWAIT);
+        if (got == 0) return;  // the client closed
+        if (got > 0) c->buf.append(buf, static_cast<std::size_t>(got));
+      }
+    }
+    if (!c->buf.empty()) {
+      c->in_request = true;
+      c->deadline = now_seconds() + opt_.header_seconds;
+      const HeadVerdict v = check_head(*c, opt_);
+      if (v == HeadVerdict::Rejected) return;
+      if (v == HeadVerdict::Ready) {
+        if (c->buf.size() >= c->need) continue;  // whole: serve it here
+        c->deadline = now_seconds() + opt_.body_seconds;
+      }
+    } else {
+      c->deadline = now_seconds() + opt_.keep_alive_seconds;
+    }
+    adopt(std::move(c));
+    return;
+  }
 }
 
 }  // namespace colony::server
