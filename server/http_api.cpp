@@ -10,7 +10,6 @@
 #include <filesystem>
 #include <sstream>
 #include <thread>
-#include <tuple>
 
 #include "api/job.hpp"
 #include "api/json_input.hpp"
@@ -78,14 +77,34 @@ std::string first_of_list(const std::string& v) {
   return a == std::string::npos ? "" : f.substr(a, b - a + 1);
 }
 
+std::string lower_case(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// An integer query parameter within [lo, hi] into `out` (left as it is when absent); false with
+// a 400 naming it written when it is not one.
+bool query_integer(const Request& req, Response& res, const std::string& key, long lo, long hi, long& out) {
+  if (!req.has_param(key)) return true;
+  const std::string v = req.get_param_value(key);
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end || x < lo || x > hi) {
+    const std::string why = "must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")";
+    write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter", key + ": " + why,
+                  {{"field", key}, {"reason", why}});
+    return false;
+  }
+  out = x;
+  return true;
+}
+
 // The media type of a Content-Type value, lower case, without parameters (RFC 9110 8.3.1:
 // "Application/JSON; charset=utf-8" is application/json; "application/jsonp" is not).
 std::string media_type(const std::string& content_type) {
   std::string t = content_type.substr(0, content_type.find(';'));
   const auto a = t.find_first_not_of(" \t"), b = t.find_last_not_of(" \t");
-  t = a == std::string::npos ? "" : t.substr(a, b - a + 1);
-  for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return t;
+  return lower_case(a == std::string::npos ? "" : t.substr(a, b - a + 1));
 }
 
 // The credentials of an Authorization header of the Bearer scheme (the scheme name is
@@ -93,9 +112,7 @@ std::string media_type(const std::string& content_type) {
 std::string bearer_token(const std::string& authorization) {
   const auto sp = authorization.find(' ');
   if (sp == std::string::npos) return "";
-  std::string scheme = authorization.substr(0, sp);
-  for (char& c : scheme) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (scheme != "bearer") return "";
+  if (lower_case(authorization.substr(0, sp)) != "bearer") return "";
   const auto from = authorization.find_first_not_of(' ', sp);
   return from == std::string::npos ? "" : authorization.substr(from);
 }
@@ -111,8 +128,8 @@ std::string request_base_url(const httplib::Request& req) {
     while (std::getline(ss, pair, ';')) {
       const auto eq = pair.find('=');
       if (eq == std::string::npos) continue;
-      std::string k = first_of_list(pair.substr(0, eq)), v = first_of_list(pair.substr(eq + 1));
-      for (char& c : k) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      const std::string k = lower_case(first_of_list(pair.substr(0, eq)));
+      std::string v = first_of_list(pair.substr(eq + 1));
       if (v.size() >= 2 && v.front() == '"' && v.back() == '"') v = v.substr(1, v.size() - 2);
       if (k == "proto" && (v == "http" || v == "https")) proto = v;
       if (k == "host" && plain_host(v)) host = v;
@@ -439,20 +456,7 @@ std::string query_with(const Request& req, const std::vector<std::string>& drop,
 void Service::processes(const Request& req, Response& res) {
   // limit (default 10, at most 10000) and offset, with next / prev links.
   long limit = 10, offset = 0;
-  for (const auto& [key, lo, hi, out] : {std::tuple<const char*, long, long, long*>{"limit", 1, 10000, &limit},
-                                         std::tuple<const char*, long, long, long*>{"offset", 0, 1000000, &offset}}) {
-    if (!req.has_param(key)) continue;
-    const std::string v = req.get_param_value(key);
-    char* end = nullptr;
-    const long x = std::strtol(v.c_str(), &end, 10);
-    if (v.empty() || *end || x < lo || x > hi) {
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    std::string(key) + ": must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")",
-                    {{"field", key}, {"reason", "out of range"}});
-      return;
-    }
-    *out = x;
-  }
+  if (!query_integer(req, res, "limit", 1, 10000, limit) || !query_integer(req, res, "offset", 0, 1000000, offset)) return;
   for (const auto& [k, v] : req.params)
     if (k != "limit" && k != "offset" && k != "access_token" && k != "f") {
       write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
@@ -524,9 +528,7 @@ void Service::execute(const Request& req, Response& res) {
   log_("job " + r.id + " " + pid + ": submitted -> accepted");
   // Every job runs asynchronously; a client that asks for that is told it was honoured.
   {
-    std::string prefer = req.get_header_value("Prefer");
-    for (char& c : prefer) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    std::stringstream ss(prefer);
+    std::stringstream ss(lower_case(req.get_header_value("Prefer")));
     std::string token;
     while (std::getline(ss, token, ',')) {
       token = first_of_list(token.substr(0, token.find(';')));
@@ -594,18 +596,7 @@ void Service::jobs(const Request& req, Response& res) {
         return invalid("datetime", "the interval ends before it starts");
     }
   }
-  auto integer = [&](const std::string& key, long lo, long hi, long& out) {
-    if (!req.has_param(key)) return true;
-    const std::string v = req.get_param_value(key);
-    char* end = nullptr;
-    const long x = std::strtol(v.c_str(), &end, 10);
-    if (v.empty() || *end || x < lo || x > hi) {
-      invalid(key, "must be an integer from " + std::to_string(lo) + " to " + std::to_string(hi) + " (got \"" + v + "\")");
-      return false;
-    }
-    out = x;
-    return true;
-  };
+  auto integer = [&](const char* key, long lo, long hi, long& out) { return query_integer(req, res, key, lo, hi, out); };
   long limit = 10, before = 0, after = 0, min_d = -1, max_d = -1;
   if (!integer("limit", 1, 10000, limit) || !integer("before", 1, 1L << 62, before) || !integer("after", 1, 1L << 62, after) ||
       !integer("minDuration", 0, 1L << 40, min_d) || !integer("maxDuration", 0, 1L << 40, max_d))
