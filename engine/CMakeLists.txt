@@ -5,6 +5,7 @@ add_library(colony_engine
   continuum1d.cpp
   contact_forces.cpp
   field1d.cpp
+  front_outline.cpp
   growth.cpp
   h5_writer.cpp
   measurements.cpp

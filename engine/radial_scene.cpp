@@ -8,6 +8,7 @@
 
 #include <omp.h>
 
+#include "engine/front_outline.hpp"
 #include "engine/growth.hpp"
 #include "engine/parallel.hpp"
 #include "engine/rng.hpp"
@@ -53,70 +54,54 @@ class RadialScene final : public Scene {
   FrontProfile measure_front(const Cells& c) const override {
     const double d = p_.diameter;
     const std::size_t n = c.size();
-    // The largest radius of a far tip per angular bin. Measured at every nutrient update, over
-    // a colony whose interior cannot reach the front: a cheap first pass finds the outermost
-    // tip, and only cells reaching past a cut inside it (kInner of its radius, or kDepth
-    // diameters, whichever is nearer) get the exact radius and angle. That is exact when every
-    // bin's maximum is past the cut (checked; otherwise all cells are binned). Both passes are
-    // threaded; the bins take maxima, so the result does not depend on the thread count.
+    // R(theta): the largest radius of any cell's outline per angular bin (FrontOutline).
+    // Measured at every nutrient update, over a colony whose interior cannot reach the front:
+    // a cheap first pass finds the outermost point, and only cells reaching past a cut inside
+    // it (kInner of its radius, or kDepth diameters, whichever is nearer) are binned. That is
+    // exact when every bin's maximum is past the cut (checked; otherwise all cells are
+    // binned). Both passes are threaded; the bins take maxima, so the result does not depend
+    // on the thread count.
     constexpr double kInner = 0.8, kDepth = 25.0;
     const double* __restrict x = c.x.data();
     const double* __restrict y = c.y.data();
     const double* __restrict ux = c.ux.data();
     const double* __restrict uy = c.uy.data();
     const double* __restrict len = c.length.data();
-    struct Tips { double x1, y1, x2, y2; };
-    auto tips = [=](std::size_t i) {
+    auto far_q = [=](std::size_t i) {  // the squared radius of the cell's farther axis end
       const double a = 0.5 * (len[i] - d);
-      return Tips{x[i] + a * ux[i], y[i] + a * uy[i], x[i] - a * ux[i], y[i] - a * uy[i]};
+      const double x1 = x[i] + a * ux[i], y1 = y[i] + a * uy[i], x2 = x[i] - a * ux[i], y2 = y[i] - a * uy[i];
+      return std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2);
     };
     double q_max = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : q_max) if (n >= kParallelMinItems)
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto [x1, y1, x2, y2] = tips(i);
-      q_max = std::max(q_max, std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2));
-    }
+    for (std::size_t i = 0; i < n; ++i) q_max = std::max(q_max, far_q(i));
     const double outer = std::sqrt(q_max) + 0.5 * d;
     const double cut = std::max(kInner * outer, outer - kDepth * d);
-    // Skip a cell only when its far tip is clearly inside the cut (rounding of q against hypot).
+    // Skip a cell only when its outline is clearly inside the cut (rounding of q against hypot).
     const double skip_r = std::max(0.0, cut - 0.5 * d) * (1 - 1e-9);
     const double skip_q = skip_r * skip_r;
+    const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * outer / d));
     const int T = omp_get_max_threads();
-    std::vector<std::vector<double>> r(T), th(T);
+    const FrontOutline empty(FrontOutline::Frame::Polar, -std::numbers::pi, 2 * std::numbers::pi / nb, nb, true);
     for (int pass = 0; pass < 2; ++pass) {
       const bool all = pass == 1;
-      double rmax = 0;
-#pragma omp parallel reduction(max : rmax) if (n >= kParallelMinItems)
+      std::vector<FrontOutline> part(T, empty);
+#pragma omp parallel if (n >= kParallelMinItems)
       {
-        const int t = omp_get_thread_num();
-        std::vector<double>& rt = r[t];
-        std::vector<double>& tht = th[t];
-        rt.clear();
-        tht.clear();
+        FrontOutline& mine = part[omp_get_thread_num()];
 #pragma omp for schedule(static)
         for (std::size_t i = 0; i < n; ++i) {
-          const auto [x1, y1, x2, y2] = tips(i);
-          if (!all && std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2) < skip_q) continue;
-          const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
-          const bool first = r1 >= r2;
-          rt.push_back((first ? r1 : r2) + 0.5 * d);
-          tht.push_back(first ? std::atan2(y1, x1) : std::atan2(y2, x2));
-          rmax = std::max(rmax, rt.back());
+          if (!all && far_q(i) < skip_q) continue;
+          mine.add_capsule(x[i], y[i], ux[i], uy[i], len[i], d);
         }
       }
-      const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * rmax / d));
-      std::vector<double> h(nb, -1.0);
-      for (std::size_t t = 0; t < r.size(); ++t)
-        for (std::size_t k = 0; k < r[t].size(); ++k) {
-          int b = static_cast<int>((th[t][k] + std::numbers::pi) / (2 * std::numbers::pi) * nb);
-          b = std::clamp(b, 0, nb - 1);
-          h[b] = std::max(h[b], r[t][k]);
-        }
+      for (int t = 1; t < T; ++t) part[0].merge(part[t]);
+      const std::vector<double>& h = part[0].heights();
       // Every bin's maximum past the cut: no skipped cell could have changed one.
       if (!all && !std::all_of(h.begin(), h.end(), [&](double v) { return v >= cut; })) continue;
       FrontProfile f;
       for (double v : h)
-        if (v >= 0) f.height.push_back(v);
+        if (v != FrontOutline::kEmpty) f.height.push_back(v);
       f.finish();
       return f;
     }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/front_outline.hpp"
 #include "engine/growth.hpp"
 #include "engine/rng.hpp"
 #include "engine/scene.hpp"
@@ -79,23 +80,14 @@ class StripScene final : public Scene {
   }
 
   FrontProfile measure_front(const Cells& c) const override {
+    // h(x): the highest point of any cell's outline in each bin of width ~d across the strip.
     const double W = p_.width, d = p_.diameter;
     const int nb = std::max(1, static_cast<int>(W / d));
-    const double bw = W / nb;
-    std::vector<double> h(nb, -1e300);
-    for (std::size_t i = 0; i < c.size(); ++i) {
-      const double a = 0.5 * (c.length[i] - d);
-      const double sgn = c.uy[i] >= 0 ? 1.0 : -1.0;
-      const double tx = c.x[i] + sgn * a * c.ux[i];
-      const double ty = c.y[i] + sgn * a * c.uy[i] + 0.5 * d;
-      double xw = std::fmod(tx, W);
-      if (xw < 0) xw += W;
-      const int b = std::min(nb - 1, static_cast<int>(xw / bw));
-      h[b] = std::max(h[b], ty);
-    }
+    FrontOutline bins(FrontOutline::Frame::Cartesian, 0.0, W / nb, nb, true);
+    for (std::size_t i = 0; i < c.size(); ++i) bins.add_capsule(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i], d);
     FrontProfile f;
-    for (double v : h)
-      if (v > -1e299) f.height.push_back(v);
+    for (double v : bins.heights())
+      if (v != FrontOutline::kEmpty) f.height.push_back(v);
     f.finish();
     return f;
   }

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/front_outline.hpp"
 #include "engine/growth.hpp"
 #include "engine/scene.hpp"
 
@@ -61,19 +62,10 @@ class VerticalScene final : public Scene {
     FrontProfile f;
     if (c.size() == 0) return f;
     const int nb = std::max(1, static_cast<int>(std::ceil((hi - lo) / d)));
-    std::vector<double> top(nb, 0.0);
-    for (std::size_t i = 0; i < c.size(); ++i) {
-      // Points along the axis at most d/2 apart, so that every bin the rod covers is reached.
-      const double a = 0.5 * (c.length[i] - d);
-      const int k = std::max(1, static_cast<int>(std::ceil(2 * a / (0.5 * d))));
-      for (int s = 0; s <= k; ++s) {
-        const double u = -a + 2 * a * s / k;
-        const double tx = c.x[i] + u * c.ux[i], ty = c.y[i] + u * c.uy[i] + 0.5 * d;
-        const int b = std::clamp(static_cast<int>((tx - lo) / d), 0, nb - 1);
-        top[b] = std::max(top[b], ty);
-      }
-    }
-    f.height = top;
+    FrontOutline top(FrontOutline::Frame::Cartesian, lo, d, nb, false);
+    for (std::size_t i = 0; i < c.size(); ++i) top.add_capsule(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i], d);
+    f.height = top.heights();
+    for (double& h : f.height) h = std::max(h, 0.0);  // a bin no cell reaches: the substrate
     f.finish();  // roughness of the top surface
     f.mean = 0.5 * (hi - lo);
     f.max = std::max(-lo, hi);

@@ -22,6 +22,11 @@ target_link_libraries(colony_engine_tests PRIVATE colony_test_support GTest::gte
 set(COLONY_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
 gtest_discover_tests(colony_engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# The front measure against hand-placed rods: part of the reduced validation too (label).
+add_executable(colony_front_tests engine/test_front_outline.cpp)
+target_link_libraries(colony_front_tests PRIVATE colony_test_support GTest::gtest_main)
+gtest_discover_tests(colony_front_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS validation ENVIRONMENT "${COLONY_TEST_ENV}")
+
 add_executable(colony_api_tests api/test_run_spec.cpp api/test_spec_bounds.cpp)
 target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_main)
 target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

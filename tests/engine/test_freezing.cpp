@@ -8,6 +8,7 @@
 #include <numbers>
 #include <random>
 
+#include "engine/front_outline.hpp"
 #include "engine/scene.hpp"
 #include "engine/simulation.hpp"
 #include "tests/support/specs.hpp"
@@ -97,28 +98,22 @@ TEST(Waking, AFrozenCellPushedPastWakeOverlapMovesAgain) {
   }
 }
 
-// The radial front as the scene defined it before it skipped the interior: every cell binned.
+// The radial front as the scene defines it without skipping the interior: every cell binned.
 FrontProfile radial_front_of_all(const Cells& c, double d) {
-  std::vector<double> r(c.size()), th(c.size());
   double rmax = 0;
   for (std::size_t i = 0; i < c.size(); ++i) {
     const double a = 0.5 * (c.length[i] - d);
     const double x1 = c.x[i] + a * c.ux[i], y1 = c.y[i] + a * c.uy[i];
     const double x2 = c.x[i] - a * c.ux[i], y2 = c.y[i] - a * c.uy[i];
-    const double r1 = std::hypot(x1, y1), r2 = std::hypot(x2, y2);
-    r[i] = (r1 >= r2 ? r1 : r2) + 0.5 * d;
-    th[i] = r1 >= r2 ? std::atan2(y1, x1) : std::atan2(y2, x2);
-    rmax = std::max(rmax, r[i]);
+    rmax = std::max(rmax, std::sqrt(std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2)) + 0.5 * d);
   }
+  if (c.size() == 0) rmax = 0.5 * d;
   const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * rmax / d));
-  std::vector<double> h(nb, -1.0);
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    const int b = std::clamp(static_cast<int>((th[i] + std::numbers::pi) / (2 * std::numbers::pi) * nb), 0, nb - 1);
-    h[b] = std::max(h[b], r[i]);
-  }
+  FrontOutline bins(FrontOutline::Frame::Polar, -std::numbers::pi, 2 * std::numbers::pi / nb, nb, true);
+  for (std::size_t i = 0; i < c.size(); ++i) bins.add_capsule(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i], d);
   FrontProfile f;
-  for (double v : h)
-    if (v >= 0) f.height.push_back(v);
+  for (double v : bins.heights())
+    if (v != FrontOutline::kEmpty) f.height.push_back(v);
   f.finish();
   return f;
 }
