@@ -151,11 +151,28 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(number("params", "substrate_adhesion", "Pa um^2", "vertical2d: constant pull of a cell's lowest point onto the agar surface within adhesion_range of it.", 0.0, false, 1e8, 2000), vert));
   v.push_back(only(number("params", "adhesion_range", "um", "vertical2d: reach of both adhesions beyond contact.", 0.0, true, 1.0, 0.1), vert));
   {
-    FieldDef f = only(number("params", "uptake_height", "um", "vertical2d: only cells whose centre is below this height take nutrient from the agar "
+    FieldDef f;
+    f.section = "params"; f.name = "uptake"; f.type = FieldType::String;
+    f.choices = {"contact", "column"};
+    f.description = "vertical2d: which cells take nutrient from the agar. contact: a cell whose lowest point is within adhesion_range of "
+                    "the agar surface (it touches the agar), from the surface beneath that point; the rest of the colony lives on what "
+                    "it is pushed (the paper's picture). column: every cell whose centre is below uptake_height, from the surface "
+                    "beneath its centre (the model before 2026-12-18, docs/MODEL_NOTES.md).";
+    f.fixed_default = "contact";
+    f.scenes = vert;
+    v.push_back(f);
+  }
+  {
+    FieldDef f = only(number("params", "uptake_height", "um", "vertical2d, uptake = column: only cells whose centre is below this height take nutrient from the agar "
                              "(null: every cell, whatever its height, takes from the agar beneath it).", 0.0, true, 1e6, json()), vert);
     f.nullable = true;
     v.push_back(f);
   }
+  v.push_back(only(number("params", "free_drag", "", "vertical2d: the friction of a cell that does not touch the agar (lowest point more than "
+                          "adhesion_range above it), as a fraction of zeta; cells touching the agar feel zeta. 1: substrate friction for every cell "
+                          "(the model before 2026-12-18). Our choice, docs/MODEL_NOTES.md.", 0.0, true, 1.0, 0.1), vert));
+  v.push_back(only(number("params", "agar_margin", "um", "vertical2d: the agar reaches at least this far past the colony's edges and this deep "
+                          "below the surface; c = c0 on its far faces stands in for an unbounded agar (a half-plane).", 1.0, false, 1e4, 150.0), vert));
   // numerics
   {
     FieldDef f;
@@ -186,9 +203,12 @@ std::vector<FieldDef> make_fields() {
     v.push_back(f);
   }
   v.push_back(derived(number("numerics", "dt", "h", "Time step of explicit_euler and implicit_euler (first step of adaptive_euler, rkc2, rkc1 and ros2); the continuum scenes' step.", 0.0, true, 1.0, json()),
-                      "0.01 zeta / E (BiofilmDES's step) for explicit and adaptive Euler; 0.001 / phi for implicit_euler and the continuum scenes",
+                      "0.01 zeta / E (BiofilmDES's step) for explicit and adaptive Euler; 0.001 / phi for implicit_euler and "
+                      "continuum1d-compressible; 0.0002 / phi for continuum1d-incompressible (its front speed is first order in dt: "
+                      "-0.22% at 0.001 / phi, -0.05% at 0.0002 / phi against the travelling wave, docs/VALIDATION.md P1)",
                       [](const json& r) {
                         const std::string sc = r.at("scene");
+                        if (sc == "continuum1d-incompressible") return 0.0002 / num(r, "params", "phi");
                         const bool implicit = sc.rfind("continuum1d", 0) == 0 || r["numerics"].value("integrator", "") == "implicit_euler";
                         return implicit ? 0.001 / num(r, "params", "phi") : 0.01 * num(r, "params", "zeta") / num(r, "params", "E");
                       }));
@@ -431,6 +451,8 @@ RunConfig to_config(const json& r) {
   get(p, "cell_adhesion", ph.cell_adhesion); get(p, "substrate_adhesion", ph.substrate_adhesion);
   get(p, "adhesion_range", ph.adhesion_range); get(p, "parallel_blend_sine", ph.parallel_blend_sine);
   if (p.contains("uptake_height") && !p.at("uptake_height").is_null()) ph.uptake_height = p.at("uptake_height").get<double>();
+  if (p.contains("uptake")) ph.contact_uptake = p.at("uptake") == "contact";
+  get(p, "free_drag", ph.free_drag); get(p, "agar_margin", ph.agar_margin);
   ph.rho0 = kRho0;
   const json& n = r.at("numerics");
   Numerics& nu = c.numerics;
@@ -465,6 +487,9 @@ void check_cross_fields(const json& r) {
   const std::string scene = r.at("scene");
   const bool agents = r["params"].contains("aspect_ratio");
   const double lmax = agents ? num(r, "params", "aspect_ratio") * (1 + num(r, "params", "division_noise")) : 0.0;
+  if (scene == "vertical2d" && r["params"].value("uptake", "contact") == "contact" && !r["params"]["uptake_height"].is_null())
+    throw SpecError("params.uptake_height", "applies to uptake = \"column\" only (uptake is \"contact\": the cells touching the agar eat)",
+                    "uptake-height-column");
   if (scene == "strip2d") {
     const double W = num(r, "params", "width");
     const double need = 2 * (lmax + num(r, "numerics", "skin"));
@@ -512,8 +537,11 @@ double grid_points_estimate(const json& r, const RunLimits& limits) {
     const double side = 2 * 1.25 * (std::sqrt(area / std::numbers::pi) + ahead + lmax);
     return std::pow(std::ceil(side / h), 2);
   }
-  const double half_width = 1.25 * (std::sqrt(2 * area / std::numbers::pi) + ahead + lmax);  // vertical2d
-  return std::ceil(2 * half_width / h) * std::ceil(ahead / h);
+  // vertical2d: the agar reaches agar_margin (or nutrient_ahead) past the edges and as deep;
+  // it grows on both sides and below, so its depth follows its half width.
+  const double margin = std::max(ahead, num(r, "params", "agar_margin"));
+  const double half_width = 1.25 * (std::sqrt(2 * area / std::numbers::pi) + margin + lmax);
+  return std::ceil(2 * half_width / h) * std::ceil(half_width / h);
 }
 
 // What a spec fixes in advance, against the runner's limits: refused before anything runs.
@@ -786,6 +814,7 @@ json cross_field_rules() {
   return {
       {"k-beta", "params.k and params.beta both given must agree: beta = k rho0 / (phi c0)"},
       {"stop-named", "a stop block whose conditions are all null names none: give one, or leave stop out"},
+      {"uptake-height-column", "vertical2d: params.uptake_height applies to params.uptake = column only"},
       {"strip-width", "strip2d: params.width >= 2 (aspect_ratio (1 + division_noise) + numerics.skin)"},
       {"strip-grid", "strip2d: params.width / numerics.grid_spacing >= 3"},
       {"domain-grid", "1D scenes: numerics.domain_length / numerics.grid_spacing >= 10"},

@@ -52,6 +52,13 @@ struct PhysicsParams {
   // vertical2d: only cells whose centre is below this height (um) take nutrient from the agar
   // (infinity: every cell, whatever its height).
   double uptake_height = HUGE_VAL;
+  // vertical2d: the cells that touch the agar (lowest point within adhesion_range of it) eat,
+  // from the surface beneath that point; false: the column rule above (uptake_height).
+  bool contact_uptake = false;
+  // vertical2d: friction of a cell not touching the agar, as a fraction of zeta (1: all feel zeta).
+  double free_drag = 1.0;
+  // vertical2d: the agar reaches at least this far past the colony's edges and this deep, um.
+  double agar_margin = 0.0;
   // Below this sine of the angle between two rods the contact point blends from the clamped
   // closest points towards the midpoint of their overlapping interval (engine/geometry.hpp). It
   // sets the tilt stiffness of near-parallel loaded pairs, ~ F (a_i + a_j) / sine: 0.1 since

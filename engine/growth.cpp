@@ -29,7 +29,7 @@ GrowthStep Growth::grow(Cells& c, NutrientField& field, const PhysicsParams& p, 
 #pragma omp parallel for schedule(static) if (m >= kParallelMinItems)
   for (std::size_t k = 0; k < m; ++k) {
     const std::size_t i = at[k];
-    stencils_[k] = field.stencil(c.x[i], c.y[i]);
+    stencils_[k] = field.cell_stencil(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i]);
     c_[i] = field.sample(stencils_[k]);
     // Exact for c held over the interval: m grows by m (exp(phi f dt) - 1), which takes
     // (k / phi) times that of nutrient; forward Euler (phi f m dt) was 5% short at phi dt = 0.1.

@@ -45,6 +45,13 @@ void NutrientField::init_agar(double x_lo, int nx, int ny, double spacing, doubl
   init_box(x_lo, -ny * spacing, nx, ny, spacing, c0, D);
   geometry_ = Geometry::Agar;
   uptake_height_ = uptake_height;
+  contact_uptake_ = false;
+}
+
+void NutrientField::set_contact_uptake(double diameter, double range) {
+  contact_uptake_ = true;
+  diameter_ = diameter;
+  uptake_height_ = 0.5 * diameter + range;
 }
 
 void NutrientField::take_uptake(const std::vector<Stencil>& st, const std::vector<double>& demand,

@@ -42,8 +42,14 @@ class NutrientField {
   // weights along x); cells higher up get none (infinity: every cell eats).
   void init_agar(double x_lo, int nx, int ny, double spacing, double c0, double D,
                  double uptake_height = HUGE_VAL);
+  // Agar, uptake by contact: a cell takes its nutrient from the surface beneath its lowest
+  // point, and only while that point is within `range` of the surface (the cell touches it).
+  void set_contact_uptake(double diameter, double range);
 
   Stencil stencil(double x, double y) const;
+  // The stencil a cell eats through: stencil(centre) in every geometry but the agar with
+  // uptake by contact, where it is the surface beneath the rod's lowest point.
+  Stencil cell_stencil(double x, double y, double ux, double uy, double length) const;
   double sample(const Stencil& s) const;
 
   // demand[i]: nutrient that cell i asks for this step (c um^2). granted[i]: what it gets. Where
@@ -111,6 +117,8 @@ class NutrientField {
   int nx_ = 0, ny_ = 0;
   double h_ = 1, x_lo_ = 0, y_lo_ = 0, c0_ = 1, D_ = 1;
   double uptake_height_ = HUGE_VAL;  // agar only
+  bool contact_uptake_ = false;      // agar only
+  double diameter_ = 1;
   bool quasi_static_ = false;        // set by solve_steady
   std::vector<double> c_, demand_, reservoir_part_;
   std::vector<std::int32_t> touched_;
@@ -118,6 +126,14 @@ class NutrientField {
   std::vector<double> work_a_, work_b_;
   std::vector<double> row_inflow_;  // sweep_x: each row's inflow, summed in row order
 };
+
+inline NutrientField::Stencil NutrientField::cell_stencil(double x, double y, double ux, double uy, double length) const {
+  if (!contact_uptake_) return stencil(x, y);
+  // The end disk nearer the surface: its centre is d/2 above the lowest point, which touches
+  // the agar when that centre is below d/2 + range (= uptake_height_).
+  const double a = 0.5 * (length - diameter_), sgn = uy >= 0 ? -1.0 : 1.0;
+  return stencil(x + sgn * a * ux, y + sgn * a * uy);
+}
 
 // Inline: called for every cell every step.
 inline NutrientField::Stencil NutrientField::stencil(double x, double y) const {

@@ -34,6 +34,9 @@ class Scene {
   virtual double front_length(const FrontProfile& front) const = 0;
   // Biomass per unit area in the bulk behind the front.
   virtual double packing_fraction(const Cells& cells, const FrontProfile& front) const = 0;
+  // Friction per cell as a multiple of zeta, when not every cell feels the same (vertical2d:
+  // the cells off the agar): fills `drag` and returns true; false leaves it alone (all 1).
+  virtual bool free_drag(const Cells&, std::vector<double>&) const { return false; }
 };
 
 std::unique_ptr<Scene> make_scene(const RunConfig& config);

@@ -164,6 +164,7 @@ double Simulation::choose_dt() {
   const double* __restrict stiff = contacts_.stiffness.data();
   const double* __restrict rot = contacts_.rotational_stiffness.data();
   const double zeta = p.zeta;
+  const double* __restrict drag = drag_.empty() ? nullptr : drag_.data();
   // Over every cell while most are mobile (selects, so that the loop vectorises), else over the
   // mobile ones; both terms are >= 0, so a frozen cell contributes 0 either way.
   const std::vector<std::uint32_t>& mob = mobile();
@@ -174,7 +175,7 @@ double Simulation::choose_dt() {
   for (std::size_t k = 0; k < count; ++k) {
     const std::size_t i = dense ? k : at[k];
     const double l = len[i];
-    const double mob = 1.0 / (zeta * l);
+    const double mob = 1.0 / (zeta * l * (drag ? drag[i] : 1.0));
     const double v = std::sqrt(fx[i] * fx[i] + fy[i] * fy[i]) * mob;
     const double w = 12.0 * std::fabs(tq[i]) * mob / (l * l);
     // Estimate of the largest rate of the linearised contact dynamics: 2 sum(k) / (zeta l) is
@@ -257,6 +258,7 @@ bool Simulation::mechanics_step(double& dt) {
                     stats_.max_overlap, config_.numerics.max_overlap, time_,
                     static_cast<long long>(steps_)));
 
+  if (!scene_->free_drag(cells_, drag_)) drag_.clear();
   const IntegratorKind kind = config_.numerics.integrator;
   if (kind == IntegratorKind::Rkc2 || kind == IntegratorKind::Rkc1 || kind == IntegratorKind::Ros2)
     return stiff_step(dt);
@@ -285,6 +287,7 @@ bool Simulation::mechanics_step(double& dt) {
     const double* __restrict tq = contacts_.torque.data();
     const double* __restrict hov = contacts_.max_overlap.data();
     const double* __restrict hfrozen = cells_.frozen_overlap.data();
+    const double* __restrict drag = drag_.empty() ? nullptr : drag_.data();
     // While most cells are mobile, over every cell (kDense); else over the mobile ones, and the
     // frozen ones that can wake after them. The same result either way.
     const std::vector<std::uint32_t>& mob = mobile();
@@ -300,7 +303,7 @@ bool Simulation::mechanics_step(double& dt) {
       frozen[i] = (fr && !wakes) ? 1 : 0;
       moving += fr ? 0 : 1;
       const double l = len[i];
-      const double mob = dt / (zeta * l);
+      const double mob = dt / (zeta * l * (drag ? drag[i] : 1.0));
       const double nx = x[i] + fx[i] * mob, ny = y[i] + fy[i] * mob;
       const double dth = 12.0 * tq[i] * mob / (l * l);
       // Rotate the axis by dth (first order) and renormalise.
@@ -367,7 +370,7 @@ bool Simulation::steady_nutrient() {
   steady_rate_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const bool eats = !cells_.frozen[i];
-    if (eats) steady_stencils_[i] = field_.stencil(cells_.x[i], cells_.y[i]);
+    if (eats) steady_stencils_[i] = field_.cell_stencil(cells_.x[i], cells_.y[i], cells_.ux[i], cells_.uy[i], cells_.length[i]);
     steady_rate_[i] = eats ? p.k * cells_.mass[i] : 0.0;
   }
   const NutrientField::SteadySolve r =

@@ -219,6 +219,9 @@ class Simulation final : public Model {
   double frame_speed_ = 0;
   std::vector<NutrientField::Stencil> steady_stencils_;
   std::vector<double> steady_rate_;
+  // Friction of each cell as a multiple of zeta, set at each step's start (empty: all 1;
+  // vertical2d: Scene::free_drag).
+  std::vector<double> drag_;
   std::vector<double> mother_bound_;  // trailing history for the speed fit
 };
 

@@ -104,7 +104,8 @@ int rkc1_stages(double dt_rho, double damping) {
 }
 
 void ContactOperator::capture(const Cells& cells, const NeighbourList& list,
-                              const HertzContacts& contacts, double zeta, double k_floor, double floor_reach) {
+                              const HertzContacts& contacts, double zeta, double k_floor, double floor_reach,
+                              const double* drag) {
   list_ = &list;
   contacts_ = &contacts;
   frozen_ = cells.frozen;
@@ -115,8 +116,9 @@ void ContactOperator::capture(const Cells& cells, const NeighbourList& list,
   z_.resize(3 * static_cast<Eigen::Index>(n));
   for (std::size_t i = 0; i < n; ++i) {
     const double l = cells.length[i];
-    z_[3 * i] = z_[3 * i + 1] = zeta * l;
-    z_[3 * i + 2] = zeta * l * l * l / 12.0;
+    const double zl = zeta * l * (drag ? drag[i] : 1.0);
+    z_[3 * i] = z_[3 * i + 1] = zl;
+    z_[3 * i + 2] = zl * l * l / 12.0;
   }
   // Per pair: the gap, and how fast the start velocities v = Z^-1 f close it.
   const std::size_t np = list.pairs();

@@ -75,8 +75,9 @@ class ContactOperator {
   // inside the skin). A floor on every listed pair made ros2's answer depend on the skin and
   // over-damped it (docs/NUMERICS.md). The W-method stays second order for any K; a floor only
   // makes it more damped where pairs are near.
+  // drag: per-cell multiple of zeta (null: 1).
   void capture(const Cells& cells, const NeighbourList& list, const HertzContacts& contacts, double zeta,
-               double k_floor = 0, double floor_reach = 0);
+               double k_floor = 0, double floor_reach = 0, const double* drag = nullptr);
   // c = gamma dt; dt for the near-contact test; builds K's diagonal blocks and the block-Jacobi
   // preconditioner.
   void set_scale(double c, double dt);

@@ -61,7 +61,7 @@ void Simulation::save_start() {
     const PhysicsParams& p = config_.physics;
     // A floor at the stiffness of a contact at overlap kNearContactOverlap d (stiff.hpp).
     const double k_floor = 1.5 * p.E * std::sqrt(p.diameter) * std::sqrt(kNearContactOverlap * p.diameter);
-    op_.capture(cells_, list_, contacts_, p.zeta, k_floor, kFloorReach * p.diameter);
+    op_.capture(cells_, list_, contacts_, p.zeta, k_floor, kFloorReach * p.diameter, drag_.empty() ? nullptr : drag_.data());
   }
   if (ros) {
     integrated_.resize(n);
@@ -91,8 +91,9 @@ void Simulation::save_start() {
     f0_[3 * k] = fr ? 0.0 : contacts_.fx[i];
     f0_[3 * k + 1] = fr ? 0.0 : contacts_.fy[i];
     f0_[3 * k + 2] = fr ? 0.0 : contacts_.torque[i];
-    z_[3 * k] = z_[3 * k + 1] = zeta * l;
-    z_[3 * k + 2] = zeta * l * l * l / 12.0;
+    const double zl = zeta * l * (drag_.empty() ? 1.0 : drag_[i]);
+    z_[3 * k] = z_[3 * k + 1] = zl;
+    z_[3 * k + 2] = zl * l * l / 12.0;
     for (int c = 0; c < 3; ++c) F0_[3 * k + c] = f0_[3 * k + c] / z_[3 * k + c];
   }
   start_drift_ = d0;
@@ -240,9 +241,9 @@ double Simulation::spectral_radius() const {
   const double zeta = config_.physics.zeta;
   for (const std::uint32_t i : integrated_)
     if (!fixed_[i]) {
-      const double l = cells_.length[i];
-      const double trans = kStabilityRateFactor * contacts_.stiffness[i] / (zeta * l);
-      const double rot = 12.0 * contacts_.rotational_stiffness[i] / (zeta * l * l * l);
+      const double l = cells_.length[i], zl = zeta * l * (drag_.empty() ? 1.0 : drag_[i]);
+      const double trans = kStabilityRateFactor * contacts_.stiffness[i] / zl;
+      const double rot = 12.0 * contacts_.rotational_stiffness[i] / (zl * l * l);
       lmax = std::max(lmax, std::max(trans, rot));
     }
   return lmax;

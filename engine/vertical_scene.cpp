@@ -1,9 +1,11 @@
 // vertical2d: a colony in the vertical xz plane (engine y is z), grown from one cell lying on
 // the substrate z = 0, with Hertz repulsion from the substrate, cell-cell and cell-substrate
 // adhesion (Adhesion in contact_forces.hpp) and the nutrient in the agar z < 0 only
-// (NutrientField::Geometry::Agar: every cell takes its nutrient from the agar surface beneath
-// its centre; the agar has c = c0 on its sides and bottom, kept nutrient_ahead beyond the
-// colony's edges and extended as it spreads).
+// (NutrientField::Geometry::Agar). By default (params.uptake = contact) only the cells that touch
+// the agar eat, from the surface beneath their lowest point, and only they feel the substrate's
+// friction zeta; the others feel free_drag x zeta. The agar has c = c0 on its sides and bottom,
+// kept agar_margin beyond the colony's edges and below the surface, and extended as it spreads
+// (docs/MODEL_NOTES.md, "The vertical colony").
 //
 // The front is the colony's footprint: front_position is its radius (half the distance between
 // the outermost tips along x); the profile is the top surface height per bin of width d, and
@@ -35,15 +37,29 @@ class VerticalScene final : public Scene {
   }
 
   void initial_field(NutrientField& field, const Cells&) const override {
-    const double half = p_.l_max() + n_.nutrient_ahead;
+    const double half = p_.l_max() + margin();
     const int nx = 2 * static_cast<int>(std::ceil(half / n_.grid_spacing));
-    const int ny = static_cast<int>(std::ceil(n_.nutrient_ahead / n_.grid_spacing));
+    const int ny = static_cast<int>(std::ceil(margin() / n_.grid_spacing));
     field.init_agar(-0.5 * nx * n_.grid_spacing, nx, ny, n_.grid_spacing, p_.c0, p_.D, p_.uptake_height);
+    if (p_.contact_uptake) field.set_contact_uptake(p_.diameter, p_.adhesion_range);
   }
 
   void follow_front(NutrientField& field, const FrontProfile& front) const override {
     const double have = std::min(std::min(-field.x_lo(), field.x_hi()), -field.y_lo());
-    field.extend_box_to(have, front.max + n_.nutrient_ahead);
+    field.extend_box_to(have, front.max + margin());
+  }
+
+  // Friction: cells touching the agar feel zeta, the rest free_drag x zeta.
+  bool free_drag(const Cells& c, std::vector<double>& drag) const override {
+    if (p_.free_drag >= 1) return false;
+    const std::size_t n = c.size();
+    drag.resize(n);
+    const double r = 0.5 * p_.diameter, reach = p_.adhesion_range;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double low = c.y[i] - 0.5 * (c.length[i] - p_.diameter) * std::fabs(c.uy[i]) - r;
+      drag[i] = low <= reach ? 1.0 : p_.free_drag;
+    }
+    return true;
   }
 
   std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop, std::size_t&) const override {
@@ -82,6 +98,9 @@ class VerticalScene final : public Scene {
   }
 
  private:
+  // How far the agar reaches past the edges and below the surface.
+  double margin() const { return std::max(n_.nutrient_ahead, p_.agar_margin); }
+
   RunConfig cfg_;
   PhysicsParams p_;
   Numerics n_;

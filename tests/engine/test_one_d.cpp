@@ -89,8 +89,10 @@ RunConfig incompressible(double beta, json extra = json::object()) {
 }
 
 TEST(ContinuumIncompressible, BiomassMadeEqualsYieldTimesNutrientUsed) {
-  expect_balance(incompressible(0.7), 0.5, 1e-12);
-  expect_balance(incompressible(1.6), 1.0, 1e-12);
+  // Rounding grows with the number of steps: 1.2e-12 over 0.5 h at the default 0.0002 / phi
+  // (2,500 steps; 1e-12 held at the old 0.001 / phi).
+  expect_balance(incompressible(0.7), 0.5, 1e-11);
+  expect_balance(incompressible(1.6), 1.0, 1e-11);
 }
 
 // P1: dx0/dt is constant only at beta = 1; it grows below and decays above.

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "engine/cells.hpp"
 #include "engine/contact_forces.hpp"
@@ -78,6 +79,56 @@ TEST(AgarField, UptakeHeightLeavesHigherCellsUnfed) {
   EXPECT_GT(f.sample(low), 0.99);
   EXPECT_EQ(f.sample(high), 0.0);
   for (int k = 0; k < 4; ++k) EXPECT_EQ(high.node[k], NutrientField::kDepleted);
+}
+
+TEST(AgarField, ContactUptakeFeedsTheCellsTouchingTheAgarFromBeneathTheirLowestPoint) {
+  NutrientField f;
+  f.init_agar(-10, 20, 8, 1.0, 1.0, 100);
+  f.set_contact_uptake(1.0, 0.1);
+  // A rod of length 3 tilted up at 30 degrees: its lower end disk sits at y = 0.5 (touching),
+  // centred at x = 2 - cos(30) = 1.134, its centre 0.5 um higher.
+  const double c30 = std::cos(std::numbers::pi / 6), s30 = 0.5;
+  const auto tilted = f.cell_stencil(2.0, 0.5 + s30, c30, s30, 3.0);
+  const auto beneath = f.stencil(2.0 - c30, 0.5);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(tilted.node[k], beneath.node[k]);
+    EXPECT_DOUBLE_EQ(tilted.w[k], beneath.w[k]);
+  }
+  EXPECT_GT(f.sample(tilted), 0.99);
+  // The same rod with its axis reversed: the same lowest end.
+  const auto reversed = f.cell_stencil(2.0, 0.5 + s30, -c30, -s30, 3.0);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(reversed.node[k], beneath.node[k]);
+  // Flat, 0.05 um above the agar (within adhesion_range): fed; 0.2 um above it: not.
+  EXPECT_GT(f.sample(f.cell_stencil(0.0, 0.55, 1, 0, 3.0)), 0.99);
+  const auto lifted = f.cell_stencil(0.0, 0.7, 1, 0, 3.0);
+  EXPECT_EQ(f.sample(lifted), 0.0);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(lifted.node[k], NutrientField::kDepleted);
+}
+
+TEST(Vertical2D, OnlyCellsTouchingTheAgarFeelItsFriction) {
+  // Two identical overlapping pairs side by side, one resting on the agar, one lifted 3 um: the
+  // lifted pair feels free_drag x zeta and separates 1 / free_drag times faster (explicit Euler,
+  // no adhesion, so the only forces are the pairs' own repulsion).
+  for (double drag : {0.1, 0.5, 1.0}) {
+    Simulation sim(config_for("vertical2d", {{"params", {{"free_drag", drag}, {"cell_adhesion", 0}, {"substrate_adhesion", 0}}},
+                                             {"numerics", {{"integrator", "explicit_euler"}, {"dt", 1e-6}}}}));
+    Cells& c = sim.mutable_cells();
+    c = Cells{};
+    const double l = 2.0, d = 1.0;
+    c.add(-1.4, 0.5, 1, 0, l, rod_area(l, d), 10, 0);  // on the agar: centre at d/2
+    c.add(0.4, 0.5, 1, 0, l, rod_area(l, d), 10, 1);    // overlaps cell 0 by 0.2 um
+    c.add(20.0, 3.5, 1, 0, l, rod_area(l, d), 10, 2);   // lifted 3 um
+    c.add(21.8, 3.5, 1, 0, l, rod_area(l, d), 10, 3);
+    sim.invalidate_neighbours();
+    ASSERT_TRUE(sim.step()) << sim.message();
+    auto x_of = [&](std::int64_t id) {
+      const Cells& k = sim.cells();
+      return k.x[static_cast<std::size_t>(std::find(k.id.begin(), k.id.end(), id) - k.id.begin())];
+    };
+    const double on = x_of(1) - x_of(0) - 1.8, off = x_of(3) - x_of(2) - 1.8;
+    ASSERT_GT(on, 0.0);
+    EXPECT_NEAR(off / on, 1.0 / drag, 1e-9 / drag) << "free_drag " << drag;
+  }
 }
 
 TEST(Vertical2D, BiomassMadeEqualsYieldTimesNutrientUsedAndCellsLeaveTheSubstrate) {
