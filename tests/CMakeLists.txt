@@ -32,6 +32,11 @@ target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_
 target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# The reference travelling waves of the validation report (no engine: ODE shooting only).
+add_executable(colony_validation_tests validation/test_travelling_wave.cpp)
+target_link_libraries(colony_validation_tests PRIVATE colony_travelling_wave GTest::gtest_main)
+gtest_discover_tests(colony_validation_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS validation)
+
 # The JSON Schema and the checker agree on random and boundary specs of every scene (Debian's
 # python3-jsonschema as the independent validator).
 add_test(NAME api.schema_agreement
