@@ -959,6 +959,13 @@ class Validation {
         row += " " + fmt("%g", b) + " (" + fmt("%.3f", q.packing.v) + ", " + fmt("%.2f", b * q.packing.v) + "; " + fmt2("%.3g +- %.2g", q.rough.v, q.rough.err) +
                "; " + fmt2("%.4g +- %.2g", q.speed.v, q.speed.err) + ");";
       s.notes.push_back(row);
+      double off = 0;
+      for (const auto& [b, q] : m) off = std::max(off, std::fabs(b * q.packing.v - 1));
+      s.notes.push_back("aspect " + fmt("%g", a) + ": the bulk packing is rho0 / beta to within " + fmt("%.0f", 100 * off) +
+                        "% at every beta, so the effective beta k rho / (phi c0) is ~1 everywhere. That is nutrient conservation, not packing "
+                        "mechanics: at steady state the front eats all the nutrient it meets, so the colony behind holds (phi / k) c0 per unit area. "
+                        "The effective beta therefore cannot locate the transition; beta does, where the packing crosses rho0 (between beta = 1 "
+                        "and 1.1 the bulk goes from compressed, rho > rho0, to a packing with voids).");
       // Where it saturates: the first time the seed-mean roughness reaches 90% of its late mean.
       std::string sat = "aspect " + fmt("%g", a) + ", time at which the seed-mean roughness first reaches 90% of its late mean:";
       for (const auto& [b, q] : m) {
@@ -994,6 +1001,11 @@ class Validation {
       s.checks.push_back({"aspect 4: the saturated roughness is a property of the front, not of the strip's width (W = 200 against 100 um)",
                           "largest ratio " + fmt("%.2f", worst) + " (both betas in the note below)", "within 25% of 1 at beta = 0.5 and 1.5", ok});
       s.notes.push_back(line);
+      if (!ok)
+        s.notes.push_back("Where the finite-size check fails: past beta = 1 the saturated roughness of the branched front grows with the strip's "
+                          "width (a rough interface's saturated width grows with its length; a KPZ front in 1+1 dimensions has roughness "
+                          "proportional to W), so the roughness values at beta > 1 are those of W = 100 um, not of an infinite front. The jump "
+                          "at beta ~ 1 (x30-200) is far larger than this width effect.");
       for (double b : {0.5, 2.0}) {
         const std::string png = "P7_strip_beta" + fmt("%g", b) + ".png";
         H5File h(runs_.file(p7_run(4, b, 1)));
@@ -1309,25 +1321,6 @@ class Validation {
     cv.write_svg(fig("P9_sweeps.svg"));
     s.figures = {"P9_radius.svg", "P9_sweeps.svg"};
     {
-      // Runs that ended before stop.time: their speed is fitted over the second half of what ran.
-      std::set<std::string> seen;
-      std::string ended;
-      int n_unstable = 0;
-      bool soft = true;
-      for (const std::string& n : s.runs) {
-        if (!seen.insert(n).second) continue;
-        H5File h(runs_.file(n));
-        if (h.string_attr("/", "status") == "unstable") {
-          ++n_unstable;
-          soft = soft && n.find("_E1e+06_") != std::string::npos;
-          ended += " " + n + " (" + h.string_attr("/", "message") + ");";
-        }
-      }
-      if (n_unstable)
-        s.notes.push_back(std::to_string(n_unstable) + " run(s) ended unstable before stop.time, their speed fitted over the second half of what ran:" + ended +
-                          (soft ? " all at E = 1e6 Pa: soft cells squeezed in the growing bottom layer reach the contact model's overlap bound h/d = 0.9." : ""));
-    }
-    {
       H5File h(runs_.file(p9_name(VPoint{}, 1)));
       draw_colony(h, fig("P9_vertical_phi10.png"), true);
       s.figures.push_back("P9_vertical_phi10.png");
@@ -1353,13 +1346,34 @@ class Validation {
                           "and the bulk pressure at the escape pressure whatever k is. Here the bottom layer eats k rho0 d f(c0) per unit area at the edge,"
                           + up + " c0 um/h, while diffusion through the agar brings up about D c0 / sqrt(D T) = " + fmt("%.3g", supply) +
                           " c0 um/h over a run of T = " + fmt("%g", T) + " h at D = 100 um^2/h: at the reference the two are comparable and the edge "
-                          "is fed, at beta = 2 uptake wins and the edge starves (the c/c0 diagnostic above), so k and D set the speed through the "
-                          "nutrient and phi enters through the growth of a nutrient-limited rim, not through the pressure. Twice the agar margin "
+                          "is fed, at beta = 2 uptake wins and the edge starves (the c/c0 diagnostic above), so k sets the speed through the "
+                          "nutrient, phi enters through the growth of a nutrient-limited rim rather than through the pressure, and E through how "
+                          "far the squeezed bottom layer spreads (the soft runs reach the overlap bound, below). Twice the agar margin "
                           "changed the speed by " + fmt("%+.1f", 100 * (m2.v.v / ref.v.v - 1)) + "% and three times the drag of lifted cells by " +
                           fmt("%+.1f", 100 * (dr.v.v / ref.v.v - 1)) + "% (above). The paper's "
                           "3D colony (its Fig. 4, parameters in a Supplemental Material we do not have) must sit where the agar's supply outpaces "
                           "the uptake under the edge; this 2D slice at the paper's D and k does not.");
       }
+    }
+    {
+      // Runs that ended before stop.time: their speed is fitted over the second half of what ran.
+      std::set<std::string> seen;
+      std::string ended;
+      int n_unstable = 0;
+      bool soft = true;
+      for (const std::string& n : s.runs) {
+        if (!seen.insert(n).second) continue;
+        H5File h(runs_.file(n));
+        if (h.string_attr("/", "status") == "unstable") {
+          ++n_unstable;
+          soft = soft && n.find("_E1e+06_") != std::string::npos;
+          ended += " " + n + " (" + h.string_attr("/", "message") + ");";
+        }
+      }
+      if (n_unstable)
+        s.notes.push_back(std::to_string(n_unstable) + " run(s) ended unstable before stop.time, their speed fitted over the second half of what ran:" + ended +
+                          (soft ? " all at E = 1e6 Pa: soft cells squeezed in the growing bottom layer reach the contact model's overlap bound h/d = 0.9." :
+                                  " cells squeezed in the growing bottom layer (the only one that grows) reach the contact model's overlap bound h/d = 0.9."));
     }
   }
 
