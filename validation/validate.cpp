@@ -227,6 +227,27 @@ double speed_near(const std::vector<double>& t, const std::vector<double>& v, do
   return v[best];
 }
 
+// The cells of a result's last snapshot and the nutrient field written with it (one nutrient
+// frame per snapshot, numbered from 0).
+struct LastSnapshot {
+  explicit LastSnapshot(const H5File& h) {
+    const std::size_t f = h.dims("/particles/cells/position/value")[0] - 1;
+    pos = h.frame("/particles/cells/position/value", f);
+    ori = h.frame("/particles/cells/orientation/value", f);
+    len = h.frame("/particles/cells/length/value", f);
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu", f);
+    const std::string frame = std::string("/fields/nutrient/frames/") + name;
+    nut = h.doubles(frame);
+    nd = h.dims(frame);
+    origin = h.double_attr(frame, "origin");
+    spacing = h.double_attr(frame, "spacing")[0];
+  }
+  std::vector<double> pos, ori, len, nut, origin;  // pos, ori: x, y per cell; nut: row-major [nd[0]][nd[1]]
+  std::vector<std::size_t> nd;
+  double spacing = 1;
+};
+
 json base(const std::string& scene, json patch = json::object()) {
   json s = {{"scene", scene}, {"seed", 1}};
   s.merge_patch(patch);
@@ -1045,17 +1066,14 @@ class Validation {
   void draw_strip(const H5File& h, const std::string& path, double depth) {
     const json res = json::parse(h.string_dataset("/parameters/resolved_spec"));
     const double W = res["params"]["width"], ch = res["params"]["c_half"], c0 = res["params"]["c0"], d = res["params"].value("diameter", 1.0);
-    const auto dp = h.dims("/particles/cells/position/value");
-    const std::size_t f = dp[0] - 1;
-    const auto pos = h.frame("/particles/cells/position/value", f), ori = h.frame("/particles/cells/orientation/value", f);
-    const auto len = h.frame("/particles/cells/length/value", f);
-    char name[32];
-    std::snprintf(name, sizeof name, "%06zu", f);
-    const std::string frame = std::string("/fields/nutrient/frames/") + name;
-    const auto nut = h.doubles(frame);
-    const auto nd = h.dims(frame);
-    const auto origin = h.double_attr(frame, "origin");
-    const double sp = h.double_attr(frame, "spacing")[0];
+    const LastSnapshot snap(h);
+    const auto& pos = snap.pos;
+    const auto& ori = snap.ori;
+    const auto& len = snap.len;
+    const auto& nut = snap.nut;
+    const auto& nd = snap.nd;
+    const auto& origin = snap.origin;
+    const double sp = snap.spacing;
     double top = 0;
     for (std::size_t i = 0; i < len.size(); ++i)
       if (len[i] > 0) top = std::max(top, pos[2 * i + 1] + 0.5 * len[i]);
@@ -1130,17 +1148,14 @@ class Validation {
 
   // Cells of the last snapshot, each coloured by the nutrient under its centre.
   void draw_colony(const H5File& h, const std::string& path, bool side = false) {
-    const auto dp = h.dims("/particles/cells/position/value");
-    const std::size_t f = dp[0] - 1;
-    const auto pos = h.frame("/particles/cells/position/value", f), ori = h.frame("/particles/cells/orientation/value", f);
-    const auto len = h.frame("/particles/cells/length/value", f);
-    char name[32];  // one nutrient frame per snapshot, numbered from 0
-    std::snprintf(name, sizeof name, "%06zu", f);
-    const std::string frame = std::string("/fields/nutrient/frames/") + name;
-    const auto nut = h.doubles(frame);
-    const auto nd = h.dims(frame);
-    const auto origin = h.double_attr(frame, "origin");
-    const double sp = h.double_attr(frame, "spacing")[0];
+    const LastSnapshot snap(h);
+    const auto& pos = snap.pos;
+    const auto& ori = snap.ori;
+    const auto& len = snap.len;
+    const auto& nut = snap.nut;
+    const auto& nd = snap.nd;
+    const auto& origin = snap.origin;
+    const double sp = snap.spacing;
     double ext = 1, top = 1;
     for (std::size_t i = 0; i < len.size(); ++i)
       if (len[i] > 0) {
@@ -1242,14 +1257,11 @@ class Validation {
   }
   // c / c0 at the agar surface beneath the colony's edges, at the last snapshot.
   double edge_nutrient(const H5File& h) {
-    const auto dims = h.dims("/particles/cells/position/value");
-    char name[32];
-    std::snprintf(name, sizeof name, "%06zu", dims[0] - 1);
-    const std::string frame = std::string("/fields/nutrient/frames/") + name;
-    const auto nut = h.doubles(frame);
-    const auto nd = h.dims(frame);
-    const auto origin = h.double_attr(frame, "origin");
-    const double sp = h.double_attr(frame, "spacing")[0];
+    const LastSnapshot snap(h);
+    const auto& nut = snap.nut;
+    const auto& nd = snap.nd;
+    const auto& origin = snap.origin;
+    const double sp = snap.spacing;
     const double R = last(h, "front_position");
     double sum = 0;
     for (double x : {-R, R}) {
