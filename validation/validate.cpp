@@ -1067,13 +1067,7 @@ class Validation {
     const json res = json::parse(h.string_dataset("/parameters/resolved_spec"));
     const double W = res["params"]["width"], ch = res["params"]["c_half"], c0 = res["params"]["c0"], d = res["params"].value("diameter", 1.0);
     const LastSnapshot snap(h);
-    const auto& pos = snap.pos;
-    const auto& ori = snap.ori;
-    const auto& len = snap.len;
-    const auto& nut = snap.nut;
-    const auto& nd = snap.nd;
-    const auto& origin = snap.origin;
-    const double sp = snap.spacing;
+    const auto& [pos, ori, len, nut, origin, nd, sp] = snap;
     double top = 0;
     for (std::size_t i = 0; i < len.size(); ++i)
       if (len[i] > 0) top = std::max(top, pos[2 * i + 1] + 0.5 * len[i]);
@@ -1149,13 +1143,7 @@ class Validation {
   // Cells of the last snapshot, each coloured by the nutrient under its centre.
   void draw_colony(const H5File& h, const std::string& path, bool side = false) {
     const LastSnapshot snap(h);
-    const auto& pos = snap.pos;
-    const auto& ori = snap.ori;
-    const auto& len = snap.len;
-    const auto& nut = snap.nut;
-    const auto& nd = snap.nd;
-    const auto& origin = snap.origin;
-    const double sp = snap.spacing;
+    const auto& [pos, ori, len, nut, origin, nd, sp] = snap;
     double ext = 1, top = 1;
     for (std::size_t i = 0; i < len.size(); ++i)
       if (len[i] > 0) {
