@@ -83,6 +83,15 @@ FieldDef number(std::string section, std::string name, std::string unit, std::st
   return f;
 }
 
+// A string field that takes one of `choices`.
+FieldDef choice(std::string section, std::string name, std::vector<std::string> choices, std::string desc) {
+  FieldDef f;
+  f.section = std::move(section); f.name = std::move(name); f.type = FieldType::String;
+  f.choices = std::move(choices);
+  f.description = std::move(desc);
+  return f;
+}
+
 FieldDef derived(FieldDef f, std::string rule, std::function<json(const json&)> fn) {
   f.default_rule = std::move(rule);
   f.derived_default = std::move(fn);
@@ -151,13 +160,11 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(number("params", "substrate_adhesion", "Pa um^2", "vertical2d: constant pull of a cell's lowest point onto the agar surface within adhesion_range of it.", 0.0, false, 1e8, 2000), vert));
   v.push_back(only(number("params", "adhesion_range", "um", "vertical2d: reach of both adhesions beyond contact.", 0.0, true, 1.0, 0.1), vert));
   {
-    FieldDef f;
-    f.section = "params"; f.name = "uptake"; f.type = FieldType::String;
-    f.choices = {"contact", "column"};
-    f.description = "vertical2d: which cells take nutrient from the agar. contact: a cell whose lowest point is within adhesion_range of "
-                    "the agar surface (it touches the agar), from the surface beneath that point; the rest of the colony lives on what "
-                    "it is pushed (the paper's picture). column: every cell whose centre is below uptake_height, from the surface "
-                    "beneath its centre (the model before 2026-12-18, docs/MODEL_NOTES.md).";
+    FieldDef f = choice("params", "uptake", {"contact", "column"},
+                        "vertical2d: which cells take nutrient from the agar. contact: a cell whose lowest point is within adhesion_range of "
+                        "the agar surface (it touches the agar), from the surface beneath that point; the rest of the colony lives on what "
+                        "it is pushed (the paper's picture). column: every cell whose centre is below uptake_height, from the surface "
+                        "beneath its centre (the model before 2026-12-18, docs/MODEL_NOTES.md).");
     f.fixed_default = "contact";
     f.scenes = vert;
     v.push_back(f);
@@ -251,9 +258,7 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(derived(number("numerics", "nutrient_dt", "h", "Interval between nutrient solves, implicit diffusion or quasi-static (uptake is taken every growth step).", 0.0, true, 1.0, json()),
                       "0.002 / phi", [](const json& r) { return 0.002 / num(r, "params", "phi"); }), kAgents2D));
   {
-    FieldDef f;
-    f.section = "numerics"; f.name = "nutrient_model"; f.type = FieldType::String;
-    f.choices = {"time_stepped", "quasi_static"};
+    FieldDef f = choice("numerics", "nutrient_model", {"time_stepped", "quasi_static"}, "");
     f.description = "strip2d: time_stepped solves dc/dt = D lap c - k f(c) rho implicitly every nutrient_dt; quasi_static "
                     "replaces c every nutrient_dt by the steady state in the frame of the front (moving at its measured speed), "
                     "Newton-Krylov. Quasi-static holds when the field relaxes much faster than the colony grows, both across "
