@@ -712,6 +712,7 @@ class Validation {
       // of the third quarter's (both criteria set 2026-12-18 before these runs).
       Chart cvt("P5: speed of the G = 2e4 runs against time (the wave forming)", "t (h)", "v / v_wave(G -> infinity)");
       double worst_h = 0, wbh = 0, worst_steady = 0;
+      std::string end_ratio;  // the speed at the end of each run over the exact limit
       for (double b : p5_highG_beta()) {
         H5File h(runs_.file(p5_highG_name(b)));
         const double vlim = compressible_g_limit(b, K) * std::sqrt(4e8 * phi * f0 / zeta);
@@ -720,6 +721,7 @@ class Validation {
         Series sv{"beta = " + fmt("%g", b), {}, {}, {}, true, false};
         for (std::size_t i = 0; i < t.size(); ++i) { sv.x.push_back(t[i]); sv.y.push_back(v[i] / vlim); }
         cvt.add(sv);
+        end_ratio += " " + fmt("%.4f", v.back() / vlim) + " (beta " + fmt("%g", b) + ")";
         const double st = speed_over(h, 0.75, 1.0).v / speed_over(h, 0.5, 0.75).v - 1;
         if (std::fabs(st) > std::fabs(worst_steady)) worst_steady = st;
         const double e = gh.at(b) / compressible_g_limit(b, K) - 1;
@@ -728,7 +730,8 @@ class Validation {
       cvt.write_svg(fig("P5_highG_speed.svg"));
       s.figures.push_back("P5_highG_speed.svg");
       s.checks.push_back({"PDE at G = 2e4 (E = 4e8 Pa): the wave has formed (the runs are 10 h; they were 6 h and still speeding up)",
-                          "largest change of the speed between the third and the last quarter: " + fmt("%+.3f", 100 * worst_steady) + "%",
+                          "largest change of the speed between the third and the last quarter: " + fmt("%+.3f", 100 * worst_steady) +
+                              "%; the speed at t = 10 h over the exact G -> infinity wave's:" + end_ratio,
                           "within 0.5%", std::fabs(worst_steady) < 0.005});
       s.checks.push_back({"PDE at G = 2e4 against the exact G -> infinity limit of g(beta) (beta = 0.8, 0.9, 0.95; G (1 - beta)^(3/2) = 1789, 632, 224)",
                           "largest deviation " + fmt("%+.2f", 100 * worst_h) + "% (at beta = " + fmt("%g", wbh) + "); g/(1-beta)^(3/4) = " +
