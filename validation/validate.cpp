@@ -628,9 +628,11 @@ class Validation {
       for (double b : p5_highG_beta())
         // 10 h: the 6 h runs of 2026-12-15 were still speeding up at the end (1.258 at beta = 0.9
         // against the wave's 1.295). h = 1 um: the edge's generation length is ~100 um here.
+        // 20 h at beta 0.9 and 0.95: at 10 h their speed still rose 0.72% and 1.86% between the
+        // last two quarters (beta 0.8: 0.04%).
         add(p5_highG_name(b), base("continuum1d-compressible",
-                                   {{"params", {{"beta", b}, {"E", 4e8}}}, {"numerics", {{"domain_length", 16000}, {"grid_spacing", 1.0}}},
-                                    {"stop", {{"time", 10.0}}}, {"output", {{"metrics_interval", 0.05}, {"snapshot_interval", 5.0}}}}));
+                                   {{"params", {{"beta", b}, {"E", 4e8}}}, {"numerics", {{"domain_length", b == 0.9 ? 22000 : 16000}, {"grid_spacing", 1.0}}},
+                                    {"stop", {{"time", b >= 0.9 ? 20.0 : 10.0}}}, {"output", {{"metrics_interval", 0.05}, {"snapshot_interval", 5.0}}}}));
     for (double b : p5_beta())
       add(p5_name(b), base("continuum1d-compressible",
                            {{"params", {{"beta", b}}}, {"numerics", {{"domain_length", full() ? 3000 : 1500}, {"grid_spacing", 0.5}}},
@@ -639,7 +641,7 @@ class Validation {
   void analyse_p5() {
     Section& s = section("P5", "g(beta) agrees with the exact travelling wave (the paper's (1 - beta)^(3/4) near beta = 1, with its prefactor derived) and agents1d with the PDE", "agents1d vs continuum1d-compressible");
     s.size_note = std::string("the P4 agents1d runs at phi = 10 and compressible runs of ") +
-                  (full() ? "6 h, 15 h for beta >= 0.85 (3000 um, h = 0.5 um), and at G = 2e4 (E = 4e8 Pa) 10 h (16000 um, h = 1 um); the exact waves by ODE shooting "
+                  (full() ? "6 h, 15 h for beta >= 0.85 (3000 um, h = 0.5 um), and at G = 2e4 (E = 4e8 Pa) 10 h at beta 0.8, 20 h at 0.9 and 0.95 (16000-22000 um, h = 1 um); the exact waves by ODE shooting "
                             "(validation/travelling_wave.cpp, tested on its own in tests/validation)"
                           : "2.5 h (1500 um, h = 0.5 um)");
     const double f0 = 1 / 1.1, zeta = 200, E = 4e6, phi = 10;
@@ -729,9 +731,9 @@ class Validation {
       }
       cvt.write_svg(fig("P5_highG_speed.svg"));
       s.figures.push_back("P5_highG_speed.svg");
-      s.checks.push_back({"PDE at G = 2e4 (E = 4e8 Pa): the wave has formed (the runs are 10 h; they were 6 h and still speeding up)",
+      s.checks.push_back({"PDE at G = 2e4 (E = 4e8 Pa): the wave has formed (the runs are 10 h, 20 h at beta >= 0.9; they were 6 h and still speeding up)",
                           "largest change of the speed between the third and the last quarter: " + fmt("%+.3f", 100 * worst_steady) +
-                              "%; the speed at t = 10 h over the exact G -> infinity wave's:" + end_ratio,
+                              "%; the speed at the end of each run over the exact G -> infinity wave's:" + end_ratio,
                           "within 0.5%", std::fabs(worst_steady) < 0.005});
       s.checks.push_back({"PDE at G = 2e4 against the exact G -> infinity limit of g(beta) (beta = 0.8, 0.9, 0.95; G (1 - beta)^(3/2) = 1789, 632, 224)",
                           "largest deviation " + fmt("%+.2f", 100 * worst_h) + "% (at beta = " + fmt("%g", wbh) + "); g/(1-beta)^(3/4) = " +
@@ -1447,7 +1449,8 @@ class Validation {
       << "- P5 (2026-12-18): g/(1 - beta)^(3/4) was tested against 1 within 15% and failed (1.27 at beta = 0.9); it is now\n"
       << "  tested against the exact travelling wave, whose beta -> 1 prefactor is 1.354, not 1. The new criteria (2% at G = 200,\n"
       << "  3% at G = 2e4, 5% for the limit, 0.5% for steadiness) were set before the runs that test them; the G = 2e4 runs went\n"
-      << "  from 6 h to 10 h because the 6 h ones were still speeding up.\n"
+      << "  from 6 h to 10 h because the 6 h ones were still speeding up, and to 20 h at beta 0.9 and 0.95 because at 10 h they\n"
+      << "  still rose 0.72% and 1.86% between the last two quarters (the criterion stayed 0.5%).\n"
       << "- P7 (2026-12-18): the roughness runs went from 3 h, one seed, to 12 h, four seeds, because the roughness at\n"
       << "  beta >= 1.25 was still growing at 3 h; the plateau, transition, finite-size and speed criteria were set before these runs.\n"
       << "- P9 (2026-12-18): the model changed (uptake and friction by contact with the agar, a deep agar: docs/MODEL_NOTES.md)\n"
