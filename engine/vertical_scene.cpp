@@ -57,7 +57,9 @@ class VerticalScene final : public Scene {
     const double r = 0.5 * p_.diameter, reach = p_.adhesion_range;
     for (std::size_t i = 0; i < n; ++i) {
       const double low = c.y[i] - 0.5 * (c.length[i] - p_.diameter) * std::fabs(c.uy[i]) - r;
-      drag[i] = low <= reach ? 1.0 : p_.free_drag;
+      // The uptake's test too (NutrientField::cell_stencil: the lower end disk's centre below
+      // d/2 + range): the cells that eat are the cells that feel the agar.
+      drag[i] = low < reach ? 1.0 : p_.free_drag;
     }
     return true;
   }
