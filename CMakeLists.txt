@@ -38,6 +38,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 add_subdirectory(engine)
 add_subdirectory(api)
+add_subdirectory(results)
 add_subdirectory(server)
 add_subdirectory(validation)
 

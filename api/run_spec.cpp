@@ -349,6 +349,15 @@ std::vector<FieldDef> make_fields() {
     f.fixed_default = true;
     v.push_back(f);
   }
+  {
+    FieldDef f;
+    f.section = "output"; f.name = "author"; f.type = FieldType::String;
+    f.max_length = 200;
+    f.description = "The person responsible for the run, as the result file's H5MD author (printable ASCII, at most 200 "
+                    "characters; empty: the file says \"unknown\").";
+    f.fixed_default = "";
+    v.push_back(f);
+  }
   return v;
 }
 
@@ -391,6 +400,14 @@ void check_value(const FieldDef& f, const json& v, const std::string& scene) {
     case FieldType::String: {
       if (!v.is_string()) throw SpecError(p, std::string("must be a string (got ") + type_name(v) + ")");
       const auto s = v.get<std::string>();
+      if (f.choices.empty() && !f.scene_choices) {  // free text
+        if (s.size() > f.max_length)
+          throw SpecError(p, "must be at most " + std::to_string(f.max_length) + " characters (got " +
+                                 std::to_string(s.size()) + ")");
+        for (unsigned char ch : s)
+          if (ch < 0x20 || ch > 0x7e) throw SpecError(p, "must be printable ASCII (letters, digits, spaces, punctuation)");
+        return;
+      }
       const auto choices = choices_for(f, scene);
       if (std::find(choices.begin(), choices.end(), s) == choices.end()) {
         std::string all;
@@ -484,6 +501,7 @@ RunConfig to_config(const json& r) {
   c.output.metrics_interval = o.at("metrics_interval");
   c.output.snapshot_interval = o.at("snapshot_interval");
   c.output.nutrient_snapshots = o.at("nutrient_snapshots");
+  c.output.author = o.at("author");
   return c;
 }
 
@@ -843,7 +861,15 @@ json schema_properties(const std::optional<std::string>& scene) {
     switch (f.type) {
       case FieldType::Number: p["type"] = f.nullable ? json::array({"number", "null"}) : json("number"); break;
       case FieldType::Integer: p["type"] = f.nullable ? json::array({"integer", "null"}) : json("integer"); break;
-      case FieldType::String: p["type"] = "string"; p["enum"] = scene ? choices_for(f, *scene) : f.choices; break;
+      case FieldType::String:
+        p["type"] = "string";
+        if (f.choices.empty() && !f.scene_choices) {
+          p["maxLength"] = f.max_length;
+          p["pattern"] = "^[ -~]*$";
+        } else {
+          p["enum"] = scene ? choices_for(f, *scene) : f.choices;
+        }
+        break;
       case FieldType::Boolean: p["type"] = "boolean"; break;
     }
     if (f.minimum) p[f.exclusive_minimum ? "exclusiveMinimum" : "minimum"] = *f.minimum;

@@ -43,7 +43,8 @@ struct FieldDef {
   std::string description;
   std::optional<double> minimum, maximum;
   bool exclusive_minimum = false;
-  std::vector<std::string> choices;  // allowed strings
+  std::vector<std::string> choices;  // allowed strings (empty: free text, see max_length)
+  std::size_t max_length = 0;        // free text: printable ASCII, at most this many characters
   // Allowed strings by scene, where they differ (numerics.integrator); empty: `choices`.
   std::function<std::vector<std::string>(const std::string& scene)> scene_choices;
   bool nullable = false;             // null means "no limit"

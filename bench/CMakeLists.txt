@@ -11,5 +11,5 @@ add_executable(bench_contacts bench_contacts.cpp)
 target_link_libraries(bench_contacts PRIVATE colony_api)
 
 # The neighbour-list rebuild on a run's last snapshot (reads it with validation/'s HDF5 reader).
-add_executable(bench_snapshot bench_snapshot.cpp ${PROJECT_SOURCE_DIR}/validation/h5read.cpp)
-target_link_libraries(bench_snapshot PRIVATE colony_api)
+add_executable(bench_snapshot bench_snapshot.cpp)
+target_link_libraries(bench_snapshot PRIVATE colony_api colony_results)

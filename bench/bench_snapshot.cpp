@@ -27,7 +27,7 @@
 #include "engine/contact_forces.hpp"
 #include "engine/neighbour_list.hpp"
 #include "engine/support.hpp"
-#include "validation/h5read.hpp"
+#include "results/h5file.hpp"
 
 namespace {
 
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   colony::Cells c;
   double diameter = 1, skin = 1, period = 0, l_max = 0, noise = 0, E = 0, blend = 0;
   try {
-    const colony::validation::H5File f(a.file);
+    const colony::results::H5File f(a.file);
     const nlohmann::json spec = nlohmann::json::parse(f.string_dataset("/parameters/resolved_spec"));
     diameter = spec.at("params").value("diameter", 1.0);  // the unit of length, not in every spec
     skin = spec.at("numerics").at("skin").get<double>();

@@ -21,4 +21,5 @@ add_library(colony_engine
   strip_scene.cpp
   vertical_scene.cpp)
 target_include_directories(colony_engine PUBLIC ${PROJECT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(colony_engine PRIVATE COLONY_VERSION="${PROJECT_VERSION}")
 target_link_libraries(colony_engine PUBLIC OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES} Eigen3::Eigen)

@@ -34,6 +34,7 @@ class Agents1D final : public Model {
       len_.push_back(l);
       ldiv_.push_back(ldiv);
       id_.push_back(id);
+      lineage_.push_back(id);
       ++next_id_;
       cursor += l;
     }
@@ -105,18 +106,20 @@ class Agents1D final : public Model {
     return m;
   }
 
-  void write_metadata(ResultWriter& w) const override { w.write_metadata(cfg_, 0.0, 2, field_.length()); }
+  void write_metadata(ResultWriter& w) const override { w.write_metadata(cfg_, 0.0, 1, field_.length()); }
 
   void write_snapshot(ResultWriter& w) const override {
     Cells c;
+    std::vector<double> nut(x_.size()), rate(x_.size());
     for (std::size_t i = 0; i < x_.size(); ++i) {
-      c.add(x_[i], 0.0, 1.0, 0.0, len_[i], len_[i] * p_.diameter, ldiv_[i], id_[i]);
+      c.add(x_[i], 0.0, 1.0, 0.0, len_[i], len_[i] * p_.diameter, ldiv_[i], id_[i], lineage_[i]);
       c.frozen.back() = i < frozen_ ? 1 : 0;
+      nut[i] = field_.sample(x_[i]);
+      rate[i] = i < frozen_ ? 0.0 : p_.phi * p_.monod(nut[i]);
     }
-    w.append_cells(steps_, time_, c, 0.0);
-    w.append_front_profile(steps_, time_, {front()});
+    w.append_cells(steps_, time_, c, 0.0, 1, nut, rate);
     if (cfg_.output.nutrient_snapshots) {
-      w.append_field_1d("c", steps_, time_, field_.values(), field_.spacing());
+      w.append_field_1d("c", steps_, time_, field_.values(), field_.spacing(), "");
       std::vector<double> rho(field_.size(), 0.0);
       for (std::size_t i = 0; i < x_.size(); ++i) {
         const Field1D::Weights wt = field_.weights(x_[i]);
@@ -124,7 +127,7 @@ class Agents1D final : public Model {
         rho[wt.i0] += wt.w0 * m;
         if (wt.i0 + 1 < field_.size()) rho[wt.i0 + 1] += (1 - wt.w0) * m;
       }
-      w.append_field_1d("rho", steps_, time_, rho, field_.spacing());
+      w.append_field_1d("rho", steps_, time_, rho, field_.spacing(), "");
     }
   }
 
@@ -248,11 +251,13 @@ class Agents1D final : public Model {
     for (std::size_t i = frozen_; i < x_.size(); ++i) any = any || len_[i] >= ldiv_[i];
     if (!any) return;
     std::vector<double> x, l, ld;
-    std::vector<std::int64_t> id;
+    std::vector<std::int64_t> id, lin;
     x.reserve(x_.size() + 8); l.reserve(x_.size() + 8); ld.reserve(x_.size() + 8); id.reserve(x_.size() + 8);
+    lin.reserve(x_.size() + 8);
     for (std::size_t i = 0; i < x_.size(); ++i) {
       if (i < frozen_ || len_[i] < ldiv_[i]) {
         x.push_back(x_[i]); l.push_back(len_[i]); ld.push_back(ldiv_[i]); id.push_back(id_[i]);
+        lin.push_back(lineage_[i]);
         continue;
       }
       const double half = 0.5 * len_[i];
@@ -262,9 +267,10 @@ class Agents1D final : public Model {
         l.push_back(half);
         ld.push_back(division_length(p_, cfg_.seed, nid));
         id.push_back(nid);
+        lin.push_back(lineage_[i]);
       }
     }
-    x_.swap(x); len_.swap(l); ldiv_.swap(ld); id_.swap(id);
+    x_.swap(x); len_.swap(l); ldiv_.swap(ld); id_.swap(id); lineage_.swap(lin);
   }
 
   void freeze(double dt) {
@@ -285,6 +291,7 @@ class Agents1D final : public Model {
   Field1D field_;
   std::vector<double> x_, len_, ldiv_, old_;
   std::vector<std::int64_t> id_;
+  std::vector<std::int64_t> lineage_;  // the founding cell's id
   std::vector<double> sink_, deposit_, taken_, lo_, di_, up_, r_;
   std::vector<Field1D::Weights> weights_;
   std::size_t frozen_ = 0;

@@ -24,8 +24,12 @@ void Cells::reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& s) {
 #pragma omp parallel for schedule(static) if (perm.size() >= 65536)
   for (int h = 0; h < 2; ++h) {
     for (int k = h * kArrays / 2; k < (h + 1) * kArrays / 2; ++k) permute(*arrays[k], perm, s.d[h]);
-    if (h == 0) permute(frozen, perm, s.u8);
-    else permute(id, perm, s.i64);
+    if (h == 0) {
+      permute(frozen, perm, s.u8);
+      permute(lineage, perm, s.i64b);
+    } else {
+      permute(id, perm, s.i64);
+    }
   }
 }
 

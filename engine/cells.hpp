@@ -28,6 +28,7 @@ struct Cells {
   std::vector<std::uint8_t> frozen;  // 1: an immobile obstacle, not integrated, not growing
   // Cold.
   std::vector<std::int64_t> id;
+  std::vector<std::int64_t> lineage;  // id of the founding cell this one descends from
   // Freezing bookkeeping: pose at the last freeze check, and the cell's largest overlap (h/d)
   // when it was frozen (it wakes when pushed clearly harder than that).
   std::vector<double> check_x, check_y, check_ux, check_uy, frozen_overlap;
@@ -35,10 +36,10 @@ struct Cells {
   std::size_t size() const { return x.size(); }
 
   void add(double x_, double y_, double ux_, double uy_, double length_, double mass_,
-           double div_length_, std::int64_t id_) {
+           double div_length_, std::int64_t id_, std::int64_t lineage_ = -1) {
     x.push_back(x_); y.push_back(y_); ux.push_back(ux_); uy.push_back(uy_);
     length.push_back(length_); mass.push_back(mass_); div_length.push_back(div_length_);
-    frozen.push_back(0); id.push_back(id_);
+    frozen.push_back(0); id.push_back(id_); lineage.push_back(lineage_ < 0 ? id_ : lineage_);
     check_x.push_back(x_); check_y.push_back(y_); check_ux.push_back(ux_); check_uy.push_back(uy_);
     frozen_overlap.push_back(0);
   }
@@ -50,7 +51,7 @@ struct Cells {
   struct ReorderScratch {
     std::vector<double> d[2];  // one per thread: the double arrays are split between two
     std::vector<std::uint8_t> u8;
-    std::vector<std::int64_t> i64;
+    std::vector<std::int64_t> i64, i64b;
   };
   void reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& scratch);
 };

@@ -141,6 +141,7 @@ struct OutputSchedule {
   double metrics_interval = 0.01;   // h
   double snapshot_interval = 0.1;   // h
   bool nutrient_snapshots = true;
+  std::string author;               // H5MD author name ("" : unknown)
 };
 
 struct RunConfig {

@@ -43,7 +43,7 @@ class Continuum1D : public Model {
     return true;
   }
 
-  void write_metadata(ResultWriter& w) const override { w.write_metadata(cfg_, 0.0, 1, field_.length()); }
+  void write_metadata(ResultWriter& w) const override { w.write_metadata(cfg_, 0.0, 1, field_.length(), false); }
 
   std::vector<std::pair<std::string, double>> timing() const override {
     return {{"solve_seconds", solve_seconds_}, {"newton_iterations", static_cast<double>(newton_)}};
@@ -93,7 +93,7 @@ class Incompressible final : public Continuum1D {
   }
 
   void write_snapshot(ResultWriter& w) const override {
-    w.append_field_1d("c", steps_, time_, field_.values(), field_.spacing());
+    w.append_field_1d("c", steps_, time_, field_.values(), field_.spacing(), "");
     std::vector<double> rho(field_.size()), v(field_.size(), 0.0);
     // Incompressible: v(x) = phi int_0^x f(c) dx inside the colony, 0 beyond it.
     double acc = 0;
@@ -104,8 +104,8 @@ class Incompressible final : public Continuum1D {
       v[i] = filled(i) > 0 ? acc + 0.5 * inc : 0.0;
       acc += inc;
     }
-    w.append_field_1d("rho", steps_, time_, rho, h);
-    w.append_field_1d("v", steps_, time_, v, h);
+    w.append_field_1d("rho", steps_, time_, rho, h, "");
+    w.append_field_1d("v", steps_, time_, v, h, "0.00027777777777777778 um s-1");
   }
 
  protected:
@@ -172,10 +172,10 @@ class Compressible final : public Continuum1D {
       const double jr = i + 1 < n ? -(p[i + 1] - p[i]) / (mu_ * h) : 0.0;
       v[i] = 0.5 * (jl + jr) / rho_[i];
     }
-    w.append_field_1d("c", steps_, time_, field_.values(), h);
-    w.append_field_1d("rho", steps_, time_, rho_, h);
-    w.append_field_1d("v", steps_, time_, v, h);
-    w.append_field_1d("p", steps_, time_, p, h);
+    w.append_field_1d("c", steps_, time_, field_.values(), h, "");
+    w.append_field_1d("rho", steps_, time_, rho_, h, "");
+    w.append_field_1d("v", steps_, time_, v, h, "0.00027777777777777778 um s-1");
+    w.append_field_1d("p", steps_, time_, p, h, "Pa");
   }
 
   const std::vector<double>& density() const { return rho_; }

@@ -37,6 +37,8 @@ class FrontOutline {
   static constexpr double kEmpty = -std::numeric_limits<double>::infinity();
   const std::vector<double>& heights() const { return h_; }  // kEmpty where no cell reaches
   int bins() const { return static_cast<int>(h_.size()); }
+  // The centre of bin k along s (um, or rad in the polar frame).
+  double centre(int k) const { return lo_ + (k + 0.5) * width_; }
 
  private:
   void add_disk(double cx, double cy, double r);

@@ -103,7 +103,7 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> Growth::divide(Cells& c, co
     turned(id_b, bx, by);
     c.x[i] = x - off * ux; c.y[i] = y - off * uy; c.ux[i] = ax; c.uy[i] = ay;
     c.length[i] = ld; c.mass[i] = m; c.id[i] = id_a; c.div_length[i] = division_length(p, seed, id_a);
-    c.add(x + off * ux, y + off * uy, bx, by, ld, m, division_length(p, seed, id_b), id_b);
+    c.add(x + off * ux, y + off * uy, bx, by, ld, m, division_length(p, seed, id_b), id_b, c.lineage[i]);
     out.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(c.size() - 1));
   }
   if (mobile)

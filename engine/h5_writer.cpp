@@ -10,6 +10,7 @@
 #include <cstring>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -91,14 +92,13 @@ void write_1d(hid_t loc, const char* name, hid_t type, const std::vector<T>& v) 
   H5Dclose(d); H5Pclose(dcpl); H5Sclose(s);
 }
 
-// An extendible dataset of `rank` dimensions (first: frames) with chunking and a fill value.
-hid_t make_extendible(hid_t loc, const char* name, hid_t type, int rank, const hsize_t* chunk,
-                      const void* fill) {
-  hsize_t zero[3] = {0, 0, 0};
-  hsize_t maxd[3] = {H5S_UNLIMITED, H5S_UNLIMITED, H5S_UNLIMITED};
-  if (rank == 3) maxd[2] = 2;
-  hsize_t cur[3] = {0, 0, rank == 3 ? 2u : 0u};
-  hid_t s = H5Screate_simple(rank, rank == 3 ? cur : zero, maxd);
+// An extendible dataset: current extent `cur`, unlimited in every dimension but those `fixed`
+// (bit k: dimension k stays at cur[k]), chunked, with a fill value.
+hid_t make_extendible(hid_t loc, const char* name, hid_t type, int rank, const hsize_t* cur,
+                      const hsize_t* chunk, const void* fill, unsigned fixed = 0) {
+  hsize_t maxd[3];
+  for (int k = 0; k < rank; ++k) maxd[k] = (fixed >> k) & 1u ? cur[k] : H5S_UNLIMITED;
+  hid_t s = H5Screate_simple(rank, cur, maxd);
   hid_t dcpl = untimed(H5P_DATASET_CREATE);
   check(H5Pset_chunk(dcpl, rank, chunk), "H5Pset_chunk");
   if (fill) check(H5Pset_fill_value(dcpl, type, fill), "H5Pset_fill_value");
@@ -106,6 +106,16 @@ hid_t make_extendible(hid_t loc, const char* name, hid_t type, int rank, const h
   H5Pclose(dcpl);
   H5Sclose(s);
   return d;
+}
+
+// H5MD units module, SI system: a time in h is "3600 s" (h is the hecto prefix there), a rate
+// per hour carries the factor 1/3600.
+constexpr const char* kHours = "3600 s";
+std::string per_hour(const std::string& unit) {
+  return "0.00027777777777777778" + (unit.empty() ? std::string() : " " + unit) + " s-1";
+}
+void set_unit(hid_t obj, const std::string& unit) {
+  if (!unit.empty()) write_string_attr(obj, "unit", unit);
 }
 
 void append_scalar(hid_t d, hid_t type, hsize_t at, const void* v) {
@@ -161,67 +171,103 @@ ResultWriter::~ResultWriter() {
 }
 
 void ResultWriter::write_metadata(const RunConfig& config, double period_x, int dimension,
-                                  double edge_x) {
+                                  double edge_x, bool particles) {
   const hid_t f = static_cast<hid_t>(file_);
   hid_t h5md = make_group(f, "h5md");
   write_array_attr(h5md, "version", H5T_NATIVE_INT, std::vector<int>{1, 1});
   hid_t author = make_group(h5md, "author");
-  write_string_attr(author, "name", "colony");
+  write_string_attr(author, "name", config.output.author.empty() ? "unknown" : config.output.author);
   hid_t creator = make_group(h5md, "creator");
   write_string_attr(creator, "name", "colony");
-  write_string_attr(creator, "version", "0.1.0");
-  H5Gclose(creator); H5Gclose(author); H5Gclose(h5md);
+  write_string_attr(creator, "version", COLONY_VERSION);
+  hid_t units = make_group(h5md, "modules/units");
+  write_array_attr(units, "version", H5T_NATIVE_INT, std::vector<int>{1, 0});
+  write_string_attr(units, "system", "SI");
+  H5Gclose(units); H5Gclose(creator); H5Gclose(author); H5Gclose(h5md);
 
-  hid_t box = make_group(f, "particles/cells/box");
-  write_array_attr(box, "dimension", H5T_NATIVE_INT, std::vector<int>{dimension});
-  {
-    // H5MD stores the boundary as a string array.
-    const char* vals[2] = {period_x > 0 ? "periodic" : "none", "none"};
-    hid_t t = H5Tcopy(H5T_C_S1);
-    H5Tset_size(t, 9);
-    char buf[2][9] = {};
-    for (int k = 0; k < dimension; ++k) std::snprintf(buf[k], 9, "%s", vals[k]);
-    hsize_t n = static_cast<hsize_t>(dimension);
-    hid_t s = H5Screate_simple(1, &n, nullptr);
-    hid_t a = H5Acreate2(box, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT);
-    H5Awrite(a, t, buf);
-    H5Aclose(a); H5Sclose(s); H5Tclose(t);
+  if (particles) {
+    hid_t box = make_group(f, "particles/cells/box");
+    {
+      hid_t s = H5Screate(H5S_SCALAR);
+      hid_t a = checked(H5Acreate2(box, "dimension", H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2");
+      check(H5Awrite(a, H5T_NATIVE_INT, &dimension), "H5Awrite");
+      H5Aclose(a); H5Sclose(s);
+    }
+    {
+      // H5MD stores the boundary as a fixed-length string array.
+      hid_t t = H5Tcopy(H5T_C_S1);
+      H5Tset_size(t, 8);
+      H5Tset_strpad(t, H5T_STR_NULLPAD);
+      char buf[2][8] = {};
+      const std::string first = period_x > 0 ? "periodic" : "none";
+      std::memcpy(buf[0], first.data(), first.size());  // null-padded, "periodic" fills all 8
+      std::memcpy(buf[1], "none", 4);
+      hsize_t n = static_cast<hsize_t>(dimension);
+      hid_t s = H5Screate_simple(1, &n, nullptr);
+      hid_t a = checked(H5Acreate2(box, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2");
+      check(H5Awrite(a, t, buf), "H5Awrite");
+      H5Aclose(a); H5Sclose(s); H5Tclose(t);
+    }
+    // Edges along a "none" dimension are placeholders (H5MD): the strip's width, else 0; the
+    // 1D box's length.
+    write_1d(box, "edges", H5T_NATIVE_DOUBLE,
+             dimension == 1 ? std::vector<double>{edge_x} : std::vector<double>{period_x, 0.0});
+    hid_t e = H5Dopen2(box, "edges", H5P_DEFAULT);
+    set_unit(e, "um");
+    H5Dclose(e);
+    H5Gclose(box);
   }
-  if (dimension == 1)
-    write_1d(box, "edges", H5T_NATIVE_DOUBLE, std::vector<double>{edge_x});
-  else
-    write_1d(box, "edges", H5T_NATIVE_DOUBLE, std::vector<double>{period_x, 0.0});
-  H5Gclose(box);
 
   hid_t par = make_group(f, "parameters");
   write_string_dataset(par, "spec", config.spec_json);
   write_string_dataset(par, "resolved_spec", config.resolved_spec_json);
   write_string_attr(par, "scene", scene_name(config.scene));
+  // What readers need without knowing the model: the cells' diameter, the nutrient far away,
+  // and the largest growth rate (phi f(c0)), the natural top of a growth-rate colour scale.
+  auto scalar = [&](const char* name, double v, const std::string& unit) {
+    hid_t s = H5Screate(H5S_SCALAR);
+    hid_t dcpl = untimed(H5P_DATASET_CREATE);
+    hid_t d = checked(H5Dcreate2(par, name, H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+    check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &v), "H5Dwrite");
+    set_unit(d, unit);
+    H5Dclose(d); H5Pclose(dcpl); H5Sclose(s);
+  };
+  scalar("cell_diameter", config.physics.diameter, "um");
+  scalar("reference_nutrient", config.physics.c0, "");
+  scalar("max_growth_rate", config.physics.phi * config.physics.monod(config.physics.c0), per_hour(""));
   H5Gclose(par);
   write_string_attr(f, "status", "running");
+  write_array_attr(f, "colony_format", H5T_NATIVE_INT, std::vector<int>{2});
 }
 
 ResultWriter::Series& ResultWriter::series(const std::string& group, int rank, std::int64_t type,
-                                           double fill) {
+                                           double fill, const char* unit, std::uint64_t components) {
   auto it = series_.find(group);
   if (it != series_.end()) return *it->second;
   auto* s = new Series;
   s->rank = rank;
   s->type = static_cast<hid_t>(type);
   s->group = make_group(static_cast<hid_t>(file_), group);
-  const hsize_t chunk1 = 256;
-  s->step = make_extendible(s->group, "step", H5T_NATIVE_INT64, 1, &chunk1, nullptr);
-  s->time = make_extendible(s->group, "time", H5T_NATIVE_DOUBLE, 1, &chunk1, nullptr);
-  const hsize_t chunk[3] = {rank == 1 ? 256u : 1u, 4096, 2};
+  const hsize_t zero = 0, chunk1 = 256;
+  s->step = make_extendible(s->group, "step", H5T_NATIVE_INT64, 1, &zero, &chunk1, nullptr);
+  s->time = make_extendible(s->group, "time", H5T_NATIVE_DOUBLE, 1, &zero, &chunk1, nullptr);
+  set_unit(s->time, kHours);
+  const hsize_t cur[3] = {0, 0, components};
+  const hsize_t chunk[3] = {rank == 1 ? 256u : 1u, 4096, components};
+  const unsigned fixed = rank == 3 ? 4u : 0u;  // (frame, cell, D): D stays
   if (s->type == H5T_NATIVE_INT64) {
     const std::int64_t f = static_cast<std::int64_t>(fill);
-    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &f);
+    s->value = make_extendible(s->group, "value", s->type, rank, cur, chunk, &f, fixed);
+  } else if (s->type == H5T_NATIVE_INT32) {
+    const std::int32_t f = static_cast<std::int32_t>(fill);
+    s->value = make_extendible(s->group, "value", s->type, rank, cur, chunk, &f, fixed);
   } else if (s->type == H5T_NATIVE_UINT8) {
     const std::uint8_t f = static_cast<std::uint8_t>(fill);
-    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &f);
+    s->value = make_extendible(s->group, "value", s->type, rank, cur, chunk, &f, fixed);
   } else {
-    s->value = make_extendible(s->group, "value", s->type, rank, chunk, &fill);
+    s->value = make_extendible(s->group, "value", s->type, rank, cur, chunk, &fill, fixed);
   }
+  set_unit(s->value, unit);
   series_[group] = s;
   return *s;
 }
@@ -251,79 +297,142 @@ void ResultWriter::append_frame(Series& s, std::int64_t step, double time, const
 
 void ResultWriter::append_observables(const Metrics& m) {
   ensure_space(13 * 3 * 2048);  // a new 256-sample chunk of every series
-  auto put = [&](const char* name, double v) {
-    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_DOUBLE, 0.0);
+  auto put = [&](const char* name, double v, const std::string& unit) {
+    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_DOUBLE, 0.0, unit.c_str());
     append_frame(s, m.step, m.time, &v, 1, 1);
   };
   auto put_int = [&](const char* name, std::int64_t v) {
-    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_INT64, 0.0);
+    Series& s = series(std::string("observables/") + name, 1, H5T_NATIVE_INT64, 0.0, "");
     append_frame(s, m.step, m.time, &v, 1, 1);
   };
   put_int("cells", m.cells);
   put_int("frozen_cells", m.frozen_cells);
-  put("biomass", m.biomass);
-  put("nutrient_consumed", m.nutrient_consumed);
-  put("front_position", m.front_position);
-  put("roughness", m.roughness);
-  put("width", m.width);
-  put("speed", m.speed);
-  put("max_overlap", m.max_overlap);
-  put("mean_overlap", m.mean_overlap);
-  put("packing_fraction", m.packing_fraction);
-  put("active_layer_width", m.active_layer_width);
-  put("dt", m.dt);
+  put("biomass", m.biomass, "um+2");
+  put("nutrient_consumed", m.nutrient_consumed, "");  // c (the spec's units) x area
+  put("front_position", m.front_position, "um");
+  put("roughness", m.roughness, "um+2");
+  put("width", m.width, "um");
+  put("speed", m.speed, per_hour("um"));
+  put("max_overlap", m.max_overlap, "");
+  put("mean_overlap", m.mean_overlap, "");
+  put("packing_fraction", m.packing_fraction, "");
+  put("active_layer_width", m.active_layer_width, "um");
+  put("dt", m.dt, kHours);
 }
 
-void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, double period_x) {
+void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, double period_x, int dim,
+                                const std::vector<double>& nutrient, const std::vector<double>& growth_rate) {
   const std::size_t n = c.size();
-  ensure_space((n / 4096 + 1) * (64 + 64 + 32 + 32 + 8) * 1024);  // the frame's chunks of every array
-  std::vector<double> pos(2 * n), ori(2 * n);
+  const hsize_t D = static_cast<hsize_t>(dim);
+  ensure_space((n / 4096 + 1) * (64 + 64 + 64 + 32 + 32 + 32 + 32 + 32 + 8) * 1024);  // the frame's chunks
+  std::vector<double> pos(D * n), ori(D * n);
+  std::vector<std::int32_t> image;
+  if (period_x > 0) image.assign(D * n, 0);
   for (std::size_t i = 0; i < n; ++i) {
     double x = c.x[i];
-    if (period_x > 0) x -= period_x * std::floor(x / period_x);
-    pos[2 * i] = x; pos[2 * i + 1] = c.y[i];
-    ori[2 * i] = c.ux[i]; ori[2 * i + 1] = c.uy[i];
+    if (period_x > 0) {
+      const double wraps = std::floor(x / period_x);
+      x -= period_x * wraps;
+      image[D * i] = static_cast<std::int32_t>(wraps);
+    }
+    pos[D * i] = x;
+    ori[D * i] = c.ux[i];
+    if (D == 2) {
+      pos[D * i + 1] = c.y[i];
+      ori[D * i + 1] = c.uy[i];
+    }
   }
-  append_frame(series("particles/cells/position", 3, H5T_NATIVE_DOUBLE, 0.0), step, time, pos.data(), n, 2);
-  append_frame(series("particles/cells/orientation", 3, H5T_NATIVE_DOUBLE, 0.0), step, time, ori.data(), n, 2);
-  append_frame(series("particles/cells/length", 2, H5T_NATIVE_DOUBLE, 0.0), step, time, c.length.data(), n, 1);
-  append_frame(series("particles/cells/id", 2, H5T_NATIVE_INT64, -1.0), step, time, c.id.data(), n, 1);
-  append_frame(series("particles/cells/frozen", 2, H5T_NATIVE_UINT8, 0.0), step, time, c.frozen.data(), n, 1);
+  append_frame(series("particles/cells/position", 3, H5T_NATIVE_DOUBLE, 0.0, "um", D), step, time, pos.data(), n, D);
+  if (period_x > 0)
+    append_frame(series("particles/cells/image", 3, H5T_NATIVE_INT32, 0.0, "", D), step, time, image.data(), n, D);
+  if (D == 2)
+    append_frame(series("particles/cells/orientation", 3, H5T_NATIVE_DOUBLE, 0.0, "", D), step, time, ori.data(), n, D);
+  append_frame(series("particles/cells/length", 2, H5T_NATIVE_DOUBLE, 0.0, "um"), step, time, c.length.data(), n, 1);
+  append_frame(series("particles/cells/id", 2, H5T_NATIVE_INT64, -1.0, ""), step, time, c.id.data(), n, 1);
+  append_frame(series("particles/cells/lineage", 2, H5T_NATIVE_INT64, -1.0, ""), step, time, c.lineage.data(), n, 1);
+  append_frame(series("particles/cells/frozen", 2, H5T_NATIVE_UINT8, 0.0, ""), step, time, c.frozen.data(), n, 1);
+  if (nutrient.size() == n)
+    append_frame(series("particles/cells/nutrient", 2, H5T_NATIVE_DOUBLE, 0.0, ""), step, time, nutrient.data(), n, 1);
+  if (growth_rate.size() == n)
+    append_frame(series("particles/cells/growth_rate", 2, H5T_NATIVE_DOUBLE, 0.0, per_hour("").c_str()), step, time,
+                 growth_rate.data(), n, 1);
 }
 
-void ResultWriter::append_front_profile(std::int64_t step, double time, const std::vector<double>& h) {
-  ensure_space((h.size() / 4096 + 1) * 64 * 1024);
-  append_frame(series("observables/front_profile", 2, H5T_NATIVE_DOUBLE, 0.0), step, time, h.data(), h.size(), 1);
+void ResultWriter::append_front_profile(std::int64_t step, double time, const FrontProfile& f) {
+  ensure_space((f.height.size() / 4096 + 1) * 2 * 64 * 1024);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  append_frame(series("observables/front_profile", 2, H5T_NATIVE_DOUBLE, nan, "um"), step, time, f.height.data(),
+               f.height.size(), 1);
+  append_frame(series("observables/front_profile_coordinate", 2, H5T_NATIVE_DOUBLE, nan, f.polar ? "rad" : "um"), step,
+               time, f.coordinate.data(), f.coordinate.size(), 1);
 }
 
 void ResultWriter::append_nutrient(std::int64_t step, double time, const NutrientField& field) {
-  ensure_space(field.values().size() * sizeof(double) + 8192);
+  ensure_space(field.values().size() * sizeof(double) + 64 * 1024);
   const hid_t f = static_cast<hid_t>(file_);
-  hid_t g = make_group(f, "fields/nutrient/frames");
-  char name[32];
-  std::snprintf(name, sizeof name, "%06lld", static_cast<long long>(nutrient_frames_));
-  hsize_t dims[2] = {static_cast<hsize_t>(field.ny()), static_cast<hsize_t>(field.nx())};
-  hid_t s = H5Screate_simple(2, dims, nullptr);
-  hid_t dcpl = untimed(H5P_DATASET_CREATE);
-  hid_t d = checked(H5Dcreate2(g, name, H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
-  check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, field.values().data()), "H5Dwrite");
-  write_array_attr(d, "origin", H5T_NATIVE_DOUBLE, std::vector<double>{field.x_lo(), field.y_lo()});
-  write_array_attr(d, "spacing", H5T_NATIVE_DOUBLE, std::vector<double>{field.spacing()});
-  write_array_attr(d, "step", H5T_NATIVE_INT64, std::vector<std::int64_t>{step});
-  write_array_attr(d, "time", H5T_NATIVE_DOUBLE, std::vector<double>{time});
-  H5Dclose(d); H5Pclose(dcpl); H5Sclose(s); H5Gclose(g);
-  Series& ser = series("fields/nutrient/index", 1, H5T_NATIVE_INT64, 0.0);
-  append_frame(ser, step, time, &nutrient_frames_, 1, 1);
-  ++nutrient_frames_;
+  const hsize_t ny = static_cast<hsize_t>(field.ny()), nx = static_cast<hsize_t>(field.nx());
+  auto it = series_.find("fields/nutrient");
+  if (it == series_.end()) {
+    // The value is (frame, ny, nx) over the largest window so far; NaN where a frame's own
+    // window does not reach.
+    auto* s = new Series;
+    s->rank = 3;
+    s->type = H5T_NATIVE_DOUBLE;
+    s->group = make_group(f, "fields/nutrient");
+    const hsize_t zero = 0, chunk1 = 256;
+    s->step = make_extendible(s->group, "step", H5T_NATIVE_INT64, 1, &zero, &chunk1, nullptr);
+    s->time = make_extendible(s->group, "time", H5T_NATIVE_DOUBLE, 1, &zero, &chunk1, nullptr);
+    set_unit(s->time, kHours);
+    const hsize_t cur[3] = {0, 0, 0};
+    const hsize_t chunk[3] = {1, std::min<hsize_t>(std::max<hsize_t>(ny, 1), 256), std::min<hsize_t>(std::max<hsize_t>(nx, 1), 256)};
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    s->value = make_extendible(s->group, "value", H5T_NATIVE_DOUBLE, 3, cur, chunk, &nan);
+    hid_t sp = H5Screate(H5S_SCALAR);
+    hid_t dcpl = untimed(H5P_DATASET_CREATE);
+    hid_t d = checked(H5Dcreate2(s->group, "spacing", H5T_NATIVE_DOUBLE, sp, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+    const double h = field.spacing();
+    check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &h), "H5Dwrite");
+    set_unit(d, "um");
+    H5Dclose(d); H5Pclose(dcpl); H5Sclose(sp);
+    it = series_.emplace("fields/nutrient", s).first;
+  }
+  Series& s = *it->second;
+  append_scalar(s.step, H5T_NATIVE_INT64, s.frames, &step);
+  append_scalar(s.time, H5T_NATIVE_DOUBLE, s.frames, &time);
+  nutrient_ny_ = std::max<std::uint64_t>(nutrient_ny_, ny);
+  nutrient_nx_ = std::max<std::uint64_t>(nutrient_nx_, nx);
+  const hsize_t ext[3] = {s.frames + 1, nutrient_ny_, nutrient_nx_};
+  check(H5Dset_extent(s.value, ext), "H5Dset_extent");
+  if (ny * nx > 0) {
+    hid_t fs = H5Dget_space(s.value);
+    const hsize_t start[3] = {s.frames, 0, 0}, count[3] = {1, ny, nx};
+    H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, nullptr, count, nullptr);
+    hid_t ms = H5Screate_simple(3, count, nullptr);
+    check(H5Dwrite(s.value, H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, field.values().data()), "H5Dwrite");
+    H5Sclose(ms);
+    H5Sclose(fs);
+  }
+  ++s.frames;
+  const double origin[2] = {field.x_lo(), field.y_lo()};
+  append_frame(series("fields/nutrient/origin", 2, H5T_NATIVE_DOUBLE, 0.0, "um"), step, time, origin, 2, 1);
+  const std::int64_t shape[2] = {static_cast<std::int64_t>(ny), static_cast<std::int64_t>(nx)};
+  append_frame(series("fields/nutrient/shape", 2, H5T_NATIVE_INT64, 0.0, ""), step, time, shape, 2, 1);
 }
 
 void ResultWriter::append_field_1d(const std::string& name, std::int64_t step, double time,
-                                   const std::vector<double>& values, double spacing) {
+                                   const std::vector<double>& values, double spacing, const char* unit) {
   ensure_space((values.size() / 4096 + 1) * 64 * 1024);
   const std::string group = "fields/" + name;
   const bool fresh = series_.find(group) == series_.end();
-  Series& s = series(group, 2, H5T_NATIVE_DOUBLE, 0.0);
-  if (fresh) write_array_attr(s.group, "spacing", H5T_NATIVE_DOUBLE, std::vector<double>{spacing});
+  Series& s = series(group, 2, H5T_NATIVE_DOUBLE, std::numeric_limits<double>::quiet_NaN(), unit);
+  if (fresh) {
+    hid_t sp = H5Screate(H5S_SCALAR);
+    hid_t dcpl = untimed(H5P_DATASET_CREATE);
+    hid_t d = checked(H5Dcreate2(s.group, "spacing", H5T_NATIVE_DOUBLE, sp, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
+    check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &spacing), "H5Dwrite");
+    set_unit(d, "um");
+    H5Dclose(d); H5Pclose(dcpl); H5Sclose(sp);
+  }
   append_frame(s, step, time, values.data(), values.size(), 1);
 }
 

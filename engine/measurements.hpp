@@ -10,6 +10,8 @@ namespace colony {
 // Radial: R(theta), the largest distance from the origin in angular bins of arc length ~d.
 struct FrontProfile {
   std::vector<double> height;  // um, one per bin (empty bins are left out)
+  std::vector<double> coordinate;  // each height's bin centre: x (um), or the angle (rad, radial)
+  bool polar = false;              // coordinate is an angle
   double mean = 0;             // <h> or mean radius, um
   double max = 0;              // largest h or R, um
   double roughness = 0;        // mean square deviation from the mean, um^2

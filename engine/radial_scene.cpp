@@ -100,8 +100,12 @@ class RadialScene final : public Scene {
       // Every bin's maximum past the cut: no skipped cell could have changed one.
       if (!all && !std::all_of(h.begin(), h.end(), [&](double v) { return v >= cut; })) continue;
       FrontProfile f;
-      for (double v : h)
-        if (v != FrontOutline::kEmpty) f.height.push_back(v);
+      f.polar = true;
+      for (int k = 0; k < part[0].bins(); ++k)
+        if (h[k] != FrontOutline::kEmpty) {
+          f.height.push_back(h[k]);
+          f.coordinate.push_back(part[0].centre(k));
+        }
       f.finish();
       return f;
     }

@@ -486,8 +486,17 @@ namespace colony {
 void Simulation::write_metadata(ResultWriter& w) const { w.write_metadata(config_, scene_->period_x()); }
 
 void Simulation::write_snapshot(ResultWriter& w) const {
-  w.append_cells(steps_, time_, cells_, scene_->period_x());
-  w.append_front_profile(steps_, time_, scene_->measure_front(cells_).height);
+  // The nutrient at each cell as the uptake samples it, and the growth rate it gives (0 for a
+  // frozen cell, which does not grow).
+  const PhysicsParams& p = config_.physics;
+  const std::size_t n = cells_.size();
+  std::vector<double> c(n), rate(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    c[i] = field_.sample(field_.cell_stencil(cells_.x[i], cells_.y[i], cells_.ux[i], cells_.uy[i], cells_.length[i]));
+    rate[i] = cells_.frozen[i] ? 0.0 : p.phi * p.monod(c[i]);
+  }
+  w.append_cells(steps_, time_, cells_, scene_->period_x(), 2, c, rate);
+  w.append_front_profile(steps_, time_, scene_->measure_front(cells_));
   if (config_.output.nutrient_snapshots) w.append_nutrient(steps_, time_, field_);
 }
 

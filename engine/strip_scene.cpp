@@ -86,8 +86,11 @@ class StripScene final : public Scene {
     FrontOutline bins(FrontOutline::Frame::Cartesian, 0.0, W / nb, nb, true);
     for (std::size_t i = 0; i < c.size(); ++i) bins.add_capsule(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i], d);
     FrontProfile f;
-    for (double v : bins.heights())
-      if (v != FrontOutline::kEmpty) f.height.push_back(v);
+    for (int k = 0; k < bins.bins(); ++k)
+      if (const double v = bins.heights()[k]; v != FrontOutline::kEmpty) {
+        f.height.push_back(v);
+        f.coordinate.push_back(bins.centre(k));
+      }
     f.finish();
     return f;
   }

@@ -84,6 +84,7 @@ class VerticalScene final : public Scene {
     for (std::size_t i = 0; i < c.size(); ++i) top.add_capsule(c.x[i], c.y[i], c.ux[i], c.uy[i], c.length[i], d);
     f.height = top.heights();
     for (double& h : f.height) h = std::max(h, 0.0);  // a bin no cell reaches: the substrate
+    for (int k = 0; k < top.bins(); ++k) f.coordinate.push_back(top.centre(k));
     f.finish();  // roughness of the top surface
     f.mean = 0.5 * (hi - lo);
     f.max = std::max(-lo, hi);

@@ -3,13 +3,18 @@
 //   colony validate SPEC.json       prints the resolved spec
 //   colony validate --jsonl         one spec per line of stdin, one verdict per line of stdout
 //   colony schema [--scene NAME]    prints the JSON Schema of the run spec
+//   colony render OUT.h5 [--frame N] [--color C] [--width PX] [--no-field] -o PIC.png|PIC.svg
+//   colony render OUT.h5 --movie [--fps F] [--color C] -o MOVIE.png|MOVIE.mp4
+//   colony xdmf OUT.h5 [-o OUT.xmf]  the ParaView sidecar (colony run writes it beside OUT.h5)
 // Exit codes: 0 success, 2 bad input (message on stderr, no output file), 3 unstable run (file
 // written, status recorded in it), 4 cancelled, 5 stopped at a safety limit (--max-cells,
 // --max-wall-seconds; file written, the limit named in its status), 1 any other failure.
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <memory>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -17,6 +22,10 @@
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
+#include "results/movie.hpp"
+#include "results/picture.hpp"
+#include "results/snapshot.hpp"
+#include "results/xdmf.hpp"
 
 namespace {
 
@@ -25,7 +34,11 @@ int usage(const char* msg = nullptr) {
   std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--max-cells N] [--max-wall-seconds S]\n"
                "       colony validate SPEC.json | --jsonl\n"
                "       colony schema [--scene NAME]\n"
-               "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n";
+               "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n"
+               "       colony render OUT.h5 [--frame N] [--color growth|nutrient|orientation|frozen|lineage]\n"
+               "                     [--width PX] [--no-field] -o PIC.png|PIC.svg\n"
+               "       colony render OUT.h5 --movie [--fps F] [--color C] [--width PX] -o MOVIE.png|MOVIE.mp4\n"
+               "       colony xdmf OUT.h5 [-o OUT.xmf]  the XDMF sidecar ParaView opens (run writes it too)\n";
   return 2;
 }
 
@@ -92,6 +105,120 @@ bool parse_number(const char* v, double lo, double hi, double& out) {
   return true;
 }
 
+// colony render: a picture of one frame, or a movie of all.
+int render(int argc, char** argv) {
+  std::string in, out;
+  int frame = -1, width = 900;
+  double fps = 8;
+  bool movie = false, field = true;
+  colony::results::ColorBy color = colony::results::ColorBy::Growth;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    double x = 0;
+    if ((a == "-o" || a == "--output") && i + 1 < argc) out = argv[++i];
+    else if (a == "--frame" && i + 1 < argc) {
+      if (!parse_number(argv[++i], -1, 1e9, x) || x != std::floor(x)) return usage("--frame must be a frame number (-1: the last)");
+      frame = static_cast<int>(x);
+    } else if (a == "--color" && i + 1 < argc) {
+      if (!colony::results::parse_color(argv[++i], color))
+        return usage("--color must be growth, nutrient, orientation, frozen or lineage");
+    } else if (a == "--width" && i + 1 < argc) {
+      if (!parse_number(argv[++i], 200, 4000, x) || x != std::floor(x)) return usage("--width must be an integer from 200 to 4000 (pixels)");
+      width = static_cast<int>(x);
+    } else if (a == "--fps" && i + 1 < argc) {
+      if (!parse_number(argv[++i], 0.1, 120, x)) return usage("--fps must be a number from 0.1 to 120");
+      fps = x;
+    } else if (a == "--movie") movie = true;
+    else if (a == "--no-field") field = false;
+    else if (in.empty() && !a.empty() && a[0] != '-') in = a;
+    else return usage(("unknown argument " + a).c_str());
+  }
+  if (in.empty()) return usage("render needs a result file");
+  if (out.empty()) return usage("render needs -o OUT.png (or .svg; a movie: .png or .mp4)");
+  std::unique_ptr<colony::results::ResultFile> file;
+  try {
+    file = std::make_unique<colony::results::ResultFile>(in);
+  } catch (const std::exception& e) {
+    std::cerr << "colony: cannot read " << in << " as a result file: " << e.what() << "\n";
+    return 2;
+  }
+  const int n = file->frames();
+  if (n == 0) {
+    std::cerr << "colony: " << in << " has no snapshots\n";
+    return 2;
+  }
+  colony::results::PictureOptions opt;
+  opt.color = color;
+  opt.width = width;
+  opt.field = field;
+  if (movie) {
+    colony::results::MovieOptions mo;
+    mo.picture = opt;
+    mo.fps = fps;
+    const auto ext = std::filesystem::path(out).extension().string();
+    if (ext != ".png" && ext != ".apng" && ext != ".mp4") return usage("a movie is written as .png (animated PNG) or .mp4");
+    if (ext == ".mp4" && !colony::results::have_ffmpeg()) {
+      std::cerr << "colony: an .mp4 needs ffmpeg on PATH (Debian: apt install ffmpeg); -o MOVIE.png writes an animated PNG\n";
+      return 2;
+    }
+    colony::results::write_movie(*file, mo, out, [](int k, int total) {
+      std::fprintf(stderr, "\rframe %d of %d", k, total);
+    });
+    std::fprintf(stderr, "\n%d frames -> %s\n", n, out.c_str());
+    return 0;
+  }
+  if (frame < 0) frame = n - 1;
+  if (frame >= n) {
+    std::cerr << "colony: --frame " << frame << " does not exist: " << in << " has frames 0 to " << n - 1 << "\n";
+    return 2;
+  }
+  const auto ext = std::filesystem::path(out).extension().string();
+  if (ext != ".png" && ext != ".svg") return usage("-o must end in .png or .svg");
+  const std::string bytes = colony::results::render(file->info(), file->snapshot(frame), opt,
+                                                    ext == ".svg" ? colony::results::ImageFormat::Svg
+                                                                  : colony::results::ImageFormat::Png);
+  const std::string tmp = out + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::binary);
+    o.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!o) throw std::runtime_error("cannot write " + out);
+  }
+  std::filesystem::rename(tmp, out);
+  std::fprintf(stderr, "frame %d (t = %.4g h, %zu cells) -> %s\n", frame, file->times()[static_cast<std::size_t>(frame)],
+               file->snapshot(frame).cells(), out.c_str());
+  return 0;
+}
+
+// OUT.h5 -> OUT.xmf beside it.
+std::string sidecar_path(const std::string& h5) {
+  std::filesystem::path p(h5);
+  p.replace_extension(".xmf");
+  return p.string();
+}
+
+int xdmf(int argc, char** argv) {
+  std::string in, out;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if ((a == "-o" || a == "--output") && i + 1 < argc) out = argv[++i];
+    else if (in.empty() && !a.empty() && a[0] != '-') in = a;
+    else return usage(("unknown argument " + a).c_str());
+  }
+  if (in.empty()) return usage("xdmf needs a result file");
+  if (out.empty()) out = sidecar_path(in);
+  try {
+    colony::results::ResultFile check(in);
+  } catch (const std::exception& e) {
+    std::cerr << "colony: cannot read " << in << " as a result file: " << e.what() << "\n";
+    return 2;
+  }
+  // The XML names the HDF5 file relative to the sidecar's folder.
+  const auto rel = std::filesystem::relative(std::filesystem::absolute(in), std::filesystem::absolute(out).parent_path());
+  colony::results::write_xdmf(in, out, rel.string());
+  std::fprintf(stderr, "%s -> %s\n", in.c_str(), out.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -107,6 +234,8 @@ int main(int argc, char** argv) {
       std::cout << colony::api::json_schema(scene).dump(2) << "\n";
       return 0;
     }
+    if (cmd == "render") return render(argc, argv);
+    if (cmd == "xdmf") return xdmf(argc, argv);
     if (cmd == "spec-doc") {
       std::cout << colony::api::spec_reference_markdown();
       return 0;
@@ -148,6 +277,9 @@ int main(int argc, char** argv) {
       const auto spec = load(spec_path, limits);
       StderrProgress progress;
       const auto o = colony::api::run_to_file(spec, out_path, quiet ? nullptr : &progress, threads);
+      const std::string xmf = sidecar_path(out_path);
+      if (xmf != out_path)
+        colony::results::write_xdmf(out_path, xmf, std::filesystem::path(out_path).filename().string());
       std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s) -> %s\n",
                    colony::status_name(o.status), o.message.c_str(), o.time,
                    static_cast<long long>(o.cells), static_cast<long long>(o.steps),

@@ -49,6 +49,22 @@ add_test(NAME server.ogc_clients
                  ${CMAKE_CURRENT_SOURCE_DIR}/openapi)
 set_tests_properties(server.ogc_clients PROPERTIES LABELS server TIMEOUT 300)
 
+# Pictures of hand-made snapshots (cairo).
+add_executable(colony_results_tests results/test_picture.cpp)
+target_link_libraries(colony_results_tests PRIVATE colony_results GTest::gtest_main)
+gtest_discover_tests(colony_results_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS results)
+
+# Files that open where people work: a checker of the H5MD 1.1 rules on a file of every scene, and
+# ParaView's XDMF reader (pvbatch) on the sidecar, compared with h5py number for number.
+add_test(NAME results.h5md_rules
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/results/check_h5md.py $<TARGET_FILE:colony>
+                 ${PROJECT_SOURCE_DIR}/examples ${CMAKE_BINARY_DIR}/test-h5md)
+set_tests_properties(results.h5md_rules PROPERTIES LABELS results TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
+add_test(NAME results.xdmf_in_paraview
+         COMMAND /usr/bin/pvbatch ${CMAKE_CURRENT_SOURCE_DIR}/results/xdmf_in_paraview.py $<TARGET_FILE:colony>
+                 ${PROJECT_SOURCE_DIR}/examples ${CMAKE_BINARY_DIR}/test-xdmf)
+set_tests_properties(results.xdmf_in_paraview PROPERTIES LABELS results TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
+
 add_test(NAME cli.exit_codes
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")

@@ -1,6 +1,6 @@
 #include "validation/chart.hpp"
 
-#include <zlib.h>
+#include <cairo.h>
 
 #include <algorithm>
 #include <array>
@@ -145,63 +145,42 @@ void Chart::write_svg(const std::string& path) const {
   if (!f) throw std::runtime_error("cannot write " + path);
 }
 
-Picture::Picture(int width, int height, std::uint32_t bg) : w_(width), h_(height), rgb_(3 * width * height) {
-  for (int i = 0; i < w_ * h_; ++i) {
-    rgb_[3 * i] = bg >> 16; rgb_[3 * i + 1] = (bg >> 8) & 0xff; rgb_[3 * i + 2] = bg & 0xff;
-  }
+Picture::Picture(int width, int height, std::uint32_t bg) : w_(width), h_(height) {
+  auto* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height);
+  auto* cr = cairo_create(surface);
+  cairo_set_source_rgb(cr, (bg >> 16) / 255.0, ((bg >> 8) & 0xff) / 255.0, (bg & 0xff) / 255.0);
+  cairo_paint(cr);
+  cairo_set_line_cap(cr, CAIRO_LINE_CAP_ROUND);
+  surface_ = surface;
+  cr_ = cr;
+}
+
+Picture::~Picture() {
+  cairo_destroy(static_cast<cairo_t*>(cr_));
+  cairo_surface_destroy(static_cast<cairo_surface_t*>(surface_));
 }
 
 void Picture::capsule(double x0, double y0, double x1, double y1, double r, std::uint32_t c) {
-  const int ia = std::max(0, static_cast<int>(std::floor(std::min(x0, x1) - r)));
-  const int ib = std::min(w_ - 1, static_cast<int>(std::ceil(std::max(x0, x1) + r)));
-  const int ja = std::max(0, static_cast<int>(std::floor(std::min(y0, y1) - r)));
-  const int jb = std::min(h_ - 1, static_cast<int>(std::ceil(std::max(y0, y1) + r)));
-  const double dx = x1 - x0, dy = y1 - y0, l2 = dx * dx + dy * dy;
-  for (int j = ja; j <= jb; ++j)
-    for (int i = ia; i <= ib; ++i) {
-      const double px = i + 0.5 - x0, py = j + 0.5 - y0;
-      const double t = l2 > 0 ? std::clamp((px * dx + py * dy) / l2, 0.0, 1.0) : 0.0;
-      const double ex = px - t * dx, ey = py - t * dy;
-      if (ex * ex + ey * ey > r * r) continue;
-      std::uint8_t* p = &rgb_[3 * (j * w_ + i)];
-      p[0] = c >> 16; p[1] = (c >> 8) & 0xff; p[2] = c & 0xff;
-    }
+  auto* cr = static_cast<cairo_t*>(cr_);
+  cairo_set_source_rgb(cr, (c >> 16) / 255.0, ((c >> 8) & 0xff) / 255.0, (c & 0xff) / 255.0);
+  cairo_set_line_width(cr, 2 * r);
+  cairo_move_to(cr, x0, y0);
+  cairo_line_to(cr, x1, y1);
+  cairo_stroke(cr);
+}
+
+void Picture::pixel(int i, int j, std::uint32_t c) {
+  if (i < 0 || j < 0 || i >= w_ || j >= h_) return;
+  auto* s = static_cast<cairo_surface_t*>(surface_);
+  cairo_surface_flush(s);
+  auto* row = reinterpret_cast<std::uint32_t*>(cairo_image_surface_get_data(s) + j * cairo_image_surface_get_stride(s));
+  row[i] = c & 0xffffff;
+  cairo_surface_mark_dirty_rectangle(s, i, j, 1, 1);
 }
 
 void Picture::write_png(const std::string& path) const {
-  std::vector<std::uint8_t> raw;
-  raw.reserve((3 * w_ + 1) * h_);
-  for (int j = 0; j < h_; ++j) {
-    raw.push_back(0);  // filter: none
-    raw.insert(raw.end(), rgb_.begin() + 3 * j * w_, rgb_.begin() + 3 * (j + 1) * w_);
-  }
-  uLongf zlen = compressBound(raw.size());
-  std::vector<std::uint8_t> z(zlen);
-  if (compress2(z.data(), &zlen, raw.data(), raw.size(), 9) != Z_OK) throw std::runtime_error("zlib failed");
-  z.resize(zlen);
-  std::ofstream f(path, std::ios::binary);
-  auto be32 = [&](std::uint32_t v) {
-    const char b[4] = {static_cast<char>(v >> 24), static_cast<char>(v >> 16), static_cast<char>(v >> 8), static_cast<char>(v)};
-    f.write(b, 4);
-  };
-  auto chunk = [&](const char* type, const std::vector<std::uint8_t>& data) {
-    be32(static_cast<std::uint32_t>(data.size()));
-    f.write(type, 4);
-    f.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size()));
-    uLong crc = crc32(0L, reinterpret_cast<const Bytef*>(type), 4);
-    crc = crc32(crc, data.data(), static_cast<uInt>(data.size()));
-    be32(static_cast<std::uint32_t>(crc));
-  };
-  f.write("\x89PNG\r\n\x1a\n", 8);
-  std::vector<std::uint8_t> ihdr = {static_cast<std::uint8_t>(w_ >> 24), static_cast<std::uint8_t>(w_ >> 16),
-                                    static_cast<std::uint8_t>(w_ >> 8),  static_cast<std::uint8_t>(w_),
-                                    static_cast<std::uint8_t>(h_ >> 24), static_cast<std::uint8_t>(h_ >> 16),
-                                    static_cast<std::uint8_t>(h_ >> 8),  static_cast<std::uint8_t>(h_),
-                                    8, 2, 0, 0, 0};
-  chunk("IHDR", ihdr);
-  chunk("IDAT", z);
-  chunk("IEND", {});
-  if (!f) throw std::runtime_error("cannot write " + path);
+  if (cairo_surface_write_to_png(static_cast<cairo_surface_t*>(surface_), path.c_str()) != CAIRO_STATUS_SUCCESS)
+    throw std::runtime_error("cannot write " + path);
 }
 
 std::uint32_t colour_map(double t) {

@@ -1,6 +1,5 @@
-// Charts and pictures for the validation report, drawn by our own code so that the report
-// needs nothing beyond the build: line/point charts with error bars as SVG, colony pictures as
-// PNG (zlib, which HDF5 already pulls in).
+// Charts and pictures for the validation report: line/point charts with error bars as SVG text,
+// colony pictures as PNG drawn with cairo (antialiased capsules; cairo writes the PNG).
 #pragma once
 
 #include <cstdint>
@@ -30,19 +29,25 @@ class Chart {
   std::vector<Series> series_;
 };
 
-// An RGB raster with capsule drawing, written as PNG.
+// An RGB raster (a cairo image surface) with capsule drawing, written as PNG.
 class Picture {
  public:
   Picture(int width, int height, std::uint32_t background = 0xffffff);
-  // A rod (capsule) from (x0, y0) to (x1, y1) of radius r, in pixels.
+  ~Picture();
+  Picture(const Picture&) = delete;
+  Picture& operator=(const Picture&) = delete;
+  // A rod (capsule) from (x0, y0) to (x1, y1) of radius r, in pixels, antialiased.
   void capsule(double x0, double y0, double x1, double y1, double r, std::uint32_t rgb);
+  // One pixel (heat maps beneath the rods).
+  void pixel(int i, int j, std::uint32_t rgb);
   void write_png(const std::string& path) const;
   int width() const { return w_; }
   int height() const { return h_; }
 
  private:
   int w_, h_;
-  std::vector<std::uint8_t> rgb_;
+  void* surface_ = nullptr;  // cairo_surface_t
+  void* cr_ = nullptr;       // cairo_t
 };
 
 // A perceptually ordered colour map (viridis-like) for t in [0, 1].

@@ -34,13 +34,15 @@
 #include "api/runner.hpp"
 #include "engine/measurements.hpp"
 #include "validation/chart.hpp"
-#include "validation/h5read.hpp"
+#include "results/h5file.hpp"
+#include "results/snapshot.hpp"
 #include "validation/travelling_wave.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace colony::validation {
+using results::H5File;
 namespace {
 
 struct Options {
@@ -227,21 +229,23 @@ double speed_near(const std::vector<double>& t, const std::vector<double>& v, do
   return v[best];
 }
 
-// The cells of a result's last snapshot and the nutrient field written with it (one nutrient
-// frame per snapshot, numbered from 0).
+// The cells of a result's last snapshot and the nutrient field written with it (results/
+// reads both the current layout and the one of older cached runs).
 struct LastSnapshot {
   explicit LastSnapshot(const H5File& h) {
-    const std::size_t f = h.dims("/particles/cells/position/value")[0] - 1;
-    pos = h.frame("/particles/cells/position/value", f);
-    ori = h.frame("/particles/cells/orientation/value", f);
-    len = h.frame("/particles/cells/length/value", f);
-    char name[32];
-    std::snprintf(name, sizeof name, "%06zu", f);
-    const std::string frame = std::string("/fields/nutrient/frames/") + name;
-    nut = h.doubles(frame);
-    nd = h.dims(frame);
-    origin = h.double_attr(frame, "origin");
-    spacing = h.double_attr(frame, "spacing")[0];
+    const results::ResultFile rf(h.path());
+    const results::Snapshot s = rf.snapshot(rf.frames() - 1);
+    for (std::size_t i = 0; i < s.cells(); ++i) {
+      pos.push_back(s.x[i]);
+      pos.push_back(s.y[i]);
+      ori.push_back(s.ux[i]);
+      ori.push_back(s.uy[i]);
+    }
+    len = s.length;
+    nut = s.field.c;
+    nd = {static_cast<std::size_t>(s.field.ny), static_cast<std::size_t>(s.field.nx)};
+    origin = {s.field.x0, s.field.y0};
+    spacing = s.field.spacing;
   }
   std::vector<double> pos, ori, len, nut, origin;  // pos, ori: x, y per cell; nut: row-major [nd[0]][nd[1]]
   std::vector<std::size_t> nd;
@@ -1091,7 +1095,7 @@ class Validation {
         const double wx = (i + 0.5) / scale, wy = y0 + (M - j - 0.5) / scale;
         const std::uint32_t col = colour_map(growth(c_at(wx, wy)));
         const std::uint32_t r = 255 - (255 - (col >> 16)) * 35 / 100, g = 255 - (255 - ((col >> 8) & 0xff)) * 35 / 100, b = 255 - (255 - (col & 0xff)) * 35 / 100;
-        pic.capsule(i + 0.5, j + 0.5, i + 0.5, j + 0.5, 0.5, (r << 16) | (g << 8) | b);
+        pic.pixel(i, j, (r << 16) | (g << 8) | b);
       }
     for (std::size_t i = 0; i < len.size(); ++i) {
       if (len[i] <= 0 || pos[2 * i + 1] < y0 - len[i]) continue;
@@ -1175,7 +1179,7 @@ class Validation {
         const std::uint32_t c = colour_map(c_at(wx, wy));
         const std::uint32_t r = 255 - (255 - (c >> 16)) * 35 / 100, g = 255 - (255 - ((c >> 8) & 0xff)) * 35 / 100,
                             b = 255 - (255 - (c & 0xff)) * 35 / 100;
-        pic.capsule(i + 0.5, j + 0.5, i + 0.5, j + 0.5, 0.5, (r << 16) | (g << 8) | b);
+        pic.pixel(i, j, (r << 16) | (g << 8) | b);
       }
     for (std::size_t i = 0; i < len.size(); ++i) {
       if (len[i] <= 0) continue;

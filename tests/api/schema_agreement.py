@@ -67,6 +67,9 @@ def value_for(prop):
     if "enum" in prop:
         pool = prop["enum"] + ["explicit_euler", "implicit_euler", "rkc2", "ros2", "quasi_static", "strip3d"]
         return rng.choice(prop["enum"]) if r < 0.8 else rng.choice(pool)
+    if "maxLength" in prop:  # free text
+        n = prop["maxLength"]
+        return rng.choice(["", "Ada Lovelace", "x" * n, "x" * (n + 1), "tab\there", "caf\u00e9", "a" * rng.randint(0, n + 2)])
     if "boolean" in ts:
         return rng.random() < 0.5
     integer = "integer" in ts

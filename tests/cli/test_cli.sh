@@ -68,5 +68,26 @@ echo '{"scene": "radial2d", "stop": {"cells": 100}}' > "$dir/over.json"
 "$colony" run "$dir/over.json" -o "$dir/over.h5" --max-cells 60 2> "$dir/err.txt"; check limit-before-run 2 $?
 grep -q 'stop.cells: exceeds the limit of 60 cells' "$dir/err.txt"; check limit-before-run-message 0 $?
 
+# Pictures and movies of a result (colony render); the XDMF sidecar colony run writes beside it.
+[ -s "$dir/ok.xmf" ] && grep -q 'ok.h5:/particles/cells/position/value' "$dir/ok.xmf"; check run-writes-xdmf 0 $?
+"$colony" render "$dir/ok.h5" -o "$dir/pic.png" 2> /dev/null; check render-png 0 $?
+[ "$(ffprobe -v error -show_entries stream=codec_name,width -of csv=p=0 "$dir/pic.png")" = "png,900" ]; check render-png-decodes 0 $?
+"$colony" render "$dir/ok.h5" --frame 0 --color lineage --width 400 -o "$dir/pic.svg" 2> /dev/null; check render-svg 0 $?
+grep -q '<svg' "$dir/pic.svg"; check render-svg-is-svg 0 $?
+"$colony" render "$dir/ok.h5" --color purple -o "$dir/bad.png" 2> "$dir/err.txt"; check render-bad-color 2 $?
+grep -q -- '--color must be growth, nutrient, orientation, frozen or lineage' "$dir/err.txt"; check render-bad-color-message 0 $?
+"$colony" render "$dir/ok.h5" --frame 9999 -o "$dir/bad.png" 2> "$dir/err.txt"; check render-no-such-frame 2 $?
+grep -q 'does not exist' "$dir/err.txt"; check render-no-such-frame-message 0 $?
+"$colony" render "$dir/ok.json" -o "$dir/bad.png" 2> /dev/null; check render-not-a-result 2 $?
+[ ! -e "$dir/bad.png" ]; check render-nothing-on-error 0 $?
+frames=$(/usr/bin/python3 -c "import h5py,sys; print(h5py.File(sys.argv[1])['particles/cells/length/time'].shape[0])" "$dir/ok.h5")
+"$colony" render "$dir/ok.h5" --movie --fps 4 -o "$dir/movie.png" 2> /dev/null; check movie-apng 0 $?
+[ "$(ffprobe -v error -count_frames -show_entries stream=codec_name,nb_read_frames -of csv=p=0 "$dir/movie.png")" = "apng,$frames" ]; check movie-apng-has-every-frame 0 $?
+"$colony" render "$dir/ok.h5" --movie -o "$dir/movie.mp4" 2> /dev/null; check movie-mp4 0 $?
+[ "$(ffprobe -v error -count_frames -show_entries stream=codec_name,nb_read_frames -of csv=p=0 "$dir/movie.mp4")" = "h264,$frames" ]; check movie-mp4-has-every-frame 0 $?
+"$colony" render "$dir/ok.h5" --movie -o "$dir/movie.gif" 2> /dev/null; check movie-bad-format 2 $?
+PATH=/nonexistent "$colony" render "$dir/ok.h5" --movie -o "$dir/nof.mp4" 2> "$dir/err.txt"; check movie-mp4-without-ffmpeg 2 $?
+grep -q 'needs ffmpeg' "$dir/err.txt"; check movie-mp4-without-ffmpeg-message 0 $?
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

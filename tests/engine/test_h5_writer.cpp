@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -29,14 +31,27 @@ TEST(ResultFile, RoundTripOfStateObservablesAndParameters) {
   ASSERT_GE(width, n);
   const auto pos = test::read_doubles(path, "/particles/cells/position/value");
   const auto ids = test::read_ints(path, "/particles/cells/id/value");
+  const auto lineage = test::read_ints(path, "/particles/cells/lineage/value");
+  const auto image = test::read_ints(path, "/particles/cells/image/value");
+  const auto rate = test::read_doubles(path, "/particles/cells/growth_rate/value");
   const std::size_t base = (frames - 1) * width;
   for (std::size_t i = 0; i < n; ++i) {
     double x = sim.cells().x[i];
-    x -= cfg.physics.width * std::floor(x / cfg.physics.width);
+    const double wraps = std::floor(x / cfg.physics.width);
+    x -= cfg.physics.width * wraps;
     EXPECT_DOUBLE_EQ(pos[2 * (base + i)], x);
     EXPECT_DOUBLE_EQ(pos[2 * (base + i) + 1], sim.cells().y[i]);
+    EXPECT_EQ(image[2 * (base + i)], wraps);  // the unwrapped x is position + image x width
+    EXPECT_EQ(image[2 * (base + i) + 1], 0);
     EXPECT_EQ(ids[base + i], sim.cells().id[i]);
+    EXPECT_EQ(lineage[base + i], sim.cells().lineage[i]);
+    EXPECT_GE(rate[base + i], 0.0);
+    EXPECT_LE(rate[base + i], cfg.physics.phi);
   }
+  // Lineages are the founders' ids: as many as the strip started with, each its own founder.
+  std::set<std::int64_t> founders(lineage.begin(), lineage.begin() + static_cast<std::ptrdiff_t>(width));
+  founders.erase(-1);
+  for (std::int64_t f : founders) EXPECT_LT(f, static_cast<std::int64_t>(founders.size()));
   // Early frames have fewer cells: the rest is the fill value -1.
   EXPECT_EQ(ids[width - 1], -1);
   const auto t = test::read_doubles(path, "/observables/biomass/time");
@@ -51,8 +66,20 @@ TEST(ResultFile, RoundTripOfStateObservablesAndParameters) {
   EXPECT_TRUE(resolved["params"].contains("k"));
   EXPECT_TRUE(resolved["params"].contains("beta"));
   EXPECT_TRUE(test::exists(path, "/timing/wall_seconds"));
-  EXPECT_TRUE(test::exists(path, "/fields/nutrient/frames/000000"));
-  EXPECT_TRUE(test::exists(path, "/h5md"));
+  // The nutrient field: one element, (frame, ny, nx), with each frame's window.
+  const auto fd = test::dataset_dims(path, "/fields/nutrient/value");
+  ASSERT_EQ(fd.size(), 3u);
+  EXPECT_EQ(fd[0], frames);
+  const auto shape = test::read_ints(path, "/fields/nutrient/shape/value");
+  EXPECT_EQ(shape[2 * (frames - 1)], sim.nutrient().ny());
+  EXPECT_EQ(shape[2 * (frames - 1) + 1], sim.nutrient().nx());
+  EXPECT_TRUE(test::exists(path, "/h5md/modules/units"));
+  // The front profile and its bins: strip bins are centred at (k + 1/2) W / bins.
+  const auto cd = test::dataset_dims(path, "/observables/front_profile_coordinate/value");
+  const auto coord = test::read_doubles(path, "/observables/front_profile_coordinate/value");
+  ASSERT_EQ(cd.size(), 2u);
+  const double bin = cfg.physics.width / static_cast<double>(static_cast<int>(cfg.physics.width / cfg.physics.diameter));
+  EXPECT_NEAR(coord[(frames - 1) * cd[1]], 0.5 * bin, 1e-12);
   std::filesystem::remove(path);
 }
 

@@ -1,10 +1,10 @@
-#include "validation/h5read.hpp"
+#include "results/h5file.hpp"
 
 #include <hdf5.h>
 
 #include <stdexcept>
 
-namespace colony::validation {
+namespace colony::results {
 
 H5File::H5File(const std::string& path) : path_(path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
@@ -45,7 +45,8 @@ std::vector<double> H5File::doubles(const std::string& dataset) const {
   return v;
 }
 
-std::vector<double> H5File::frame(const std::string& dataset, std::size_t f) const {
+template <class T>
+std::vector<T> H5File::read_frame(const std::string& dataset, std::size_t f, long long mem_type) const {
   hid_t d = H5Dopen2(id_, dataset.c_str(), H5P_DEFAULT);
   if (d < 0) throw std::runtime_error(path_ + ": no dataset " + dataset);
   hid_t s = H5Dget_space(d);
@@ -59,14 +60,26 @@ std::vector<double> H5File::frame(const std::string& dataset, std::size_t f) con
   H5Sselect_hyperslab(s, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr);
   hssize_t n = 1;
   for (int k = 1; k < rank; ++k) n *= static_cast<hssize_t>(dim[k]);
-  std::vector<double> v(static_cast<std::size_t>(n));
+  std::vector<T> v(static_cast<std::size_t>(n));
   hid_t m = H5Screate_simple(rank, count.data(), nullptr);
-  if (n > 0 && H5Dread(d, H5T_NATIVE_DOUBLE, m, s, H5P_DEFAULT, v.data()) < 0)
+  if (n > 0 && H5Dread(d, mem_type, m, s, H5P_DEFAULT, v.data()) < 0)
     throw std::runtime_error(path_ + ": cannot read " + dataset);
   H5Sclose(m);
   H5Sclose(s);
   H5Dclose(d);
   return v;
+}
+
+std::vector<double> H5File::frame(const std::string& dataset, std::size_t f) const {
+  return read_frame<double>(dataset, f, H5T_NATIVE_DOUBLE);
+}
+
+std::vector<long long> H5File::int_frame(const std::string& dataset, std::size_t f) const {
+  return read_frame<long long>(dataset, f, H5T_NATIVE_LLONG);
+}
+
+bool H5File::has_attr(const std::string& object, const std::string& name) const {
+  return has(object) && H5Aexists_by_name(id_, object.c_str(), name.c_str(), H5P_DEFAULT) > 0;
 }
 
 namespace {
@@ -122,4 +135,4 @@ std::string H5File::string_dataset(const std::string& dataset) const {
   return out;
 }
 
-}  // namespace colony::validation
+}  // namespace colony::results

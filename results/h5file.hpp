@@ -1,10 +1,11 @@
-// Reading result files back (the validation reads what a user downloads, not engine internals).
+// Reading result files back: the generic HDF5 side (datasets, frames, attributes). What the
+// validation, the pictures and the XDMF sidecar read, from what a user downloads.
 #pragma once
 
 #include <string>
 #include <vector>
 
-namespace colony::validation {
+namespace colony::results {
 
 class H5File {
  public:
@@ -14,11 +15,15 @@ class H5File {
   H5File& operator=(const H5File&) = delete;
 
   bool has(const std::string& dataset) const;
+  bool has_attr(const std::string& object, const std::string& name) const;
   // All values of a dataset, flattened; dims() its shape.
   std::vector<double> doubles(const std::string& dataset) const;
   std::vector<std::size_t> dims(const std::string& dataset) const;
   // Row `frame` of a (frame, n[, k]) dataset, flattened (n x k values).
   std::vector<double> frame(const std::string& dataset, std::size_t frame) const;
+  // The same rows, as integers (ids, flags).
+  std::vector<long long> int_frame(const std::string& dataset, std::size_t frame) const;
+  const std::string& path() const { return path_; }
   std::string string_attr(const std::string& object, const std::string& name) const;
   std::vector<double> double_attr(const std::string& object, const std::string& name) const;
   std::string string_dataset(const std::string& dataset) const;
@@ -27,8 +32,10 @@ class H5File {
   std::vector<double> series(const std::string& name) const { return doubles("/observables/" + name + "/value"); }
 
  private:
+  template <class T>
+  std::vector<T> read_frame(const std::string& dataset, std::size_t frame, long long mem_type) const;
   long long id_ = -1;
   std::string path_;
 };
 
-}  // namespace colony::validation
+}  // namespace colony::results
