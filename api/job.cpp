@@ -61,6 +61,7 @@ class Bridge : public RunObserver {
                  {"wall_seconds", p.wall_seconds}, {"eta_seconds", p.eta_seconds},
                  {"cell_steps", p.cell_steps}});
   }
+  void on_snapshot(const std::string& file) override { r_.snapshot(file); }
   void on_metrics(const Metrics& m) override {
     r_.metrics({{"step", m.step}, {"time", m.time}, {"cells", m.cells}, {"frozen_cells", m.frozen_cells},
                 {"biomass", m.biomass}, {"nutrient_consumed", m.nutrient_consumed},
@@ -179,7 +180,7 @@ ResolvedSpec resolve_execute_request(const json& body, const std::string& proces
       for (const auto& [k, v] : body["outputs"].items()) {
         const auto& names = result_names();
         if (std::find(names.begin(), names.end(), k) == names.end())
-          throw SpecError("outputs." + k, "unknown output (this process has: result.h5)");
+          throw SpecError("outputs." + k, "unknown output (this process has: result.h5, result.xmf)");
         if (!v.is_object()) throw SpecError("outputs." + k, "must be an object");
         if (v.contains("transmissionMode") && v["transmissionMode"] != "reference")
           throw SpecError("outputs." + k + ".transmissionMode", "must be \"reference\" (results are files to download)");
@@ -196,7 +197,7 @@ ResolvedSpec resolve_execute_request(const json& body, const std::string& proces
 }
 
 const std::vector<std::string>& result_names() {
-  static const std::vector<std::string> names = {"result.h5"};
+  static const std::vector<std::string> names = {"result.h5", "result.xmf"};
   return names;
 }
 

@@ -20,6 +20,8 @@ class JobReporter {
   virtual void progress(const nlohmann::json&) {}
   // One metrics sample (the names of /observables in the result file), at output.metrics_interval.
   virtual void metrics(const nlohmann::json&) {}
+  // A snapshot was written to `file` (the result's temporary name while the run goes on).
+  virtual void snapshot(const std::string& /*file*/) {}
   // Polled every step: true stops the run (partial result kept, status "cancelled").
   virtual bool cancel_requested() { return false; }
 };

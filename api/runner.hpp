@@ -10,7 +10,8 @@
 namespace colony::api {
 
 // Runs the spec and writes `output_path` atomically (temporary name, then rename), whatever the
-// outcome (successful, unstable or cancelled). threads <= 0: OpenMP's default.
+// outcome (successful, unstable or cancelled), and its XDMF sidecar beside it (the same name,
+// .xmf). threads <= 0: OpenMP's default.
 RunOutcome run_to_file(const ResolvedSpec& spec, const std::string& output_path,
                        RunObserver* observer, int threads = 0);
 

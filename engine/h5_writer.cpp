@@ -486,6 +486,9 @@ void ResultWriter::commit() {
     delete s;
   }
   series_.clear();
+  // Flushed before the close: a reader in this process (the daemon showing a running job) may
+  // hold the file open, and then the close alone would leave the flush to the reader's close.
+  check(H5Fflush(static_cast<hid_t>(file_), H5F_SCOPE_GLOBAL), "H5Fflush");
   check(H5Fclose(static_cast<hid_t>(file_)), "H5Fclose");
   file_ = -1;
   // Durable before it becomes visible under the final name.

@@ -29,6 +29,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     if (!writer) return;
     sim.write_snapshot(*writer);
     writer->flush();
+    obs.on_snapshot(writer->temporary_path());
   };
   auto sample = [&]() {
     const Metrics m = sim.measure();

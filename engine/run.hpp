@@ -26,6 +26,9 @@ class RunObserver {
   virtual ~RunObserver() = default;
   virtual void on_progress(const Progress&) {}
   virtual void on_metrics(const Metrics&) {}
+  // After each snapshot is written and flushed: the file being written (its temporary name),
+  // which a reader in this process may open read-only to show the run so far.
+  virtual void on_snapshot(const std::string& /*file*/) {}
   // Polled every step; true stops the run with status Cancelled (partial result kept).
   virtual bool cancel_requested() { return false; }
 };

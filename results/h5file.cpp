@@ -8,7 +8,13 @@ namespace colony::results {
 
 H5File::H5File(const std::string& path) : path_(path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  id_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  // The close degree the engine's writer uses: a file still being written in this process (a
+  // running job's result) can then be opened too, sharing HDF5's open file (any other degree
+  // is refused). Closing this handle leaves the writer's objects alone.
+  hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  H5Pset_fclose_degree(fapl, H5F_CLOSE_STRONG);
+  id_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl);
+  H5Pclose(fapl);
   if (id_ < 0) throw std::runtime_error("cannot open " + path);
 }
 

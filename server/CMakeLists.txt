@@ -10,7 +10,7 @@ target_link_libraries(colony PRIVATE colony_api colony_results)
 add_library(colony_server STATIC job_store.cpp event_hub.cpp worker_pool.cpp http_api.cpp event_stream.cpp openapi.cpp
             file_serving.cpp http_front.cpp)
 target_include_directories(colony_server PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(colony_server PUBLIC colony_api PkgConfig::HTTPLIB PkgConfig::SQLITE3 Threads::Threads)
+target_link_libraries(colony_server PUBLIC colony_api colony_results PkgConfig::HTTPLIB PkgConfig::SQLITE3 Threads::Threads)
 
 add_executable(colonyd colonyd.cpp)
 target_link_libraries(colonyd PRIVATE colony_server)

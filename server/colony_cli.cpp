@@ -277,9 +277,6 @@ int main(int argc, char** argv) {
       const auto spec = load(spec_path, limits);
       StderrProgress progress;
       const auto o = colony::api::run_to_file(spec, out_path, quiet ? nullptr : &progress, threads);
-      const std::string xmf = sidecar_path(out_path);
-      if (xmf != out_path)
-        colony::results::write_xdmf(out_path, xmf, std::filesystem::path(out_path).filename().string());
       std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s) -> %s\n",
                    colony::status_name(o.status), o.message.c_str(), o.time,
                    static_cast<long long>(o.cells), static_cast<long long>(o.steps),

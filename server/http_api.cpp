@@ -8,12 +8,15 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <thread>
 
 #include "api/job.hpp"
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
+#include "results/picture.hpp"
+#include "results/snapshot.hpp"
 
 namespace colony::server {
 
@@ -35,6 +38,10 @@ void write_json(Response& res, int status, json body) {
   absolute_links(body);
   res.status = status;
   res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
+}
+
+const char* result_type(const std::string& name) {
+  return name.size() > 4 && name.compare(name.size() - 4, 4, ".xmf") == 0 ? "application/xml" : "application/x-hdf5";
 }
 
 bool valid_job_id(const std::string& s) {
@@ -191,7 +198,11 @@ json Service::status_info(const JobRecord& r) const {
   const std::string self = "/jobs/" + r.id;
   json links = json::array({{{"href", self}, {"rel", "self"}, {"type", "application/json"}, {"title", "this job"}},
                             {{"href", self + "/events"}, {"rel", "monitor"}, {"type", "text/event-stream"},
-                             {"title", "live progress and metrics (Server-Sent Events)"}}});
+                             {"title", "live progress and metrics (Server-Sent Events)"}},
+                            {{"href", self + "?f=html"}, {"rel", "alternate"}, {"type", "text/html"},
+                             {"title", "the job page: the colony at every snapshot, charts of the observables"}},
+                            {{"href", self + "/frames"}, {"rel", "related"}, {"type", "application/json"},
+                             {"title", "snapshots so far, with links to their pictures"}}});
   if (is_final_status(r.status) && !r.result_file.empty()) {
     links.push_back({{"href", self + "/results"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/results"},
                      {"type", "application/json"}, {"title", "results"}});
@@ -232,6 +243,9 @@ void Service::build_routes() {
       {"DELETE", "/jobs/{jobID}", "dismiss", "Cancel a queued or running job (partial result kept) or remove a finished one's results", {200, 404}, bind(&Service::dismiss)},
       {"GET", "/jobs/{jobID}/results", "getResults", "Links to the result files of a finished job (a failed one: an exception)", {200, 404, 500}, bind(&Service::results)},
       {"GET", "/jobs/{jobID}/results/{resultName}", "getResult", "A result file, streamed, with Range support", {200, 206, 404, 416}, bind(&Service::result_file)},
+      {"GET", "/jobs/{jobID}/frames", "getJobFrames", "The job's snapshots so far (index, time, step) and links to their pictures", {200, 404, 503}, bind(&Service::frames)},
+      {"GET", "/jobs/{jobID}/frames/{frame}", "getJobFrame", "A picture of snapshot N: N.png or N.svg (last.png: the newest); color (growth, nutrient, orientation, frozen, lineage), width (200-2000 px), field (true/false)", {200, 400, 404, 503}, bind(&Service::frame)},
+      {"GET", "/jobs/{jobID}/observables", "getJobObservables", "Every metrics sample so far as columns (time, front_position, roughness, speed, cells, ...); after: only samples after that number", {200, 400, 404}, bind(&Service::observables)},
       {"GET", "/jobs/{jobID}/events", "getJobEvents", "Server-Sent Events: status, progress and metrics; ends after the final status", {200, 404, 503}, bind(&Service::events)},
       {"GET", "/health", "getHealth", "Liveness (never needs the token)", {200}, bind(&Service::health)},
       {"GET", "/ready", "getReadiness", "Readiness: 503 while draining or when the job store does not answer", {200, 503}, bind(&Service::ready)},
@@ -641,7 +655,159 @@ void Service::jobs(const Request& req, Response& res) {
 }
 
 void Service::job(const Request& req, Response& res) {
+  if (wants_html(req)) {  // the job page; its script reads this same URL as JSON
+    if (!find_job(req, res)) return;
+    if (!serve_file(opt_.web_dir, "job.html", "text/html; charset=utf-8", req, res))
+      write_problem(res, 404, kProblems + "not-found", "Not Found", "the job page is not installed (--web-dir)");
+    return;
+  }
   if (auto r = find_job(req, res)) write_json(res, 200, status_info(*r));
+}
+
+std::string Service::snapshot_file(const JobRecord& r, Response& res, int& frames) {
+  frames = -1;
+  if (is_final_status(r.status)) {
+    if (!r.result_file.empty() && fs::exists(r.result_file)) return r.result_file;
+  } else if (const std::string live = pool_.live_file(r.id, &frames); !live.empty() && fs::exists(live)) {
+    return live;
+  }
+  write_problem(res, 404, kProblems + "no-snapshots", "No snapshots yet",
+                "job " + r.id + " is " + r.status + " and has no snapshot to show yet");
+  return {};
+}
+
+void Service::frames(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  int readable = -1;
+  const std::string file = snapshot_file(*r, res, readable);
+  if (file.empty()) return;
+  try {
+    const results::ResultFile rf(file);
+    const int n = readable < 0 ? rf.frames() : std::min(readable, rf.frames());
+    json list = json::array();
+    const std::string base = "/jobs/" + r->id + "/frames/";
+    for (int k = 0; k < n; ++k)
+      list.push_back({{"index", k}, {"time", rf.times()[static_cast<std::size_t>(k)]}, {"step", rf.steps()[static_cast<std::size_t>(k)]},
+                      {"href", base + std::to_string(k) + ".png"}});
+    write_json(res, 200, {{"jobID", r->id}, {"scene", rf.info().scene}, {"final", is_final_status(r->status)},
+                          {"colors", results::color_names()}, {"frames", list},
+                          {"links", json::array({{{"href", base + "last.png"}, {"rel", "preview"}, {"type", "image/png"},
+                                                  {"title", "the newest snapshot"}}})}});
+  } catch (const std::exception& e) {
+    // The file being written may be between two states for a moment (or just renamed).
+    write_problem(res, 503, kProblems + "busy", "Service Unavailable", std::string("the snapshots cannot be read right now: ") + e.what(),
+                  {{"retryAfter", 1}});
+    res.set_header("Retry-After", "1");
+  }
+}
+
+void Service::frame(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  // {frame}: N.png, N.svg, last.png, last.svg.
+  const std::string name = req.matches[2];
+  const auto dot = name.rfind('.');
+  const std::string stem = dot == std::string::npos ? name : name.substr(0, dot);
+  const std::string ext = dot == std::string::npos ? "" : name.substr(dot + 1);
+  if (ext != "png" && ext != "svg") {
+    write_problem(res, 404, kProblems + "no-such-frame", "No such frame", "a frame is N.png or N.svg (or last.png), not \"" + name + "\"");
+    return;
+  }
+  int index = -1;
+  if (stem != "last") {
+    if (stem.empty() || stem.size() > 7 || !std::all_of(stem.begin(), stem.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+      write_problem(res, 404, kProblems + "no-such-frame", "No such frame", "a frame is N.png or N.svg (or last.png), not \"" + name + "\"");
+      return;
+    }
+    index = std::stoi(stem);
+  }
+  results::PictureOptions opt;
+  if (req.has_param("color") && !results::parse_color(req.get_param_value("color"), opt.color)) {
+    write_problem(res, 400, kProblems + "bad-parameter", "Bad Request",
+                  "color: must be growth, nutrient, orientation, frozen or lineage (got \"" + req.get_param_value("color") + "\")",
+                  {{"field", "color"}});
+    return;
+  }
+  if (req.has_param("width")) {
+    const std::string w = req.get_param_value("width");
+    if (w.empty() || w.size() > 4 || !std::all_of(w.begin(), w.end(), [](char c) { return c >= '0' && c <= '9'; }) ||
+        std::stoi(w) < 200 || std::stoi(w) > 2000) {
+      write_problem(res, 400, kProblems + "bad-parameter", "Bad Request", "width: must be an integer from 200 to 2000 (pixels), got \"" + w + "\"",
+                    {{"field", "width"}});
+      return;
+    }
+    opt.width = std::stoi(w);
+  }
+  if (req.has_param("field")) {
+    const std::string f = req.get_param_value("field");
+    if (f != "true" && f != "false") {
+      write_problem(res, 400, kProblems + "bad-parameter", "Bad Request", "field: must be true or false (got \"" + f + "\")", {{"field", "field"}});
+      return;
+    }
+    opt.field = f == "true";
+  }
+  int readable = -1;
+  const std::string file = snapshot_file(*r, res, readable);
+  if (file.empty()) return;
+  // Each picture takes a core for a moment: at most max_renders at once.
+  if (renders_.fetch_add(1) >= opt_.max_renders) {
+    --renders_;
+    res.set_header("Retry-After", "1");
+    write_problem(res, 503, kProblems + "busy", "Service Unavailable",
+                  "already drawing " + std::to_string(opt_.max_renders) + " pictures; try again in a second", {{"retryAfter", 1}});
+    return;
+  }
+  struct Release {
+    std::atomic<int>& n;
+    ~Release() { --n; }
+  } release{renders_};
+  try {
+    const results::ResultFile rf(file);
+    const int n = readable < 0 ? rf.frames() : std::min(readable, rf.frames());
+    if (index < 0) index = n - 1;
+    if (index < 0 || index >= n) {
+      write_problem(res, 404, kProblems + "no-such-frame", "No such frame",
+                    "job " + r->id + " has " + std::to_string(n) + " frames (0 to " + std::to_string(n - 1) + "), not " + stem);
+      return;
+    }
+    const bool svg = ext == "svg";
+    const std::string bytes = results::render(rf.info(), rf.snapshot(index), opt, svg ? results::ImageFormat::Svg : results::ImageFormat::Png);
+    res.status = 200;
+    // A finished job's pictures never change; a running job's newest one does.
+    res.set_header("Cache-Control", is_final_status(r->status) && stem != "last" ? "max-age=3600" : "no-cache");
+    res.set_content(bytes, svg ? "image/svg+xml" : "image/png");
+  } catch (const std::exception& e) {
+    res.set_header("Retry-After", "1");
+    write_problem(res, 503, kProblems + "busy", "Service Unavailable", std::string("the snapshot cannot be read right now: ") + e.what(),
+                  {{"retryAfter", 1}});
+  }
+}
+
+void Service::observables(const Request& req, Response& res) {
+  auto r = find_job(req, res);
+  if (!r) return;
+  std::int64_t after = 0;
+  if (req.has_param("after")) {
+    const std::string a = req.get_param_value("after");
+    if (a.empty() || a.size() > 15 || !std::all_of(a.begin(), a.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+      write_problem(res, 400, kProblems + "bad-parameter", "Bad Request", "after: must be a sample number (got \"" + a + "\")",
+                    {{"field", "after"}});
+      return;
+    }
+    after = std::stoll(a);
+  }
+  // Columns, as a chart wants them; at most 20000 samples per answer (ask again with after).
+  constexpr int kLimit = 20000;
+  const auto samples = store_.metrics_since(r->id, after, kLimit);
+  json cols = json::object();
+  std::int64_t last = after;
+  for (const auto& [n, m] : samples) {
+    for (const auto& [k, v] : m.items()) cols[k].push_back(v);
+    last = n;
+  }
+  write_json(res, 200, {{"jobID", r->id}, {"samples", samples.size()}, {"last", last},
+                        {"more", samples.size() == static_cast<std::size_t>(kLimit)}, {"columns", cols}});
 }
 
 void Service::dismiss(const Request& req, Response& res) {
@@ -700,7 +866,7 @@ void Service::results(const Request& req, Response& res) {
   }
   json doc = json::object();
   for (const auto& name : api::result_names())
-    doc[name] = {{"href", "/jobs/" + r->id + "/results/" + name}, {"type", "application/x-hdf5"}};
+    doc[name] = {{"href", "/jobs/" + r->id + "/results/" + name}, {"type", result_type(name)}};
   write_json(res, 200, doc);
 }
 
@@ -712,7 +878,7 @@ void Service::result_file(const Request& req, Response& res) {
   for (const auto& n : api::result_names()) known |= n == name;
   if (!known) {
     write_problem(res, 404, kProblems + "no-such-result", "No such result",
-                  "job results are: result.h5 (asked for \"" + name + "\")");
+                  "job results are: result.h5, result.xmf (asked for \"" + name + "\")");
     return;
   }
   if (!is_final_status(r->status)) {
@@ -720,8 +886,24 @@ void Service::result_file(const Request& req, Response& res) {
                   "job " + r->id + " is " + r->status + "; results exist once it has finished");
     return;
   }
+  const std::string dir = WorkerPool::job_dir(opt_.data_dir, r->id);
+  if (name == "result.xmf" && !r->result_file.empty()) {
+    // The sidecar names the HDF5 file beside it; downloaded, that file is colony-<id>.h5.
+    std::ifstream in(fs::path(dir) / name);
+    if (in) {
+      std::stringstream text;
+      text << in.rdbuf();
+      std::string xml = text.str();
+      const std::string from = "result.h5:/", to = "colony-" + r->id + ".h5:/";
+      for (auto p = xml.find(from); p != std::string::npos; p = xml.find(from, p + to.size())) xml.replace(p, from.size(), to);
+      res.status = 200;
+      res.set_header("Content-Disposition", "attachment; filename=\"colony-" + r->id + ".xmf\"");
+      res.set_content(xml, "application/xml");
+      return;
+    }
+  }
   if (r->result_file.empty() ||
-      !serve_file(WorkerPool::job_dir(opt_.data_dir, r->id), name, "application/x-hdf5", req, res, "colony-" + r->id + ".h5"))
+      !serve_file(dir, name, result_type(name), req, res, "colony-" + r->id + (name == "result.h5" ? ".h5" : ".xmf")))
     write_problem(res, 404, kProblems + "no-such-result", "No such result", "job " + r->id + " has no " + name);
 }
 

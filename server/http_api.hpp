@@ -30,6 +30,7 @@ struct ServiceOptions {
   int max_streams = 64;            // concurrent event streams; more answer 503
   double heartbeat_seconds = 5;    // SSE comment when nothing else was sent
   int metrics_replay = 5000;       // newest samples a late SSE subscriber is sent first
+  int max_renders = 2;             // pictures drawn at once; more answer 503 (each takes a core)
   colony::RunLimits limits;        // per job; a spec exceeding one it fixes in advance answers 400
 };
 
@@ -78,6 +79,14 @@ class Service {
   void results(const httplib::Request&, httplib::Response&);
   void result_file(const httplib::Request&, httplib::Response&);
   void events(const httplib::Request&, httplib::Response&);
+  void frames(const httplib::Request&, httplib::Response&);
+  void frame(const httplib::Request&, httplib::Response&);
+  void observables(const httplib::Request&, httplib::Response&);
+  // The file to read a job's snapshots from: its result, or while it runs the file being
+  // written ("" if neither exists yet; a 404 is then written).
+  // frames: how many of its snapshots may be read (-1: all; a running job's newest may be
+  // half-written).
+  std::string snapshot_file(const JobRecord& r, httplib::Response& res, int& frames);
   void health(const httplib::Request&, httplib::Response&);
   void ready(const httplib::Request&, httplib::Response&);
   void prometheus(const httplib::Request&, httplib::Response&);
@@ -94,6 +103,7 @@ class Service {
   std::vector<Route> routes_;
   std::atomic<bool> draining_{false};
   std::atomic<int> streams_{0};
+  std::atomic<int> renders_{0};  // pictures being drawn now (bounded: max_renders)
   std::mutex counts_mu_;
   std::map<int, std::int64_t> requests_by_code_;
   double started_ = 0;

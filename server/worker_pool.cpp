@@ -127,9 +127,11 @@ namespace {
 class Reporter : public api::JobReporter {
  public:
   Reporter(JobStore& store, EventHub& hub, std::string id, double flush_seconds, std::atomic<bool>& cancel,
-           std::function<void(double, double)> on_rate)
+           std::function<void(double, double)> on_rate, std::function<void(const std::string&)> on_snapshot)
       : store_(store), hub_(hub), id_(std::move(id)), flush_seconds_(flush_seconds), cancel_(cancel),
-        on_rate_(std::move(on_rate)), last_flush_(now_seconds()) {}
+        on_rate_(std::move(on_rate)), on_snapshot_(std::move(on_snapshot)), last_flush_(now_seconds()) {}
+
+  void snapshot(const std::string& file) override { on_snapshot_(file); }
 
   void progress(const json& p) override {
     json detail = p;
@@ -167,6 +169,7 @@ class Reporter : public api::JobReporter {
   double flush_seconds_;
   std::atomic<bool>& cancel_;
   std::function<void(double, double)> on_rate_;
+  std::function<void(const std::string&)> on_snapshot_;
   double last_flush_;
   std::int64_t n_ = 0;
   std::vector<json> pending_;
@@ -174,6 +177,13 @@ class Reporter : public api::JobReporter {
 };
 
 }  // namespace
+
+std::string WorkerPool::live_file(const std::string& id, int* frames) const {
+  std::lock_guard lock(mu_);
+  auto it = running_.find(id);
+  if (frames) *frames = it == running_.end() ? 0 : it->second->live_frames;
+  return it == running_.end() ? std::string() : it->second->live_file;
+}
 
 void WorkerPool::run_one(const JobRecord& job) {
   auto state = std::make_shared<Running>();
@@ -203,6 +213,10 @@ void WorkerPool::run_one(const JobRecord& job) {
       std::lock_guard lock(mu_);
       state->cell_steps = cs;
       state->wall = wall;
+    }, [&](const std::string& file) {
+      std::lock_guard lock(mu_);
+      state->live_file = file;
+      ++state->live_frames;
     });
     const api::JobOutcome o = api::run_job(spec, result, rep, opt_.threads_per_job);
     rep.flush();

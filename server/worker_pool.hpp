@@ -52,12 +52,18 @@ class WorkerPool {
   double cell_steps_total() const;
   double cell_steps_per_second() const;  // over the running jobs, from their last progress
   static std::string job_dir(const std::string& data_dir, const std::string& id);
+  // The temporary result file of a job this pool is running, once a snapshot is in it ("" if
+  // none): a reader in this process may open it read-only (HDF5 shares the open file).
+  // frames: how many snapshots in it are complete (a later one may be half-written).
+  std::string live_file(const std::string& id, int* frames = nullptr) const;
 
  private:
   struct Running {
     std::atomic<bool> cancel{false};
     std::atomic<bool> requeue{false};
     double cell_steps = 0, wall = 0;  // last progress report
+    std::string live_file;            // the result being written, once it holds a snapshot
+    int live_frames = 0;              // snapshots in it, complete and flushed
   };
   void loop(int index);
   void run_one(const JobRecord& job);

@@ -48,8 +48,12 @@ function makeRow(id) {
   const c = {};
   for (const k of ["id", "process", "status", "progress", "cells", "time", "front", "rough", "speed",
                    "overlap", "chart", "result", "action"]) c[k] = cell(tr, k);
-  c.id.textContent = id.slice(0, 8);
-  c.id.title = id;
+  const link = document.createElement("a");
+  link.className = "job-link";
+  link.href = withToken("/jobs/" + id + "?f=html");
+  link.textContent = id.slice(0, 8);
+  link.title = "the job page: pictures and charts of " + id;
+  c.id.appendChild(link);
   c.bar = document.createElement("progress");
   c.bar.max = 100;
   c.progress.appendChild(c.bar);

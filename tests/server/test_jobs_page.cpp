@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <set>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -179,6 +180,62 @@ TEST(JobsPage, ListsASubmittedJobAndShowsItFinish) {
   }
   ASSERT_TRUE(clicked);
   EXPECT_EQ(d.wait_final(longer, 60)["status"], "dismissed");
+}
+
+// What the job page shows: its status, the frame its picture has loaded, how many frames it
+// knows, whether it has settled on a finished job, and the charts' sample counts.
+const char* kJobPageState =
+    "(() => { const img = document.getElementById('frame'); const figs = [...document.querySelectorAll('figure.obs')];"
+    " return {status: document.body.dataset.status || '', loaded: img.dataset.loaded === undefined ? -1 : Number(img.dataset.loaded),"
+    " width: Number(img.dataset.loadedWidth || 0), frames: Number(document.body.dataset.frames || 0), settled: document.body.dataset.settled === 'true',"
+    " links: document.querySelectorAll('a.result-link').length,"
+    " samples: Object.fromEntries(figs.map(f => [f.dataset.key, Number(f.dataset.samples || 0)]))}; })()";
+
+TEST(JobPage, ShowsARunningJobsPictureChangingAndTheFinishedJobsLastFrame) {
+  if (access(kChromium, X_OK) != 0) GTEST_SKIP() << kChromium << " is not installed (scripts/test installs it)";
+  Daemon d({"--workers", "1"});
+  json spec = long_strip_spec(1.2);
+  spec["output"]["snapshot_interval"] = 0.05;
+  const std::string id = d.submit("strip2d", spec);
+  d.wait_for(id, [](const json& s) { return s["status"] == "running"; });
+  Browser b;
+  const std::string session = b.open("http://127.0.0.1:" + std::to_string(d.port()) + "/jobs/" + id + "?f=html");
+  ASSERT_FALSE(session.empty()) << "could not open the job page in chromium";
+  std::set<int> loaded_while_running;
+  json last;
+  const double until = now_s() + 240;
+  while (now_s() < until) {
+    last = b.eval(session, kJobPageState);
+    if (last.is_object()) {
+      if (last["status"] == "running" && last["loaded"].get<int>() >= 0) {
+        loaded_while_running.insert(last["loaded"].get<int>());
+        EXPECT_GT(last["width"].get<int>(), 0) << "a picture that did not decode";
+      }
+      if (last["settled"].get<bool>()) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  }
+  ASSERT_TRUE(last.is_object() && last["settled"].get<bool>()) << "the page never settled on the finished job: " << last.dump();
+  EXPECT_GE(loaded_while_running.size(), 2u) << "the picture did not change while the job ran";
+  EXPECT_EQ(last["status"], "successful");
+  // The finished job's last frame, as the server lists them.
+  const json frames = d.get_json("/jobs/" + id + "/frames");
+  const int n = static_cast<int>(frames["frames"].size());
+  EXPECT_GT(n, 10);
+  EXPECT_EQ(last["frames"], n);
+  const double settle = now_s() + 20;
+  while (now_s() < settle && last["loaded"] != n - 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    last = b.eval(session, kJobPageState);
+  }
+  EXPECT_EQ(last["loaded"], n - 1) << last.dump();
+  EXPECT_GT(last["width"].get<int>(), 0);
+  EXPECT_EQ(last["links"], 2) << "links to result.h5 and result.xmf";
+  // Every observable's chart holds every sample the job stored.
+  const long samples = d.get_json("/jobs/" + id + "/observables")["samples"].get<long>();
+  EXPECT_GT(samples, 50);
+  for (const char* key : {"front_position", "roughness", "speed", "cells", "max_overlap", "dt"})
+    EXPECT_EQ(last["samples"][key], samples) << key;
 }
 
 }  // namespace
