@@ -65,6 +65,11 @@ add_test(NAME results.xdmf_in_paraview
                  ${PROJECT_SOURCE_DIR}/examples ${CMAKE_BINARY_DIR}/test-xdmf)
 set_tests_properties(results.xdmf_in_paraview PROPERTIES LABELS results TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# The Python client (python/colony) and its P3 example against a real colonyd.
+add_test(NAME python.client COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_client.py
+                                    $<TARGET_FILE:colonyd> ${CMAKE_BINARY_DIR}/test-python-client)
+set_tests_properties(python.client PROPERTIES LABELS python TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV};MPLBACKEND=Agg")
+
 add_test(NAME cli.exit_codes
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:colony> ${PROJECT_SOURCE_DIR}/examples)
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
