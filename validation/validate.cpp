@@ -449,7 +449,8 @@ class Validation {
       // Edge profile from the last density snapshot.
       const auto dims = h.dims("/fields/rho/value");
       const auto rhof = h.frame("/fields/rho/value", dims[0] - 1);
-      const double dx = h.double_attr("/fields/rho", "spacing")[0];
+      // The grid spacing: a dataset beside the field (colony_format 2), an attribute before.
+      const double dx = h.has("/fields/rho/spacing") ? h.doubles("/fields/rho/spacing")[0] : h.double_attr("/fields/rho", "spacing")[0];
       const double xf = last(h, "front_position");
       const double lambda = v2.v / (10 * 0.909);  // the distance the front moves in one generation
       Series edge{"beta = " + fmt("%g", b), {}, {}, {}, false, true}, prof{"beta = " + fmt("%g", b), {}, {}, {}, true, false};

@@ -362,7 +362,7 @@ TEST(Colonyd, KillDashNineDuringARunLosesNothing) {
     // No temporary file survives under the job folders.
     for (const auto& dir : fs::directory_iterator(data + "/jobs"))
       for (const auto& f : fs::directory_iterator(dir.path()))
-        EXPECT_EQ(f.path().filename().string(), "result.h5") << f.path();
+        EXPECT_TRUE(f.path().filename() == "result.h5" || f.path().filename() == "result.xmf") << f.path();
   }
 }
 
@@ -553,6 +553,7 @@ TEST(Colonyd, OpenApiDocumentMatchesTheServer) {
       sub("jobID", id);
       sub("resultName", "result.h5");
       sub("asset", "app.js");
+      sub("frame", "0.png");
       ASSERT_EQ(url.find('{'), std::string::npos) << "undocumented path parameter in " << path;
       if (method == "delete") continue;  // checked below, last
       auto res = method == "get" ? d.get(url) : d.post_json(url, short_strip_spec(7).dump());
