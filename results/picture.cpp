@@ -195,7 +195,7 @@ void draw_key(cairo_t* cr, const Colouring& k, double x, double y) {
     return;
   }
   if (k.by == ColorBy::Lineage) {
-    text(cr, x, y + 2, k.label + " (" + std::to_string(k.lineages) + " lineages)", 12, true);
+    text(cr, x, y + 2, k.label + " (" + std::to_string(k.lineages) + (k.lineages == 1 ? " lineage)" : " lineages)"), 12, true);
     return;
   }
   const double w = 150, h = 10;
