@@ -10,7 +10,8 @@ const FINAL = new Set(["successful", "failed", "dismissed"]);
 const POLL_MS = 1500;
 const CHARTS = [
   ["front_position", "front (µm)"], ["roughness", "roughness (µm²)"], ["speed", "speed (µm/h)"],
-  ["cells", "cells"], ["max_overlap", "max overlap (h/d)"], ["dt", "dt (h)"],
+  ["cells", "cells"], ["frozen_cells", "frozen cells"], ["max_overlap", "max overlap (h/d)"],
+  ["mean_overlap", "mean overlap (h/d)"], ["dt", "dt (h)"], ["biomass", "biomass (µm²)"],
   ["width", "width (µm)"], ["packing_fraction", "packing fraction"], ["active_layer_width", "active layer (µm)"],
 ];
 
