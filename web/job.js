@@ -3,10 +3,8 @@
 // time (GET /jobs/{id}/observables), updating while the job runs. Plain JS, no build step.
 "use strict";
 
-const params = new URLSearchParams(location.search);
-const token = params.get("access_token") || "";
+// (token, withToken, api, fmt, FINAL: common.js)
 const jobId = location.pathname.split("/").filter(Boolean)[1];
-const FINAL = new Set(["successful", "failed", "dismissed"]);
 const POLL_MS = 1500;
 const CHARTS = [
   ["front_position", "front (µm)"], ["roughness", "roughness (µm²)"], ["speed", "speed (µm/h)"],
@@ -16,27 +14,6 @@ const CHARTS = [
 ];
 
 const state = { status: "", frames: [], shown: -1, series: { time: [] }, last: 0, final: false };
-
-function withToken(url) {
-  if (!token) return url;
-  return url + (url.includes("?") ? "&" : "?") + "access_token=" + encodeURIComponent(token);
-}
-
-async function api(url) {
-  const headers = { "Accept": "application/json" };
-  if (token) headers["Authorization"] = "Bearer " + token;
-  const res = await fetch(url, { headers });
-  const text = await res.text();
-  let data = null;
-  try { data = text ? JSON.parse(text) : null; } catch (e) { data = { detail: text }; }
-  return { ok: res.ok, status: res.status, data };
-}
-
-function fmt(x, digits = 4) {
-  if (x === undefined || x === null || !isFinite(x)) return "";
-  if (x !== 0 && (Math.abs(x) >= 1e5 || Math.abs(x) < 1e-3)) return x.toExponential(2);
-  return Number(x.toPrecision(digits)).toString();
-}
 
 const $ = (id) => document.getElementById(id);
 
@@ -114,13 +91,13 @@ function showFrame(k) {
   const img = $("frame");
   img.dataset.frame = String(k);
   img.src = frameUrl(k) + "&v=" + (state.final ? "final" : state.frames.length);
-  $("frame-label").textContent = "snapshot " + k + " of " + (state.frames.length - 1) + " · t = " + fmt(f.time) + " h";
+  $("frame-label").textContent = "snapshot " + k + " of " + (state.frames.length - 1) + " · t = " + fmt(f.time, 4) + " h";
   $("slider").value = String(k);
   drawCharts();
 }
 
 async function pollStatus() {
-  const r = await api("/jobs/" + jobId);
+  const r = await api("GET", "/jobs/" + jobId);
   if (!r.ok) { $("job-line").textContent = (r.data && r.data.detail) || ("HTTP " + r.status); return; }
   const s = r.data;
   state.status = s.status;
@@ -146,7 +123,7 @@ async function pollStatus() {
 
 async function pollObservables() {
   for (;;) {
-    const r = await api("/jobs/" + jobId + "/observables?after=" + state.last);
+    const r = await api("GET", "/jobs/" + jobId + "/observables?after=" + state.last);
     if (!r.ok) return;
     for (const [k, v] of Object.entries(r.data.columns)) (state.series[k] = state.series[k] || []).push(...v);
     state.last = r.data.last;
@@ -156,7 +133,7 @@ async function pollObservables() {
 }
 
 async function pollFrames() {
-  const r = await api("/jobs/" + jobId + "/frames");
+  const r = await api("GET", "/jobs/" + jobId + "/frames");
   if (!r.ok) return;
   const n = r.data.frames.length, grew = n !== state.frames.length;
   state.frames = r.data.frames;
