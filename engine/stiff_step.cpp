@@ -55,6 +55,9 @@ struct Timer {
 
 void Simulation::save_start() {
   const std::size_t n = cells_.size();
+  // The friction factors of the start pose, in the cells' current order: a rebuild earlier in
+  // this step may have reordered (and dropped) cells since step() computed them.
+  if (!scene_->free_drag(cells_, drag_)) drag_.clear();
   fixed_ = cells_.frozen;
   const bool ros = config_.numerics.integrator == IntegratorKind::Ros2;
   if (ros) {
