@@ -16,10 +16,12 @@ add_library(colony_engine
   run.cpp
   scene.cpp
   simulation.cpp
+  state_archive.cpp
   stiff.cpp
   stiff_step.cpp
   strip_scene.cpp
   vertical_scene.cpp)
 target_include_directories(colony_engine PUBLIC ${PROJECT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(colony_engine PRIVATE COLONY_VERSION="${PROJECT_VERSION}")
-target_link_libraries(colony_engine PUBLIC OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES} Eigen3::Eigen)
+find_package(ZLIB REQUIRED)
+target_link_libraries(colony_engine PUBLIC OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES} Eigen3::Eigen ZLIB::ZLIB)

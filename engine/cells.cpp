@@ -33,6 +33,27 @@ void Cells::reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& s) {
   }
 }
 
+void Cells::save(StateWriter& w) const {
+  w.put("cells.x", x); w.put("cells.y", y); w.put("cells.ux", ux); w.put("cells.uy", uy);
+  w.put("cells.length", length); w.put("cells.mass", mass); w.put("cells.div_length", div_length);
+  w.put("cells.frozen", frozen); w.put("cells.id", id); w.put("cells.lineage", lineage);
+  w.put("cells.check_x", check_x); w.put("cells.check_y", check_y); w.put("cells.check_ux", check_ux);
+  w.put("cells.check_uy", check_uy); w.put("cells.frozen_overlap", frozen_overlap);
+}
+
+void Cells::load(StateReader& r) {
+  r.get("cells.x", x); r.get("cells.y", y); r.get("cells.ux", ux); r.get("cells.uy", uy);
+  r.get("cells.length", length); r.get("cells.mass", mass); r.get("cells.div_length", div_length);
+  r.get("cells.frozen", frozen); r.get("cells.id", id); r.get("cells.lineage", lineage);
+  r.get("cells.check_x", check_x); r.get("cells.check_y", check_y); r.get("cells.check_ux", check_ux);
+  r.get("cells.check_uy", check_uy); r.get("cells.frozen_overlap", frozen_overlap);
+  const std::size_t n = x.size();
+  for (std::size_t s : {y.size(), ux.size(), uy.size(), length.size(), mass.size(), div_length.size(), frozen.size(),
+                        id.size(), lineage.size(), check_x.size(), check_y.size(), check_ux.size(), check_uy.size(),
+                        frozen_overlap.size()})
+    if (s != n) throw StateError("checkpoint state: the cell arrays differ in length");
+}
+
 const char* scene_name(SceneKind s) {
   switch (s) {
     case SceneKind::Strip2D: return "strip2d";

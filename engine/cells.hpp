@@ -7,6 +7,8 @@
 #include <numbers>
 #include <vector>
 
+#include "engine/state_archive.hpp"
+
 namespace colony {
 
 // Biomass of a 2D spherocylinder of tip-to-tip length l and diameter d: its area (um^2).
@@ -54,6 +56,9 @@ struct Cells {
     std::vector<std::int64_t> i64, i64b;
   };
   void reorder(const std::vector<std::uint32_t>& perm, ReorderScratch& scratch);
+  // Every array, exactly (checkpoints).
+  void save(StateWriter& w) const;
+  void load(StateReader& r);
 };
 
 }  // namespace colony

@@ -51,4 +51,14 @@ double TrailingSpeed::add(double t, double x, double window) {
   return fit_line(t_, x_).slope;
 }
 
+void TrailingSpeed::save(StateWriter& w, const char* name) const {
+  w.put((std::string(name) + ".t").c_str(), t_);
+  w.put((std::string(name) + ".x").c_str(), x_);
+}
+
+void TrailingSpeed::load(StateReader& r, const char* name) {
+  r.get((std::string(name) + ".t").c_str(), t_);
+  r.get((std::string(name) + ".x").c_str(), x_);
+}
+
 }  // namespace colony

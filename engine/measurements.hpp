@@ -4,6 +4,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/state_archive.hpp"
+
 namespace colony {
 
 // Strip: h(x), the highest point reached by any cell in bins of width d across the strip.
@@ -50,6 +52,8 @@ class TrailingSpeed {
  public:
   // Adds a sample and returns the slope over the samples no older than `window` (h).
   double add(double t, double x, double window);
+  void save(StateWriter& w, const char* name) const;
+  void load(StateReader& r, const char* name);
 
  private:
   std::vector<double> t_, x_;

@@ -462,4 +462,45 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
   return true;
 }
 
+void NeighbourList::save(StateWriter& w) const {
+  w.put("list.i", i_); w.put("list.j", j_);
+  w.put("list.ref_x0", ref_x0_); w.put("list.ref_y0", ref_y0_); w.put("list.ref_x1", ref_x1_); w.put("list.ref_y1", ref_y1_);
+  w.put("list.base", base_); w.put("list.bx", bx_); w.put("list.by", by_); w.put("list.bux", bux_); w.put("list.buy", buy_);
+  w.put("list.ba", ba_);
+  w.put("list.built", built_);
+  w.put("list.csr_start", csr_start_); w.put("list.csr_entry", csr_entry_);
+  w.put("list.skin", skin_); w.put("list.diameter", diameter_);
+  w.put("list.builds", builds_); w.put("list.sorts", sorts_); w.put("list.refreshes", refreshes_);
+  w.put("list.refreshed_cells", refreshed_cells_);
+  w.put("list.bins", bins_);
+  w.put("list.bins_ready", bins_ready_); w.put("list.period_x", period_x_); w.put("list.range", range_);
+  w.put("list.built_cells", built_cells_);
+  w.put("list.ref_bin", ref_bin_); w.put("list.moved_flag", moved_flag_); w.put("list.moved", moved_);
+  w.put("list.scratch_start", scratch_start_); w.put("list.scratch_members", scratch_members_);
+  w.put("list.scratch_key", scratch_key_);
+}
+
+void NeighbourList::load(StateReader& r) {
+  r.get("list.i", i_); r.get("list.j", j_);
+  r.get("list.ref_x0", ref_x0_); r.get("list.ref_y0", ref_y0_); r.get("list.ref_x1", ref_x1_); r.get("list.ref_y1", ref_y1_);
+  r.get("list.base", base_); r.get("list.bx", bx_); r.get("list.by", by_); r.get("list.bux", bux_); r.get("list.buy", buy_);
+  r.get("list.ba", ba_);
+  r.get("list.built", built_);
+  r.get("list.csr_start", csr_start_); r.get("list.csr_entry", csr_entry_);
+  r.get("list.skin", skin_); r.get("list.diameter", diameter_);
+  r.get("list.builds", builds_); r.get("list.sorts", sorts_); r.get("list.refreshes", refreshes_);
+  r.get("list.refreshed_cells", refreshed_cells_);
+  r.get("list.bins", bins_);
+  r.get("list.bins_ready", bins_ready_); r.get("list.period_x", period_x_); r.get("list.range", range_);
+  r.get("list.built_cells", built_cells_);
+  r.get("list.ref_bin", ref_bin_); r.get("list.moved_flag", moved_flag_); r.get("list.moved", moved_);
+  r.get("list.scratch_start", scratch_start_); r.get("list.scratch_members", scratch_members_);
+  r.get("list.scratch_key", scratch_key_);
+  if (i_.size() != j_.size() || built_ > i_.size()) throw StateError("checkpoint state: the neighbour list's pairs are inconsistent");
+  // Scratch with an invariant between calls, grown with its fill value where it is too short.
+  std::fill(batch_slot_.begin(), batch_slot_.end(), -1);
+  std::fill(also_flag_.begin(), also_flag_.end(), std::uint8_t{0});
+  std::fill(daughter_of_.begin(), daughter_of_.end(), -1);
+}
+
 }  // namespace colony

@@ -14,6 +14,8 @@
 #include <utility>
 #include <vector>
 
+#include "engine/state_archive.hpp"
+
 #include "engine/cells.hpp"
 
 namespace colony {
@@ -117,6 +119,10 @@ class NeighbourList {
   // Builds whose pairs had to be sorted by first cell (the cells were not in this grid's bin order).
   std::int64_t sorted_builds() const { return sorts_; }
   double skin() const { return skin_; }
+  // The list as it stands, exactly, with the build's grid that refresh() searches (checkpoints:
+  // a list rebuilt at the same pose would not be this one).
+  void save(StateWriter& w) const;
+  void load(StateReader& r);
 
  private:
   std::vector<std::uint32_t> i_, j_;

@@ -516,4 +516,23 @@ double NutrientField::total() const {
   return s * h_ * h_;
 }
 
+void NutrientField::save(StateWriter& w) const {
+  w.put("field.nx", nx_); w.put("field.ny", ny_); w.put("field.h", h_);
+  w.put("field.x_lo", x_lo_); w.put("field.y_lo", y_lo_);
+  w.put("field.quasi_static", quasi_static_);
+  w.put("field.c", c_);
+  w.put("field.initial", initial_); w.put("field.supplied", supplied_); w.put("field.removed", removed_);
+}
+
+void NutrientField::load(StateReader& r) {
+  r.get("field.nx", nx_); r.get("field.ny", ny_); r.get("field.h", h_);
+  r.get("field.x_lo", x_lo_); r.get("field.y_lo", y_lo_);
+  r.get("field.quasi_static", quasi_static_);
+  r.get("field.c", c_);
+  r.get("field.initial", initial_); r.get("field.supplied", supplied_); r.get("field.removed", removed_);
+  if (c_.size() != static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_))
+    throw StateError("checkpoint state: the nutrient grid does not match its size");
+  demand_.assign(c_.size(), 0.0);  // all zeros between calls
+}
+
 }  // namespace colony

@@ -16,6 +16,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/state_archive.hpp"
+
 namespace colony {
 
 class NutrientField {
@@ -108,6 +110,10 @@ class NutrientField {
   double x_hi() const { return x_lo_ + nx_ * h_; }
   double c0() const { return c0_; }
   const std::vector<double>& values() const { return c_; }  // row-major, c[iy * nx + ix]
+
+  // The field's state, exactly (checkpoints); the geometry and constants come from the config.
+  void save(StateWriter& w) const;
+  void load(StateReader& r);
 
  private:
   void sweep_x(double r);

@@ -529,4 +529,95 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"wakes", static_cast<double>(pr.wakes)}};
 }
 
+// The state a checkpoint holds (docs/ARCHITECTURE.md, "Checkpoints"): what the next step reads.
+// Left out, and rebuilt identically: the contact forces (the next step evaluates them in full:
+// forces_current_ is not kept), the stiff step's start buffers (save_start), the growth's
+// per-cell scratch, the scene (immutable) and every build's own scratch.
+void Simulation::save_state(StateWriter& w) const {
+  w.put("model", static_cast<std::int32_t>(config_.scene));
+  cells_.save(w);
+  list_.save(w);
+  field_.save(w);
+  speed_.save(w, "speed");
+  frame_fit_.save(w, "frame_fit");
+  w.put("frame_speed", frame_speed_);
+  w.put("next_id", next_id_);
+  w.put("steps", steps_);
+  w.put("time", time_);
+  w.put("last_dt", last_dt_);
+  w.put("last_nutrient_time", last_nutrient_time_);
+  w.put("last_growth_time", last_growth_time_);
+  w.put("dropped_biomass", dropped_biomass_);
+  w.put("nutrient_taken", nutrient_taken_);
+  w.put("growth_rate_sum", growth_rate_sum_);
+  w.put("max_drift", max_drift_);
+  w.put("force_rebuild", force_rebuild_);
+  w.put("frozen_since_build", frozen_since_build_);
+  w.put("pending_drops", pending_drops_);
+  w.put("drop", drop_);
+  w.put("mobile", mobile_);
+  w.put("mobile_stale", mobile_stale_);
+  w.put("watch", watch_);
+  w.put("next_dt", next_dt_);
+  w.put("drift_rate", drift_rate_);
+  w.put("rho_ratio", rho_ratio_);
+  w.put("rho_calibrated_at", rho_calibrated_at_);
+  w.put("stats", stats_);
+  w.put("profile", profile_);  // its counters go on in /timing
+  w.put("near_passes", contacts_.near_passes);
+  w.put("far_passes", contacts_.far_passes);
+  w.put("near_joined", contacts_.near_joined);
+}
+
+void Simulation::load_state(StateReader& r) {
+  std::int32_t model = -1;
+  r.get("model", model);
+  if (model != static_cast<std::int32_t>(config_.scene))
+    throw StateError(std::string("checkpoint state: of another scene than ") + scene_name(config_.scene));
+  cells_.load(r);
+  list_.load(r);
+  field_.load(r);
+  speed_.load(r, "speed");
+  frame_fit_.load(r, "frame_fit");
+  r.get("frame_speed", frame_speed_);
+  r.get("next_id", next_id_);
+  r.get("steps", steps_);
+  r.get("time", time_);
+  r.get("last_dt", last_dt_);
+  r.get("last_nutrient_time", last_nutrient_time_);
+  r.get("last_growth_time", last_growth_time_);
+  r.get("dropped_biomass", dropped_biomass_);
+  r.get("nutrient_taken", nutrient_taken_);
+  r.get("growth_rate_sum", growth_rate_sum_);
+  r.get("max_drift", max_drift_);
+  r.get("force_rebuild", force_rebuild_);
+  r.get("frozen_since_build", frozen_since_build_);
+  r.get("pending_drops", pending_drops_);
+  r.get("drop", drop_);
+  r.get("mobile", mobile_);
+  r.get("mobile_stale", mobile_stale_);
+  r.get("watch", watch_);
+  r.get("next_dt", next_dt_);
+  r.get("drift_rate", drift_rate_);
+  r.get("rho_ratio", rho_ratio_);
+  r.get("rho_calibrated_at", rho_calibrated_at_);
+  r.get("stats", stats_);
+  r.get("profile", profile_);
+  // A fresh contact model (its caches keyed on list builds must not match), evaluated in full
+  // at the next step: the same forces, bit for bit, as the ones an uninterrupted run reuses.
+  HertzContacts fresh;
+  fresh.keep_jacobian = contacts_.keep_jacobian;
+  fresh.near_skin = contacts_.near_skin;
+  fresh.parallel_blend_sin2 = contacts_.parallel_blend_sin2;
+  contacts_ = std::move(fresh);
+  r.get("near_passes", contacts_.near_passes);
+  r.get("far_passes", contacts_.far_passes);
+  r.get("near_joined", contacts_.near_joined);
+  r.done();
+  forces_current_ = false;
+  end_light_ = false;
+  horizon_ = std::numeric_limits<double>::infinity();
+  front_ = scene_->measure_front(cells_);
+}
+
 }  // namespace colony

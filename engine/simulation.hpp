@@ -84,6 +84,8 @@ class Simulation final : public Model {
   std::int64_t cell_count() const override { return static_cast<std::int64_t>(cells_.size()); }
   double cell_steps() const override { return profile_.cell_steps; }
   void write_metadata(ResultWriter& w) const override;
+  void save_state(StateWriter& w) const override;
+  void load_state(StateReader& r) override;
   void write_snapshot(ResultWriter& w) const override;
   std::vector<std::pair<std::string, double>> timing() const override;
   double last_dt() const { return last_dt_; }

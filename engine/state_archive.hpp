@@ -1,0 +1,80 @@
+// The binary form of a model's state (checkpoints, docs/ARCHITECTURE.md): named sections in a
+// fixed order, each with its element size and count, then a CRC-32 of everything before it.
+//
+//   "COLONYST" | u32 version | sections... | u32 crc32
+//   section:  u16 name length | name | u8 kind (0 scalar, 1 vector) | u32 element size | u64 count | bytes
+//
+// Values are stored as their bytes (this machine's doubles and integers, exactly): a state is
+// read back by the same build on the same kind of machine (the engine's results are
+// bit-reproducible per build, not across builds). The reader checks the magic, the version, the
+// checksum and every section's name, kind and element size, and says which one is wrong.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace colony {
+
+class StateError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class StateWriter {
+ public:
+  static constexpr std::uint32_t kVersion = 1;
+  StateWriter();
+  template <class T>
+  void put(const char* name, const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    section(name, 0, sizeof(T), 1, &v);
+  }
+  template <class T>
+  void put(const char* name, const std::vector<T>& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    section(name, 1, sizeof(T), v.size(), v.data());
+  }
+  // The bytes with their checksum; the writer is spent.
+  std::string finish();
+
+ private:
+  void section(const char* name, std::uint8_t kind, std::uint32_t size, std::uint64_t count, const void* data);
+  std::string out_;
+};
+
+class StateReader {
+ public:
+  // Throws StateError for a wrong magic or version, a truncated state or a bad checksum.
+  explicit StateReader(std::string bytes);
+  template <class T>
+  void get(const char* name, T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const Section s = next(name, 0, sizeof(T));
+    if (s.count != 1) throw StateError("checkpoint state: section " + std::string(name) + " is not one value");
+    std::memcpy(&v, s.data, sizeof(T));
+  }
+  template <class T>
+  void get(const char* name, std::vector<T>& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const Section s = next(name, 1, sizeof(T));
+    v.resize(s.count);
+    if (s.count > 0) std::memcpy(v.data(), s.data, s.count * sizeof(T));
+  }
+  // Throws unless every section was read.
+  void done() const;
+
+ private:
+  struct Section {
+    const char* data;
+    std::uint64_t count;
+  };
+  Section next(const char* name, std::uint8_t kind, std::uint32_t size);
+  std::string in_;
+  std::size_t at_ = 0, end_ = 0;
+};
+
+}  // namespace colony
