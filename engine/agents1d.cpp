@@ -131,6 +131,32 @@ class Agents1D final : public Model {
     }
   }
 
+  void save_state(StateWriter& w) const override {
+    w.put("model", static_cast<std::int32_t>(cfg_.scene));
+    field_.save(w);
+    w.put("x", x_); w.put("len", len_); w.put("ldiv", ldiv_); w.put("old", old_);
+    w.put("id", id_); w.put("lineage", lineage_);
+    w.put("frozen", frozen_); w.put("next_id", next_id_); w.put("steps", steps_); w.put("newton", newton_);
+    w.put("time", time_); w.put("cell_steps", cell_steps_); w.put("esd", esd_);
+    speed_.save(w, "speed");
+  }
+
+  void load_state(StateReader& r) override {
+    std::int32_t model = -1;
+    r.get("model", model);
+    if (model != static_cast<std::int32_t>(cfg_.scene)) throw StateError("checkpoint state: of another scene than agents1d");
+    field_.load(r);
+    r.get("x", x_); r.get("len", len_); r.get("ldiv", ldiv_); r.get("old", old_);
+    r.get("id", id_); r.get("lineage", lineage_);
+    r.get("frozen", frozen_); r.get("next_id", next_id_); r.get("steps", steps_); r.get("newton", newton_);
+    r.get("time", time_); r.get("cell_steps", cell_steps_); r.get("esd", esd_);
+    speed_.load(r, "speed");
+    r.done();
+    if (len_.size() != x_.size() || ldiv_.size() != x_.size() || id_.size() != x_.size() || lineage_.size() != x_.size() ||
+        frozen_ > x_.size())
+      throw StateError("checkpoint state: the cell arrays differ in length");
+  }
+
   std::vector<std::pair<std::string, double>> timing() const override {
     return {{"growth_seconds", growth_seconds_}, {"mechanics_seconds", mechanics_seconds_},
             {"newton_iterations", static_cast<double>(newton_)}};

@@ -49,7 +49,30 @@ class Continuum1D : public Model {
     return {{"solve_seconds", solve_seconds_}, {"newton_iterations", static_cast<double>(newton_)}};
   }
 
+  void save_state(StateWriter& w) const override {
+    w.put("model", static_cast<std::int32_t>(cfg_.scene));
+    field_.save(w);
+    w.put("time", time_); w.put("unknown_steps", unknown_steps_); w.put("steps", steps_); w.put("newton", newton_);
+    speed_.save(w, "speed");
+    save_own(w);
+  }
+
+  void load_state(StateReader& r) override {
+    std::int32_t model = -1;
+    r.get("model", model);
+    if (model != static_cast<std::int32_t>(cfg_.scene))
+      throw StateError(std::string("checkpoint state: of another scene than ") + scene_name(cfg_.scene));
+    field_.load(r);
+    r.get("time", time_); r.get("unknown_steps", unknown_steps_); r.get("steps", steps_); r.get("newton", newton_);
+    speed_.load(r, "speed");
+    load_own(r);
+    r.done();
+  }
+
  protected:
+  // The model's own state beyond the nutrient, clocks and speed fit.
+  virtual void save_own(StateWriter& w) const = 0;
+  virtual void load_own(StateReader& r) = 0;
   virtual bool advance(double dt) = 0;
   virtual double front() const = 0;
 
@@ -109,6 +132,8 @@ class Incompressible final : public Continuum1D {
   }
 
  protected:
+  void save_own(StateWriter& w) const override { w.put("x0", x0_); }
+  void load_own(StateReader& r) override { r.get("x0", x0_); }
   double front() const override { return x0_; }
   double filled(int i) const override {
     const double h = field_.spacing();
@@ -187,6 +212,17 @@ class Compressible final : public Continuum1D {
   }
 
  protected:
+  void save_own(StateWriter& w) const override {
+    w.put("rho", rho_);
+    w.put("mu", mu_);
+    w.put("substeps", substeps_);
+  }
+  void load_own(StateReader& r) override {
+    r.get("rho", rho_);
+    r.get("mu", mu_);
+    r.get("substeps", substeps_);
+    if (rho_.size() != static_cast<std::size_t>(field_.size())) throw StateError("checkpoint state: rho has another size than the grid");
+  }
   double biomass() const {
     double s = 0;
     for (double r : rho_) s += r;

@@ -66,4 +66,18 @@ double Field1D::sample(const Weights& w) const {
   return w.w0 * c_[w.i0] + (1.0 - w.w0) * c1;
 }
 
+void Field1D::save(StateWriter& w) const {
+  w.put("field1d.c", c_);
+  w.put("field1d.initial", initial_);
+  w.put("field1d.supplied", supplied_);
+}
+
+void Field1D::load(StateReader& r) {
+  const std::size_t n = c_.size();
+  r.get("field1d.c", c_);
+  r.get("field1d.initial", initial_);
+  r.get("field1d.supplied", supplied_);
+  if (c_.size() != n) throw StateError("checkpoint state: the 1D grid has another size than the config's");
+}
+
 }  // namespace colony

@@ -11,6 +11,8 @@
 
 #include <vector>
 
+#include "engine/state_archive.hpp"
+
 namespace colony {
 
 class Field1D {
@@ -40,6 +42,10 @@ class Field1D {
   double initial() const { return initial_; }
   double supplied() const { return supplied_; }
   double consumed() const { return initial_ + supplied_ - total(); }
+
+  // The values and tallies, exactly (checkpoints); the grid comes from the config.
+  void save(StateWriter& w) const;
+  void load(StateReader& r);
 
  private:
   std::vector<double> c_, lower_, diag_, upper_, rhs_;

@@ -365,7 +365,19 @@ void Service::install(httplib::Server& svr) {
         target += k + "=" + (k == "access_token" ? std::string("***") : v);
       }
     }
-    log_(req.method + " " + target + " " + std::to_string(res.status) + " " + std::to_string(res.body.size()) +
+    // The decoded path and parameters may hold any byte: control characters are escaped, so a
+    // request cannot write a line of its own into the log.
+    std::string safe;
+    for (unsigned char ch : target) {
+      if (ch < 0x20 || ch == 0x7f) {
+        char e[8];
+        std::snprintf(e, sizeof e, "\\x%02x", ch);
+        safe += e;
+      } else {
+        safe.push_back(static_cast<char>(ch));
+      }
+    }
+    log_(req.method + " " + safe + " " + std::to_string(res.status) + " " + std::to_string(res.body.size()) +
          " B " + buf + " " + req.remote_addr);
   });
 }
@@ -670,9 +682,14 @@ std::string Service::snapshot_file(const JobRecord& r, Response& res, int& frame
     if (!r.result_file.empty() && fs::exists(r.result_file)) return r.result_file;
   } else if (const std::string live = pool_.live_file(r.id, &frames); !live.empty() && fs::exists(live)) {
     return live;
+  } else if (const fs::path done = fs::path(WorkerPool::job_dir(opt_.data_dir, r.id)) / "result.h5"; fs::exists(done)) {
+    // Between the run's end (the file renamed into place) and the store's final status (a
+    // dismiss, a drain): the committed file, whole.
+    frames = -1;
+    return done.string();
   }
   write_problem(res, 404, kProblems + "no-snapshots", "No snapshots yet",
-                "job " + r.id + " is " + r.status + " and has no snapshot to show yet");
+                "job " + r.id + " is " + r.status + (is_final_status(r.status) ? " and its result is gone" : " and has no snapshot to show yet"));
   return {};
 }
 
@@ -690,8 +707,10 @@ void Service::frames(const Request& req, Response& res) {
     for (int k = 0; k < n; ++k)
       list.push_back({{"index", k}, {"time", rf.times()[static_cast<std::size_t>(k)]}, {"step", rf.steps()[static_cast<std::size_t>(k)]},
                       {"href", base + std::to_string(k) + ".png"}});
+    // Colours are of cells: a continuum scene has none.
+    const json colors = rf.info().dimension > 0 ? json(results::color_names()) : json::array();
     write_json(res, 200, {{"jobID", r->id}, {"scene", rf.info().scene}, {"final", is_final_status(r->status)},
-                          {"colors", results::color_names()}, {"frames", list},
+                          {"colors", colors}, {"frames", list},
                           {"links", json::array({{{"href", base + "last.png"}, {"rel", "preview"}, {"type", "image/png"},
                                                   {"title", "the newest snapshot"}}})}});
   } catch (const std::exception& e) {

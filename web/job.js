@@ -171,6 +171,12 @@ function init() {
   $("slider").addEventListener("input", () => { $("follow").checked = false; showFrame(Number($("slider").value)); });
   $("color").addEventListener("change", () => showFrame(state.shown));
   $("field").addEventListener("change", () => showFrame(state.shown));
+  // A picture the server could not draw right now (503: busy, or the file between two states):
+  // asked for again in a moment.
+  let retries = 0;
+  $("frame").addEventListener("error", () => {
+    if (state.shown >= 0 && ++retries <= 30) setTimeout(() => showFrame(state.shown), 1000);
+  });
   $("frame").addEventListener("load", () => {
     const img = $("frame");
     img.dataset.loaded = img.dataset.frame;

@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "engine/model.hpp"
 #include "engine/simulation.hpp"
 #include "engine/state_archive.hpp"
 #include "tests/support/specs.hpp"
@@ -73,6 +74,34 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"radial2d", "rkc1", 0.5, 0.9}, Case{"radial2d", "rkc2", 0.5, 0.9},
                       Case{"radial2d", "adaptive_euler", 0.5, 0.8}, Case{"vertical2d", "adaptive_euler", 0.4, 0.7}),
     [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.scene) + "_" + i.param.integrator; });
+
+// The 1D models: their whole state, saved after both have run on, is the same bytes.
+TEST(Resume, TheOneDimensionalModelsContinueBitForBit) {
+  for (const char* scene : {"agents1d", "continuum1d-incompressible", "continuum1d-compressible"}) {
+    const RunConfig cfg = test::config_for(scene, {{"stop", {{"time", 1.0}}}});
+    std::unique_ptr<Model> a = make_model(cfg);
+    const bool agents = std::string(scene) == "agents1d";
+    const double t_save = agents ? 0.3 : 0.1, t_end = agents ? 0.6 : 0.2;  // before the continuum fronts reach their grids' end
+    while (a->time() < t_save) ASSERT_TRUE(a->step()) << scene << ": " << a->message();
+    StateWriter w;
+    a->save_state(w);
+    std::unique_ptr<Model> b = make_model(cfg);
+    StateReader r(w.finish());
+    b->load_state(r);
+    int steps = 0;
+    while (a->time() < t_end) {
+      ASSERT_TRUE(a->step()) << scene << ": " << a->message();
+      ASSERT_TRUE(b->step()) << scene << ": " << b->message();
+      ++steps;
+    }
+    EXPECT_GT(steps, 20) << scene;
+    StateWriter wa, wb;
+    a->save_state(wa);
+    b->save_state(wb);
+    EXPECT_TRUE(wa.finish() == wb.finish()) << scene << ": the states differ after " << steps << " steps";
+    EXPECT_EQ(a->time(), b->time()) << scene;
+  }
+}
 
 TEST(State, ADamagedOrForeignStateIsRefusedWithTheReason) {
   const RunConfig cfg = test::config_for("strip2d", {{"params", {{"width", 20}}}});
