@@ -359,7 +359,7 @@ std::string render_1d(const RunInfo& info, const Snapshot& s, const PictureOptio
   for (const auto& n : names)
     if (s.profiles.count(n.first) && !s.profiles.at(n.first).v.empty()) shown.push_back(n);
   const bool cells = info.dimension == 1 && s.cells() > 0;
-  const int W = std::clamp(opt.width, 300, 4000);
+  const int W = std::clamp(opt.width, 200, 4000);
   const int panel_h = 150, cells_h = cells ? 60 : 0, left = 70, right = 20;
   const int H = kTop + cells_h + static_cast<int>(shown.size()) * (panel_h + 26) + 40;
   // x range: the profiles' grid (the cells lie inside it).
