@@ -134,10 +134,7 @@ class Agents1D final : public Model {
   void save_state(StateWriter& w) const override {
     w.put("model", static_cast<std::int32_t>(cfg_.scene));
     field_.save(w);
-    w.put("x", x_); w.put("len", len_); w.put("ldiv", ldiv_); w.put("old", old_);
-    w.put("id", id_); w.put("lineage", lineage_);
-    w.put("frozen", frozen_); w.put("next_id", next_id_); w.put("steps", steps_); w.put("newton", newton_);
-    w.put("time", time_); w.put("cell_steps", cell_steps_); w.put("esd", esd_);
+    const_cast<Agents1D&>(*this).state(w);  // the writer only reads
     speed_.save(w, "speed");
   }
 
@@ -146,15 +143,21 @@ class Agents1D final : public Model {
     r.get("model", model);
     if (model != static_cast<std::int32_t>(cfg_.scene)) throw StateError("checkpoint state: of another scene than agents1d");
     field_.load(r);
-    r.get("x", x_); r.get("len", len_); r.get("ldiv", ldiv_); r.get("old", old_);
-    r.get("id", id_); r.get("lineage", lineage_);
-    r.get("frozen", frozen_); r.get("next_id", next_id_); r.get("steps", steps_); r.get("newton", newton_);
-    r.get("time", time_); r.get("cell_steps", cell_steps_); r.get("esd", esd_);
+    state(r);
     speed_.load(r, "speed");
     r.done();
     if (len_.size() != x_.size() || ldiv_.size() != x_.size() || id_.size() != x_.size() || lineage_.size() != x_.size() ||
         frozen_ > x_.size())
       throw StateError("checkpoint state: the cell arrays differ in length");
+  }
+
+  // The fields a state holds, in order, for a StateWriter or a StateReader.
+  template <class Archive>
+  void state(Archive& a) {
+    a.io("x", x_); a.io("len", len_); a.io("ldiv", ldiv_); a.io("old", old_);
+    a.io("id", id_); a.io("lineage", lineage_);
+    a.io("frozen", frozen_); a.io("next_id", next_id_); a.io("steps", steps_); a.io("newton", newton_);
+    a.io("time", time_); a.io("cell_steps", cell_steps_); a.io("esd", esd_);
   }
 
   std::vector<std::pair<std::string, double>> timing() const override {

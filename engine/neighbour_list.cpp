@@ -462,40 +462,30 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
   return true;
 }
 
-void NeighbourList::save(StateWriter& w) const {
-  w.put("list.i", i_); w.put("list.j", j_);
-  w.put("list.ref_x0", ref_x0_); w.put("list.ref_y0", ref_y0_); w.put("list.ref_x1", ref_x1_); w.put("list.ref_y1", ref_y1_);
-  w.put("list.base", base_); w.put("list.bx", bx_); w.put("list.by", by_); w.put("list.bux", bux_); w.put("list.buy", buy_);
-  w.put("list.ba", ba_);
-  w.put("list.built", built_);
-  w.put("list.csr_start", csr_start_); w.put("list.csr_entry", csr_entry_);
-  w.put("list.skin", skin_); w.put("list.diameter", diameter_);
-  w.put("list.builds", builds_); w.put("list.sorts", sorts_); w.put("list.refreshes", refreshes_);
-  w.put("list.refreshed_cells", refreshed_cells_);
-  w.put("list.bins", bins_);
-  w.put("list.bins_ready", bins_ready_); w.put("list.period_x", period_x_); w.put("list.range", range_);
-  w.put("list.built_cells", built_cells_);
-  w.put("list.ref_bin", ref_bin_); w.put("list.moved_flag", moved_flag_); w.put("list.moved", moved_);
-  w.put("list.scratch_start", scratch_start_); w.put("list.scratch_members", scratch_members_);
-  w.put("list.scratch_key", scratch_key_);
+// Every field a state holds, in order, for a StateWriter or a StateReader.
+template <class Archive>
+void NeighbourList::state(Archive& a) {
+  a.io("list.i", i_); a.io("list.j", j_);
+  a.io("list.ref_x0", ref_x0_); a.io("list.ref_y0", ref_y0_); a.io("list.ref_x1", ref_x1_); a.io("list.ref_y1", ref_y1_);
+  a.io("list.base", base_); a.io("list.bx", bx_); a.io("list.by", by_); a.io("list.bux", bux_); a.io("list.buy", buy_);
+  a.io("list.ba", ba_);
+  a.io("list.built", built_);
+  a.io("list.csr_start", csr_start_); a.io("list.csr_entry", csr_entry_);
+  a.io("list.skin", skin_); a.io("list.diameter", diameter_);
+  a.io("list.builds", builds_); a.io("list.sorts", sorts_); a.io("list.refreshes", refreshes_);
+  a.io("list.refreshed_cells", refreshed_cells_);
+  a.io("list.bins", bins_);
+  a.io("list.bins_ready", bins_ready_); a.io("list.period_x", period_x_); a.io("list.range", range_);
+  a.io("list.built_cells", built_cells_);
+  a.io("list.ref_bin", ref_bin_); a.io("list.moved_flag", moved_flag_); a.io("list.moved", moved_);
+  a.io("list.scratch_start", scratch_start_); a.io("list.scratch_members", scratch_members_);
+  a.io("list.scratch_key", scratch_key_);
 }
 
+void NeighbourList::save(StateWriter& w) const { const_cast<NeighbourList&>(*this).state(w); }  // the writer only reads
+
 void NeighbourList::load(StateReader& r) {
-  r.get("list.i", i_); r.get("list.j", j_);
-  r.get("list.ref_x0", ref_x0_); r.get("list.ref_y0", ref_y0_); r.get("list.ref_x1", ref_x1_); r.get("list.ref_y1", ref_y1_);
-  r.get("list.base", base_); r.get("list.bx", bx_); r.get("list.by", by_); r.get("list.bux", bux_); r.get("list.buy", buy_);
-  r.get("list.ba", ba_);
-  r.get("list.built", built_);
-  r.get("list.csr_start", csr_start_); r.get("list.csr_entry", csr_entry_);
-  r.get("list.skin", skin_); r.get("list.diameter", diameter_);
-  r.get("list.builds", builds_); r.get("list.sorts", sorts_); r.get("list.refreshes", refreshes_);
-  r.get("list.refreshed_cells", refreshed_cells_);
-  r.get("list.bins", bins_);
-  r.get("list.bins_ready", bins_ready_); r.get("list.period_x", period_x_); r.get("list.range", range_);
-  r.get("list.built_cells", built_cells_);
-  r.get("list.ref_bin", ref_bin_); r.get("list.moved_flag", moved_flag_); r.get("list.moved", moved_);
-  r.get("list.scratch_start", scratch_start_); r.get("list.scratch_members", scratch_members_);
-  r.get("list.scratch_key", scratch_key_);
+  state(r);
   if (i_.size() != j_.size() || built_ > i_.size()) throw StateError("checkpoint state: the neighbour list's pairs are inconsistent");
   // Scratch with an invariant between calls, grown with its fill value where it is too short.
   std::fill(batch_slot_.begin(), batch_slot_.end(), -1);

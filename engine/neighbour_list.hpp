@@ -125,6 +125,8 @@ class NeighbourList {
   void load(StateReader& r);
 
  private:
+  template <class Archive>
+  void state(Archive& a);
   std::vector<std::uint32_t> i_, j_;
   // Reference end points per cell (r -+ a u at the build), um.
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;

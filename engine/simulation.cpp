@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 namespace colony {
 
@@ -533,40 +534,55 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
 // Left out, and rebuilt identically: the contact forces (the next step evaluates them in full:
 // forces_current_ is not kept), the stiff step's start buffers (save_start), the growth's
 // per-cell scratch, the scene (immutable) and every build's own scratch.
+// Every field a state holds, in order, for a StateWriter or a StateReader.
+template <class Archive>
+void Simulation::state(Archive& a) {
+  constexpr bool saving = std::is_same_v<Archive, StateWriter>;
+  auto part = [&](auto& obj) {
+    if constexpr (saving) obj.save(a);
+    else obj.load(a);
+  };
+  auto fit = [&](TrailingSpeed& f, const char* name) {
+    if constexpr (saving) f.save(a, name);
+    else f.load(a, name);
+  };
+  part(cells_);
+  part(list_);
+  part(field_);
+  fit(speed_, "speed");
+  fit(frame_fit_, "frame_fit");
+  a.io("frame_speed", frame_speed_);
+  a.io("next_id", next_id_);
+  a.io("steps", steps_);
+  a.io("time", time_);
+  a.io("last_dt", last_dt_);
+  a.io("last_nutrient_time", last_nutrient_time_);
+  a.io("last_growth_time", last_growth_time_);
+  a.io("dropped_biomass", dropped_biomass_);
+  a.io("nutrient_taken", nutrient_taken_);
+  a.io("growth_rate_sum", growth_rate_sum_);
+  a.io("max_drift", max_drift_);
+  a.io("force_rebuild", force_rebuild_);
+  a.io("frozen_since_build", frozen_since_build_);
+  a.io("pending_drops", pending_drops_);
+  a.io("drop", drop_);
+  a.io("mobile", mobile_);
+  a.io("mobile_stale", mobile_stale_);
+  a.io("watch", watch_);
+  a.io("next_dt", next_dt_);
+  a.io("drift_rate", drift_rate_);
+  a.io("rho_ratio", rho_ratio_);
+  a.io("rho_calibrated_at", rho_calibrated_at_);
+  a.io("stats", stats_);
+  a.io("profile", profile_);  // its counters go on in /timing
+  a.io("near_passes", contacts_.near_passes);
+  a.io("far_passes", contacts_.far_passes);
+  a.io("near_joined", contacts_.near_joined);
+}
+
 void Simulation::save_state(StateWriter& w) const {
   w.put("model", static_cast<std::int32_t>(config_.scene));
-  cells_.save(w);
-  list_.save(w);
-  field_.save(w);
-  speed_.save(w, "speed");
-  frame_fit_.save(w, "frame_fit");
-  w.put("frame_speed", frame_speed_);
-  w.put("next_id", next_id_);
-  w.put("steps", steps_);
-  w.put("time", time_);
-  w.put("last_dt", last_dt_);
-  w.put("last_nutrient_time", last_nutrient_time_);
-  w.put("last_growth_time", last_growth_time_);
-  w.put("dropped_biomass", dropped_biomass_);
-  w.put("nutrient_taken", nutrient_taken_);
-  w.put("growth_rate_sum", growth_rate_sum_);
-  w.put("max_drift", max_drift_);
-  w.put("force_rebuild", force_rebuild_);
-  w.put("frozen_since_build", frozen_since_build_);
-  w.put("pending_drops", pending_drops_);
-  w.put("drop", drop_);
-  w.put("mobile", mobile_);
-  w.put("mobile_stale", mobile_stale_);
-  w.put("watch", watch_);
-  w.put("next_dt", next_dt_);
-  w.put("drift_rate", drift_rate_);
-  w.put("rho_ratio", rho_ratio_);
-  w.put("rho_calibrated_at", rho_calibrated_at_);
-  w.put("stats", stats_);
-  w.put("profile", profile_);  // its counters go on in /timing
-  w.put("near_passes", contacts_.near_passes);
-  w.put("far_passes", contacts_.far_passes);
-  w.put("near_joined", contacts_.near_joined);
+  const_cast<Simulation&>(*this).state(w);  // the writer only reads
 }
 
 void Simulation::load_state(StateReader& r) {
@@ -574,35 +590,6 @@ void Simulation::load_state(StateReader& r) {
   r.get("model", model);
   if (model != static_cast<std::int32_t>(config_.scene))
     throw StateError(std::string("checkpoint state: of another scene than ") + scene_name(config_.scene));
-  cells_.load(r);
-  list_.load(r);
-  field_.load(r);
-  speed_.load(r, "speed");
-  frame_fit_.load(r, "frame_fit");
-  r.get("frame_speed", frame_speed_);
-  r.get("next_id", next_id_);
-  r.get("steps", steps_);
-  r.get("time", time_);
-  r.get("last_dt", last_dt_);
-  r.get("last_nutrient_time", last_nutrient_time_);
-  r.get("last_growth_time", last_growth_time_);
-  r.get("dropped_biomass", dropped_biomass_);
-  r.get("nutrient_taken", nutrient_taken_);
-  r.get("growth_rate_sum", growth_rate_sum_);
-  r.get("max_drift", max_drift_);
-  r.get("force_rebuild", force_rebuild_);
-  r.get("frozen_since_build", frozen_since_build_);
-  r.get("pending_drops", pending_drops_);
-  r.get("drop", drop_);
-  r.get("mobile", mobile_);
-  r.get("mobile_stale", mobile_stale_);
-  r.get("watch", watch_);
-  r.get("next_dt", next_dt_);
-  r.get("drift_rate", drift_rate_);
-  r.get("rho_ratio", rho_ratio_);
-  r.get("rho_calibrated_at", rho_calibrated_at_);
-  r.get("stats", stats_);
-  r.get("profile", profile_);
   // A fresh contact model (its caches keyed on list builds must not match), evaluated in full
   // at the next step: the same forces, bit for bit, as the ones an uninterrupted run reuses.
   HertzContacts fresh;
@@ -610,9 +597,7 @@ void Simulation::load_state(StateReader& r) {
   fresh.near_skin = contacts_.near_skin;
   fresh.parallel_blend_sin2 = contacts_.parallel_blend_sin2;
   contacts_ = std::move(fresh);
-  r.get("near_passes", contacts_.near_passes);
-  r.get("far_passes", contacts_.far_passes);
-  r.get("near_joined", contacts_.near_joined);
+  state(r);
   r.done();
   forces_current_ = false;
   end_light_ = false;

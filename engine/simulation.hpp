@@ -86,6 +86,8 @@ class Simulation final : public Model {
   void write_metadata(ResultWriter& w) const override;
   void save_state(StateWriter& w) const override;
   void load_state(StateReader& r) override;
+  template <class Archive>
+  void state(Archive& a);
   void write_snapshot(ResultWriter& w) const override;
   std::vector<std::pair<std::string, double>> timing() const override;
   double last_dt() const { return last_dt_; }

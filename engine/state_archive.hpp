@@ -38,6 +38,10 @@ class StateWriter {
     static_assert(std::is_trivially_copyable_v<T>);
     section(name, 1, sizeof(T), v.size(), v.data());
   }
+  // The same call on a writer and a reader (StateReader::io): one list of fields serves both,
+  // so a save and its load cannot drift apart.
+  template <class T>
+  void io(const char* name, const T& v) { put(name, v); }
   // The bytes with their checksum; the writer is spent.
   std::string finish();
 
@@ -64,6 +68,8 @@ class StateReader {
     v.resize(s.count);
     if (s.count > 0) std::memcpy(v.data(), s.data, s.count * sizeof(T));
   }
+  template <class T>
+  void io(const char* name, T& v) { get(name, v); }
   // Throws unless every section was read.
   void done() const;
 
