@@ -31,12 +31,4 @@ std::unique_ptr<Model> make_model(const RunConfig& c) {
   throw std::invalid_argument("unknown scene");
 }
 
-void Model::save_state(StateWriter&) const {
-  throw StateError(std::string("checkpoints are not implemented for ") + scene_name(config().scene) + " yet");
-}
-
-void Model::load_state(StateReader&) {
-  throw StateError(std::string("checkpoints are not implemented for ") + scene_name(config().scene) + " yet");
-}
-
 }  // namespace colony

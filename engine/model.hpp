@@ -39,9 +39,10 @@ class Model {
   virtual void write_snapshot(ResultWriter& w) const = 0;
   virtual std::vector<std::pair<std::string, double>> timing() const = 0;
   // The complete state between two steps (checkpoints): load_state() on a model made from the
-  // same config continues exactly as this one would. Throws StateError where a model cannot.
-  virtual void save_state(StateWriter& w) const;
-  virtual void load_state(StateReader& r);
+  // same config continues exactly as this one would. load_state throws StateError for a state
+  // it cannot take (damaged, of another scene, of another size).
+  virtual void save_state(StateWriter& w) const = 0;
+  virtual void load_state(StateReader& r) = 0;
 
   RunStatus status() const { return status_; }
   const std::string& message() const { return message_; }

@@ -86,8 +86,6 @@ class Simulation final : public Model {
   void write_metadata(ResultWriter& w) const override;
   void save_state(StateWriter& w) const override;
   void load_state(StateReader& r) override;
-  template <class Archive>
-  void state(Archive& a);
   void write_snapshot(ResultWriter& w) const override;
   std::vector<std::pair<std::string, double>> timing() const override;
   double last_dt() const { return last_dt_; }
@@ -104,6 +102,9 @@ class Simulation final : public Model {
   const std::vector<std::uint32_t>& wake_candidates() { mobile(); return watch_; }
 
  private:
+  // Every field a state holds, in order, for a StateWriter or a StateReader.
+  template <class Archive>
+  void state(Archive& a);
   void rebuild_neighbours();
   // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
