@@ -1,10 +1,12 @@
 #include "api/job.hpp"
 
 #include <algorithm>
+#include <ctime>
 #include <map>
 #include <stdexcept>
 
 #include "api/runner.hpp"
+#include "results/h5file.hpp"
 
 namespace colony::api {
 
@@ -71,10 +73,56 @@ class Bridge : public RunObserver {
                 {"dt", m.dt}});
   }
   bool cancel_requested() override { return r_.cancel_requested(); }
+  bool suspend_requested() override { return r_.suspend_requested(); }
+  void on_checkpoint(const Checkpoint& c) override { r_.checkpoint(checkpoint_json(c)); }
+  void on_resumed(const Checkpoint& c, const std::string& file) override {
+    // The samples the rebuilt file holds, in the form on_metrics reports them.
+    std::vector<json> samples;
+    try {
+      results::H5File f(file);
+      static const char* const ints[] = {"cells", "frozen_cells"};
+      static const char* const reals[] = {"biomass", "nutrient_consumed", "front_position", "roughness", "width", "speed",
+                                          "max_overlap", "mean_overlap", "packing_fraction", "active_layer_width", "dt"};
+      const std::vector<double> step = f.doubles("/observables/cells/step"), time = f.doubles("/observables/cells/time");
+      samples.assign(step.size(), json::object());
+      for (std::size_t k = 0; k < step.size(); ++k) {
+        samples[k]["step"] = static_cast<std::int64_t>(step[k]);
+        samples[k]["time"] = time[k];
+      }
+      for (const char* n : ints) {
+        const auto v = f.series(n);
+        for (std::size_t k = 0; k < std::min(v.size(), samples.size()); ++k) samples[k][n] = static_cast<std::int64_t>(v[k]);
+      }
+      for (const char* n : reals) {
+        const auto v = f.series(n);
+        for (std::size_t k = 0; k < std::min(v.size(), samples.size()); ++k) samples[k][n] = v[k];
+      }
+    } catch (const std::exception& e) {
+      r_.note(std::string("the resumed file's observables could not be read: ") + e.what());
+    }
+    r_.resumed(checkpoint_json(c), samples);
+  }
 
  private:
+  static json checkpoint_json(const Checkpoint& c) {
+    const std::time_t t = static_cast<std::time_t>(c.taken_at);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return {{"taken", buf}, {"step", c.step}, {"time", c.time}, {"attempt", c.attempt}};
+  }
   JobReporter& r_;
 };
+
+JobOutcome outcome_json(const RunOutcome& o) {
+  JobOutcome out;
+  out.status = status_name(o.status);
+  out.message = o.message;
+  out.summary = {{"steps", o.steps}, {"cells", o.cells}, {"time", o.time}, {"wall_seconds", o.wall_seconds},
+                 {"total_wall_seconds", o.total_wall_seconds}, {"attempt", o.attempt}};
+  return out;
+}
 
 }  // namespace
 
@@ -83,12 +131,19 @@ JobOutcome run_job(const ResolvedSpec& spec, const std::string& output_path, Job
   // run_to_file's omp_set_num_threads sets the calling thread's own setting: each worker
   // thread keeps its own.
   Bridge bridge(reporter);
-  const RunOutcome o = run_to_file(spec, output_path, &bridge, threads);
-  JobOutcome out;
-  out.status = status_name(o.status);
-  out.message = o.message;
-  out.summary = {{"steps", o.steps}, {"cells", o.cells}, {"time", o.time}, {"wall_seconds", o.wall_seconds}};
-  return out;
+  FileRunOptions fo;
+  fo.refuse_other_spec = false;  // the job's spec is the spec: another one's checkpoint is stale
+  fo.note = [&](const std::string& n) { reporter.note(n); };
+  return outcome_json(run_to_file(spec, output_path, &bridge, threads, fo));
+}
+
+JobOutcome continue_job(const std::string& parent_file, const std::string& parent_job, const ResolvedSpec& spec,
+                        const std::string& output_path, JobReporter& reporter, int threads) {
+  Bridge bridge(reporter);
+  FileRunOptions fo;
+  fo.refuse_other_spec = false;
+  fo.note = [&](const std::string& n) { reporter.note(n); };
+  return outcome_json(continue_to_file(parent_file, parent_job, spec, output_path, &bridge, threads, fo));
 }
 
 std::vector<std::string> process_ids() {

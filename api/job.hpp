@@ -24,18 +24,34 @@ class JobReporter {
   virtual void snapshot(const std::string& /*file*/) {}
   // Polled every step: true stops the run (partial result kept, status "cancelled").
   virtual bool cancel_requested() { return false; }
+  // Polled every step: true stops the run to be resumed (status "suspended": a checkpoint is
+  // taken, nothing is committed; run_job of the same spec and file goes on from it).
+  virtual bool suspend_requested() { return false; }
+  // A checkpoint was taken: {"taken" (RFC 3339 UTC), "step", "time", "attempt"}.
+  virtual void checkpoint(const nlohmann::json&) {}
+  // The run resumed from a checkpoint: every metrics sample up to it (what the result holds),
+  // in place of whatever was reported before.
+  virtual void resumed(const nlohmann::json& /*checkpoint*/, const std::vector<nlohmann::json>& /*samples*/) {}
+  // What the runner has to say (resuming, a refused checkpoint).
+  virtual void note(const std::string&) {}
 };
 
 struct JobOutcome {
-  std::string status;   // "successful", "unstable" or "cancelled"
+  std::string status;   // "successful", "unstable", "cancelled", "limit_reached" or "suspended"
   std::string message;  // why it stopped
   nlohmann::json summary;  // steps, cells, time, wall_seconds
 };
 
 // Runs a resolved spec to `output_path` (written atomically). threads <= 0: OpenMP's default.
 // Throws std::exception on an internal failure (the result file is then not created).
+// A checkpoint of the same spec in the output's work folder is resumed from (a damaged one, or
+// one of another spec, is noted and the run starts over).
 JobOutcome run_job(const ResolvedSpec& spec, const std::string& output_path, JobReporter& reporter,
                    int threads);
+// A continuation: from the final state of `parent_file` (the result of job `parent_job`) under
+// the new spec (continuation_spec), to a new file.
+JobOutcome continue_job(const std::string& parent_file, const std::string& parent_job, const ResolvedSpec& spec,
+                        const std::string& output_path, JobReporter& reporter, int threads);
 
 // The processes a daemon offers: one per runnable scene.
 std::vector<std::string> process_ids();

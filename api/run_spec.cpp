@@ -358,6 +358,9 @@ std::vector<FieldDef> make_fields() {
     f.fixed_default = "";
     v.push_back(f);
   }
+  v.push_back(number("output", "checkpoint_interval", "s", "Wall-clock time between checkpoints, from which a stopped run "
+                     "resumes exactly as if it had never stopped (0: after every step, for tests; a graceful stop takes one "
+                     "too). Does not change the result: a run may resume with another interval.", 0.0, false, 1e6, 60));
   return v;
 }
 
@@ -502,6 +505,7 @@ RunConfig to_config(const json& r) {
   c.output.snapshot_interval = o.at("snapshot_interval");
   c.output.nutrient_snapshots = o.at("nutrient_snapshots");
   c.output.author = o.at("author");
+  c.output.checkpoint_interval = o.at("checkpoint_interval");
   return c;
 }
 

@@ -142,6 +142,7 @@ struct OutputSchedule {
   double snapshot_interval = 0.1;   // h
   bool nutrient_snapshots = true;
   std::string author;               // H5MD author name ("" : unknown)
+  double checkpoint_interval = 60;  // wall s between checkpoints (0: every step)
 };
 
 struct RunConfig {

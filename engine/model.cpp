@@ -15,6 +15,7 @@ const char* status_name(RunStatus s) {
     case RunStatus::Unstable: return "unstable";
     case RunStatus::Cancelled: return "cancelled";
     case RunStatus::LimitReached: return "limit_reached";
+    case RunStatus::Suspended: return "suspended";
   }
   return "?";
 }

@@ -17,7 +17,7 @@ namespace colony {
 class ResultWriter;
 
 // LimitReached: stopped by a safety limit (RunLimits), not by the spec's stop condition.
-enum class RunStatus { Running, Successful, Unstable, Cancelled, LimitReached };
+enum class RunStatus { Running, Successful, Unstable, Cancelled, LimitReached, Suspended };
 const char* status_name(RunStatus s);
 
 class Model {

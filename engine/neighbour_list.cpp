@@ -474,7 +474,11 @@ void NeighbourList::state(Archive& a) {
   a.io("list.skin", skin_); a.io("list.diameter", diameter_);
   a.io("list.builds", builds_); a.io("list.sorts", sorts_); a.io("list.refreshes", refreshes_);
   a.io("list.refreshed_cells", refreshed_cells_);
-  a.io("list.bins", bins_);
+  // Field by field: the struct's padding (after `periodic`) holds whatever the heap held, and a
+  // state must be the same bytes for the same run.
+  a.io("list.bins.x0", bins_.x0); a.io("list.bins.y0", bins_.y0);
+  a.io("list.bins.bin_x", bins_.bin_x); a.io("list.bins.bin_y", bins_.bin_y);
+  a.io("list.bins.nx", bins_.nx); a.io("list.bins.ny", bins_.ny); a.io("list.bins.periodic", bins_.periodic);
   a.io("list.bins_ready", bins_ready_); a.io("list.period_x", period_x_); a.io("list.range", range_);
   a.io("list.built_cells", built_cells_);
   a.io("list.ref_bin", ref_bin_); a.io("list.moved_flag", moved_flag_); a.io("list.moved", moved_);

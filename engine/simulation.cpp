@@ -574,7 +574,15 @@ void Simulation::state(Archive& a) {
   a.io("rho_ratio", rho_ratio_);
   a.io("rho_calibrated_at", rho_calibrated_at_);
   a.io("stats", stats_);
-  a.io("profile", profile_);  // its counters go on in /timing
+  // Its counters go on in /timing; its seconds are wall time, not state (a state is the same
+  // bit for bit however long its steps took): they count from zero in each attempt.
+  if constexpr (saving) {
+    StepProfile p = profile_;
+    p.neighbours = p.contacts = p.integrate = p.growth = p.nutrient = p.uptake = p.division = 0;
+    a.io("profile", p);
+  } else {
+    a.io("profile", profile_);
+  }
   a.io("near_passes", contacts_.near_passes);
   a.io("far_passes", contacts_.far_passes);
   a.io("near_joined", contacts_.near_joined);

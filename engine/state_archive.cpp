@@ -24,8 +24,10 @@ T read(const std::string& s, std::size_t& at, std::size_t end) {
   return v;
 }
 
-std::uint32_t crc(const char* data, std::size_t n) {
-  uLong c = crc32(0L, Z_NULL, 0);
+}  // namespace
+
+std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc) {
+  uLong c = crc;
   // crc32 takes at most a uInt at a time.
   for (std::size_t at = 0; at < n;) {
     const uInt k = static_cast<uInt>(std::min<std::size_t>(n - at, 1u << 30));
@@ -34,8 +36,6 @@ std::uint32_t crc(const char* data, std::size_t n) {
   }
   return static_cast<std::uint32_t>(c);
 }
-
-}  // namespace
 
 StateWriter::StateWriter() {
   out_.append(kMagic, sizeof kMagic);
@@ -53,7 +53,7 @@ void StateWriter::section(const char* name, std::uint8_t kind, std::uint32_t siz
 }
 
 std::string StateWriter::finish() {
-  append(out_, crc(out_.data(), out_.size()));
+  append(out_, crc32_of(out_.data(), out_.size()));
   return std::move(out_);
 }
 
@@ -63,7 +63,7 @@ StateReader::StateReader(std::string bytes) : in_(std::move(bytes)) {
   end_ = in_.size() - 4;
   std::uint32_t stored;
   std::memcpy(&stored, in_.data() + end_, 4);
-  if (crc(in_.data(), end_) != stored) throw StateError("checkpoint state: checksum mismatch (the state is damaged)");
+  if (crc32_of(in_.data(), end_) != stored) throw StateError("checkpoint state: checksum mismatch (the state is damaged)");
   at_ = sizeof kMagic;
   const auto version = read<std::uint32_t>(in_, at_, end_);
   if (version != StateWriter::kVersion)

@@ -4,7 +4,8 @@
 //   "COLONYST" | u32 version | sections... | u32 crc32
 //   section:  u16 name length | name | u8 kind (0 scalar, 1 vector) | u32 element size | u64 count | bytes
 //
-// Values are stored as their bytes (this machine's doubles and integers, exactly): a state is
+// Values are stored as their bytes (this machine's doubles and integers, exactly; a struct only
+// if it has no padding, whose bytes are whatever the heap held): a state is
 // read back by the same build on the same kind of machine (the engine's results are
 // bit-reproducible per build, not across builds). The reader checks the magic, the version, the
 // checksum and every section's name, kind and element size, and says which one is wrong.
@@ -24,6 +25,9 @@ class StateError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// CRC-32 (zlib's) of n bytes, continuing from `crc` (0 to start).
+std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc = 0);
+
 class StateWriter {
  public:
   static constexpr std::uint32_t kVersion = 1;
@@ -40,6 +44,8 @@ class StateWriter {
   }
   // The same call on a writer and a reader (StateReader::io): one list of fields serves both,
   // so a save and its load cannot drift apart.
+  // A string as a vector of bytes (another archive, a JSON text), without a copy.
+  void bytes(const char* name, const std::string& v) { section(name, 1, 1, v.size(), v.data()); }
   template <class T>
   void io(const char* name, const T& v) { put(name, v); }
   // The bytes with their checksum; the writer is spent.
@@ -67,6 +73,10 @@ class StateReader {
     const Section s = next(name, 1, sizeof(T));
     v.resize(s.count);
     if (s.count > 0) std::memcpy(v.data(), s.data, s.count * sizeof(T));
+  }
+  void bytes(const char* name, std::string& v) {
+    const Section s = next(name, 1, 1);
+    v.assign(s.data, s.count);
   }
   template <class T>
   void io(const char* name, T& v) { get(name, v); }

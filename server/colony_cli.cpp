@@ -1,5 +1,7 @@
 // colony: the command-line runner.
-//   colony run SPEC.json -o OUT.h5 [--threads N] [--quiet]
+//   colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--fresh]
+//                                   resumes from OUT.h5's checkpoint when there is one of SPEC
+//   colony continue OUT.h5 --stop JSON [-o NEW.h5]   goes on from where OUT.h5 ended
 //   colony validate SPEC.json       prints the resolved spec
 //   colony validate --jsonl         one spec per line of stdin, one verdict per line of stdout
 //   colony schema [--scene NAME]    prints the JSON Schema of the run spec
@@ -8,7 +10,10 @@
 //   colony xdmf OUT.h5 [-o OUT.xmf]  the ParaView sidecar (colony run writes it beside OUT.h5)
 // Exit codes: 0 success, 2 bad input (message on stderr, no output file), 3 unstable run (file
 // written, status recorded in it), 4 cancelled, 5 stopped at a safety limit (--max-cells,
-// --max-wall-seconds; file written, the limit named in its status), 1 any other failure.
+// --max-wall-seconds; file written, the limit named in its status), 6 suspended by SIGINT or
+// SIGTERM (a checkpoint taken, no result yet: the same command resumes), 1 any other failure.
+#include <atomic>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -31,7 +36,10 @@ namespace {
 
 int usage(const char* msg = nullptr) {
   if (msg) std::cerr << "colony: " << msg << "\n";
-  std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--max-cells N] [--max-wall-seconds S]\n"
+  std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--fresh] [--max-cells N] [--max-wall-seconds S]\n"
+               "                     resumes from the checkpoint of an interrupted run of SPEC to OUT.h5 (--fresh: start over)\n"
+               "       colony continue OUT.h5 --stop JSON [-o NEW.h5] [--threads N] [--quiet]\n"
+               "                     a new run from where OUT.h5 ended, to the new stop (e.g. '{\"time\": 10}')\n"
                "       colony validate SPEC.json | --jsonl\n"
                "       colony schema [--scene NAME]\n"
                "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n"
@@ -65,14 +73,49 @@ std::string hms(double s) {
   return buf;
 }
 
+// Set by SIGINT and SIGTERM: the run takes a checkpoint and stops (exit 6); the same command resumes.
+std::atomic<bool> g_suspend{false};
+extern "C" void on_stop_signal(int) { g_suspend.store(true); }
+
 class StderrProgress : public colony::RunObserver {
  public:
+  explicit StderrProgress(bool quiet) : quiet_(quiet) {}
   void on_progress(const colony::Progress& p) override {
+    if (quiet_) return;
     std::fprintf(stderr, "[%5.1f%%] t = %.4g h  cells = %lld  steps = %lld  wall = %s  eta = %s\n",
                  100 * p.fraction, p.time, static_cast<long long>(p.cells),
                  static_cast<long long>(p.step), hms(p.wall_seconds).c_str(), hms(p.eta_seconds).c_str());
   }
+  bool suspend_requested() override { return g_suspend.load(); }
+
+ private:
+  bool quiet_;
 };
+
+void catch_stop_signals() {
+  struct sigaction sa{};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+int report(const colony::RunOutcome& o, const std::string& out_path) {
+  if (o.status == colony::RunStatus::Suspended) {
+    std::fprintf(stderr, "suspended: %s; the same command resumes (checkpoint in %s)\n", o.message.c_str(),
+                 colony::ResultWriter::work_dir(out_path).c_str());
+    return 6;
+  }
+  std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s%s) -> %s\n",
+               colony::status_name(o.status), o.message.c_str(), o.time,
+               static_cast<long long>(o.cells), static_cast<long long>(o.steps),
+               o.wall_seconds, o.attempt > 1 ? (", attempt " + std::to_string(o.attempt)).c_str() : "",
+               out_path.c_str());
+  if (o.status == colony::RunStatus::Unstable) return 3;
+  if (o.status == colony::RunStatus::Cancelled) return 4;
+  if (o.status == colony::RunStatus::LimitReached) return 5;
+  return 0;
+}
 
 colony::api::ResolvedSpec load(const std::string& path, const colony::RunLimits& limits = colony::RunLimits{}) {
   std::string text;
@@ -246,12 +289,13 @@ int main(int argc, char** argv) {
       std::cout << load(argv[2]).resolved.dump(2) << "\n";
       return 0;
     }
-    if (cmd == "run") {
-      std::string spec_path, out_path;
+    if (cmd == "run" || cmd == "continue") {
+      const bool cont = cmd == "continue";
+      std::string spec_path, out_path, stop_text;
       int threads = 0;
-      bool quiet = false;
+      bool quiet = false, fresh = false;
       colony::RunLimits limits;
-      limits.origin = "colony run --max-cells / --max-wall-seconds";
+      limits.origin = "colony " + cmd + " --max-cells / --max-wall-seconds";
       for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
         if ((a == "-o" || a == "--output") && i + 1 < argc) out_path = argv[++i];
@@ -268,23 +312,54 @@ int main(int argc, char** argv) {
           double x = 0;
           if (!parse_number(argv[++i], 1e-3, 1e9, x)) return usage("--max-wall-seconds must be a number from 0.001 to 1e9");
           limits.wall_seconds = x;
-        } else if (a == "--quiet") quiet = true;
+        } else if (cont && a == "--stop" && i + 1 < argc) stop_text = argv[++i];
+        else if (a == "--quiet") quiet = true;
+        else if (a == "--fresh") fresh = true;
         else if (spec_path.empty() && (a.empty() || a[0] != '-' || a == "-")) spec_path = a;
         else return usage(("unknown argument " + a).c_str());
       }
-      if (spec_path.empty()) return usage("run needs a spec file");
-      if (out_path.empty()) return usage("run needs -o OUT.h5");
-      const auto spec = load(spec_path, limits);
-      StderrProgress progress;
-      const auto o = colony::api::run_to_file(spec, out_path, quiet ? nullptr : &progress, threads);
-      std::fprintf(stderr, "%s: %s (t = %.6g h, %lld cells, %lld steps, %.2f s) -> %s\n",
-                   colony::status_name(o.status), o.message.c_str(), o.time,
-                   static_cast<long long>(o.cells), static_cast<long long>(o.steps),
-                   o.wall_seconds, out_path.c_str());
-      if (o.status == colony::RunStatus::Unstable) return 3;
-      if (o.status == colony::RunStatus::Cancelled) return 4;
-      if (o.status == colony::RunStatus::LimitReached) return 5;
-      return 0;
+      if (spec_path.empty()) return usage(cont ? "continue needs the result file to go on from" : "run needs a spec file");
+      colony::api::ResolvedSpec spec;
+      if (cont) {
+        if (stop_text.empty()) return usage("continue needs --stop JSON, the new stop condition (e.g. '{\"time\": 10}')");
+        nlohmann::json stop;
+        try {
+          stop = nlohmann::json::parse(stop_text);
+        } catch (const std::exception& e) {
+          std::cerr << "colony: bad spec: stop: --stop is not JSON (" << e.what() << ")\n";
+          return 2;
+        }
+        if (out_path.empty()) {
+          std::filesystem::path p(spec_path);
+          out_path = (p.parent_path() / (p.stem().string() + ".continued.h5")).string();
+        }
+        if (std::filesystem::absolute(out_path) == std::filesystem::absolute(spec_path))
+          return usage("continue writes a new file: -o must not be the parent file");
+        try {
+          spec = colony::api::continuation_spec(spec_path, stop, limits);
+        } catch (const colony::api::SpecError&) {
+          throw;
+        } catch (const std::exception& e) {
+          std::cerr << "colony: cannot continue " << spec_path << ": " << e.what() << "\n";
+          return 2;
+        }
+      } else {
+        if (out_path.empty()) return usage("run needs -o OUT.h5");
+        spec = load(spec_path, limits);
+      }
+      StderrProgress progress(quiet);
+      catch_stop_signals();
+      colony::api::FileRunOptions fo;
+      fo.fresh = fresh;
+      fo.note = [](const std::string& s) { std::fprintf(stderr, "colony: %s\n", s.c_str()); };
+      try {
+        const auto o = cont ? colony::api::continue_to_file(spec_path, "", spec, out_path, &progress, threads, fo)
+                            : colony::api::run_to_file(spec, out_path, &progress, threads, fo);
+        return report(o, out_path);
+      } catch (const colony::api::ResumeConflict& e) {
+        std::cerr << "colony: " << e.what() << "\n";
+        return 2;
+      }
     }
     return usage(("unknown command " + cmd).c_str());
   } catch (const colony::api::SpecError& e) {

@@ -33,6 +33,17 @@ target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_
 target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# Checkpoint and resume through the runner: every scene and integrator, damaged checkpoints.
+add_executable(colony_resume_tests api/test_resume.cpp)
+target_link_libraries(colony_resume_tests PRIVATE colony_test_support GTest::gtest_main)
+gtest_discover_tests(colony_resume_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS checkpoint ENVIRONMENT "${COLONY_TEST_ENV}")
+
+# kill -9 of colony run at 20 moments (random, and mid checkpoint / journal / snapshot write).
+add_test(NAME checkpoint.kill_resume
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint/kill_resume.py $<TARGET_FILE:colony>
+                 ${CMAKE_CURRENT_BINARY_DIR}/kill_resume)
+set_tests_properties(checkpoint.kill_resume PROPERTIES LABELS checkpoint ENVIRONMENT "${COLONY_TEST_ENV}")
+
 # The reference travelling waves of the validation report (no engine: ODE shooting only).
 add_executable(colony_validation_tests validation/test_travelling_wave.cpp)
 target_link_libraries(colony_validation_tests PRIVATE colony_travelling_wave GTest::gtest_main)
