@@ -135,15 +135,22 @@ void log_line(const std::string& s) {
   std::fflush(stderr);
 }
 
-// Temporary files of interrupted writes never become results: remove them at start-up.
-void remove_stale_files(const std::string& data_dir, const std::vector<std::string>& requeued) {
+// Temporary files of interrupted writes never become results: remove them at start-up. A
+// re-queued job keeps its work folder (result.h5.partial: checkpoint and journal) to resume
+// from; one that was given up on (failed) loses it.
+void remove_stale_files(JobStore& store, const std::string& data_dir, const std::vector<std::string>& requeued) {
   std::error_code ec;
   for (const auto& dir : fs::directory_iterator(fs::path(data_dir) / "jobs", ec)) {
     if (!dir.is_directory()) continue;
     for (const auto& f : fs::directory_iterator(dir.path(), ec))
       if (f.path().filename().string().find(".tmp.") != std::string::npos) fs::remove(f.path(), ec);
   }
-  for (const auto& id : requeued) fs::remove(fs::path(WorkerPool::job_dir(data_dir, id)) / "result.h5", ec);
+  for (const auto& id : requeued) {
+    const fs::path dir = WorkerPool::job_dir(data_dir, id);
+    fs::remove(dir / "result.h5", ec);
+    const auto r = store.get(id);
+    if (!r || is_final_status(r->status)) fs::remove_all(dir / "result.h5.partial", ec);
+  }
 }
 
 // cpp-httplib 0.11 (the Debian build) listens with a backlog of 5, compiled into the shared
@@ -200,7 +207,7 @@ int main(int argc, char** argv) {
     const auto requeued = store.recover_interrupted();
     for (const auto& id : requeued)
       if (const auto r = store.get(id)) log_line("job " + id + ": running -> " + r->status + " (" + r->message + ")");
-    remove_stale_files(opt.data_dir, requeued);
+    remove_stale_files(store, opt.data_dir, requeued);
 
     EventHub hub;
     Service* service_ptr = nullptr;

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "api/job.hpp"
+#include "api/runner.hpp"
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 #include "results/picture.hpp"
@@ -224,6 +225,12 @@ json Service::status_info(const JobRecord& r) const {
   if (!r.metrics.is_null()) s["metrics"] = r.metrics;
   if (r.cancel_requested && !is_final_status(r.status)) s["message"] = "cancel requested";
   s["attempts"] = r.attempts;
+  if (!r.checkpoint.is_null()) s["checkpoint"] = r.checkpoint;
+  if (!r.parent.empty()) {
+    s["continues"] = r.parent;
+    s["links"].push_back({{"href", "/jobs/" + r.parent}, {"rel", "related"}, {"type", "application/json"},
+                          {"title", "the job this one continues"}});
+  }
   return s;
 }
 
@@ -241,6 +248,7 @@ void Service::build_routes() {
       {"GET", "/jobs", "getJobs", "Jobs, newest first: type, processID, status, datetime, minDuration, maxDuration, limit (default 10, at most 10000), paging links", {200, 400}, bind(&Service::jobs)},
       {"GET", "/jobs/{jobID}", "getStatus", "Status, progress and latest metrics of a job", {200, 404}, bind(&Service::job)},
       {"DELETE", "/jobs/{jobID}", "dismiss", "Cancel a queued or running job (partial result kept) or remove a finished one's results", {200, 404}, bind(&Service::dismiss)},
+      {"POST", "/jobs/{jobID}/continuation", "continueJob", "Continue a finished job: body {\"stop\": new stop condition}; a new job whose result starts where this one's ended", {201, 400, 404, 409, 411, 413, 415, 429, 503, 507}, bind(&Service::continuation)},
       {"GET", "/jobs/{jobID}/results", "getResults", "Links to the result files of a finished job (a failed one: an exception)", {200, 404, 500}, bind(&Service::results)},
       {"GET", "/jobs/{jobID}/results/{resultName}", "getResult", "A result file, streamed, with Range support", {200, 206, 404, 416}, bind(&Service::result_file)},
       {"GET", "/jobs/{jobID}/frames", "getJobFrames", "The job's snapshots so far (index, time, step) and links to their pictures", {200, 404, 503}, bind(&Service::frames)},
@@ -566,6 +574,61 @@ void Service::execute(const Request& req, Response& res) {
   write_json(res, 201, status_info(r));
 }
 
+void Service::continuation(const Request& req, Response& res) {
+  auto parent = find_job(req, res);
+  if (!parent) return;
+  if (draining_) {
+    res.set_header("Retry-After", "30");
+    write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is shutting down; submit again after it restarts");
+    return;
+  }
+  if (!is_final_status(parent->status) || parent->result_file.empty()) {
+    write_problem(res, 409, kProblems + "not-finished", "Conflict",
+                  "job " + parent->id + " is " + parent->status + (parent->result_file.empty() ? " with no result file" : "") +
+                      ": only a finished job's result can be continued");
+    return;
+  }
+  api::ResolvedSpec spec;
+  json stop;
+  try {
+    const json body = api::parse_json(req.body);
+    if (!body.is_object()) throw api::SpecError("", "the request body must be a JSON object: {\"stop\": {...}}");
+    for (const auto& [k, v] : body.items())
+      if (k != "stop") throw api::SpecError(k, "unknown member (a continuation takes only stop, the new stop condition)");
+    if (!body.contains("stop")) throw api::SpecError("stop", "required: the new stop condition, e.g. {\"time\": 10}");
+    stop = body["stop"];
+    spec = api::continuation_spec(parent->result_file, stop, opt_.limits);
+  } catch (const api::SpecError& e) {
+    if (e.rule() == api::kMalformedJson)
+      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
+    else
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid continuation", e.what(),
+                    {{"field", e.path()}, {"reason", e.reason()}});
+    return;
+  } catch (const std::exception& e) {
+    // The parent's file holds no state to go on from (an unstable run, or an older file).
+    write_problem(res, 409, kProblems + "no-final-state", "Conflict", std::string("cannot continue: ") + e.what());
+    return;
+  }
+  JobRecord r;
+  try {
+    r = store_.insert(parent->process, {{"stop", stop}}, spec.resolved, opt_.max_queued, parent->id);
+  } catch (const QueueFull& e) {
+    res.set_header("Retry-After", "10");
+    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
+    return;
+  } catch (const StoreFull& e) {
+    res.set_header("Retry-After", "60");
+    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
+                  std::string("the job was not accepted: ") + e.what());
+    return;
+  }
+  log_("job " + r.id + " " + r.process + ": continuation of " + parent->id + " -> accepted");
+  pool_.notify();
+  res.set_header("Location", t_base_url + "/jobs/" + r.id);
+  write_json(res, 201, status_info(r));
+}
+
 void Service::jobs(const Request& req, Response& res) {
   // OGC API - Processes 1.0, job list: type, processID, status, datetime (on created),
   // minDuration and maxDuration (seconds from started to finished, or to now while running),
@@ -847,6 +910,9 @@ void Service::dismiss(const Request& req, Response& res) {
       if (now && is_final_status(now->status)) { r = now; break; }
     }
   } else if (before == kAccepted) {
+    // A job re-queued after an interruption may hold a work folder to resume from: no longer.
+    std::error_code ec;
+    fs::remove_all(fs::path(WorkerPool::job_dir(opt_.data_dir, r->id)) / "result.h5.partial", ec);
     hub_.close(r->id, status_info(*r));
   } else if (is_final_status(before) && before != kDismissed) {
     std::error_code ec;

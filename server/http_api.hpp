@@ -76,6 +76,7 @@ class Service {
   void jobs(const httplib::Request&, httplib::Response&);
   void job(const httplib::Request&, httplib::Response&);
   void dismiss(const httplib::Request&, httplib::Response&);
+  void continuation(const httplib::Request&, httplib::Response&);
   void results(const httplib::Request&, httplib::Response&);
   void result_file(const httplib::Request&, httplib::Response&);
   void events(const httplib::Request&, httplib::Response&);

@@ -104,11 +104,11 @@ class Transaction {
 
 constexpr const char* kColumns =
     "seq, id, process, spec_given, spec_resolved, status, message, progress, progress_detail, metrics, "
-    "created, started, finished, updated, result_file, attempts, cancel_requested";
+    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent";
 
 constexpr const char* kListColumns =
     "seq, id, process, NULL, NULL, status, message, progress, progress_detail, metrics, "
-    "created, started, finished, updated, result_file, attempts, cancel_requested";
+    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent";
 
 JobRecord read_row(const Stmt& s) {
   JobRecord r;
@@ -129,6 +129,8 @@ JobRecord read_row(const Stmt& s) {
   r.result_file = s.text(14);
   r.attempts = static_cast<int>(s.integer(15));
   r.cancel_requested = s.integer(16) != 0;
+  r.checkpoint = s.null(17) ? json() : json::parse(s.text(17));
+  r.parent = s.text(18);
   return r;
 }
 
@@ -171,6 +173,12 @@ JobStore::JobStore(const std::string& path) {
   // table: older stores get the column here.
   if (sqlite3_exec(db_, "SELECT interruptions FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
     exec("ALTER TABLE jobs ADD COLUMN interruptions INTEGER NOT NULL DEFAULT 0");
+  // The last checkpoint a worker reported (JSON: taken, step, time, attempt; NULL: none), and the
+  // job a continuation goes on from ('' : none). Added later, like interruptions.
+  if (sqlite3_exec(db_, "SELECT checkpoint FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
+    exec("ALTER TABLE jobs ADD COLUMN checkpoint TEXT");
+  if (sqlite3_exec(db_, "SELECT parent FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
+    exec("ALTER TABLE jobs ADD COLUMN parent TEXT NOT NULL DEFAULT ''");
   exec(
       "CREATE TABLE IF NOT EXISTS job_metrics ("
       " job_seq INTEGER NOT NULL REFERENCES jobs(seq) ON DELETE CASCADE,"
@@ -192,7 +200,7 @@ void JobStore::exec(const char* sql) {
 }
 
 JobRecord JobStore::insert(const std::string& process, const json& given, const json& resolved,
-                           std::int64_t max_queued) {
+                           std::int64_t max_queued, const std::string& parent) {
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   {
@@ -203,9 +211,9 @@ JobRecord JobStore::insert(const std::string& process, const json& given, const 
   }
   const std::string id = new_job_id(), now = utc_now_rfc3339();
   {
-    Stmt s(db_, "INSERT INTO jobs (id, process, spec_given, spec_resolved, status, message, created, updated)"
-                " VALUES (?, ?, ?, ?, 'accepted', 'queued', ?, ?)");
-    s.bind(1, id).bind(2, process).bind(3, given.dump()).bind(4, resolved.dump()).bind(5, now).bind(6, now);
+    Stmt s(db_, "INSERT INTO jobs (id, process, spec_given, spec_resolved, status, message, created, updated, parent)"
+                " VALUES (?, ?, ?, ?, 'accepted', 'queued', ?, ?, ?)");
+    s.bind(1, id).bind(2, process).bind(3, given.dump()).bind(4, resolved.dump()).bind(5, now).bind(6, now).bind(7, parent);
     s.step();
   }
   tx.commit();
@@ -218,7 +226,31 @@ JobRecord JobStore::insert(const std::string& process, const json& given, const 
   r.status = kAccepted;
   r.message = "queued";
   r.created = r.updated = now;
+  r.parent = parent;
   return r;
+}
+
+void JobStore::set_checkpoint(const std::string& id, const json& checkpoint) {
+  std::lock_guard lock(mu_);
+  // A checkpoint is progress: the count of deaths that give up on the job starts again.
+  Stmt s(db_, "UPDATE jobs SET checkpoint = ?, interruptions = 0, updated = ? WHERE id = ?");
+  s.bind(1, checkpoint.dump()).bind(2, utc_now_rfc3339()).bind(3, id);
+  s.step();
+}
+
+void JobStore::replace_metrics(const std::string& id, const std::vector<json>& samples) {
+  {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    Stmt d(db_, "DELETE FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)");
+    d.bind(1, id);
+    d.step();
+    Stmt u(db_, "UPDATE jobs SET metrics = NULL WHERE id = ?");
+    u.bind(1, id);
+    u.step();
+    tx.commit();
+  }
+  append_metrics(id, samples);
 }
 
 std::optional<JobRecord> JobStore::get(const std::string& id) {
@@ -426,8 +458,8 @@ std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
     if (!cancelled && attempts >= max_attempts) {
       Stmt u(db_, "UPDATE jobs SET status = 'failed', message = ?, finished = ?, updated = ?, result_file = '',"
                   " interruptions = interruptions + 1 WHERE id = ?");
-      u.bind(1, "failed: the daemon stopped while it ran, " + std::to_string(attempts) +
-                    " times; not re-queued again (its last partial result, if any, is removed)")
+      u.bind(1, "failed: the daemon stopped while it ran, " + std::to_string(attempts) + " times without a checkpoint in between;"
+                    " not re-queued again (its last partial result, if any, is removed)")
           .bind(2, now).bind(3, now).bind(4, id);
       u.step();
       ids.push_back(id);  // its stale files are removed like a re-queued job's

@@ -39,6 +39,8 @@ struct JobRecord {
   std::string result_file;          // path of the result file, "" when none
   int attempts = 0;                 // times a worker started it
   bool cancel_requested = false;
+  nlohmann::json checkpoint;        // the last one taken: {taken, step, time, attempt}; null: none
+  std::string parent;               // a continuation: the job it goes on from ("" : none)
 };
 
 class QueueFull : public std::runtime_error {
@@ -77,7 +79,12 @@ class JobStore {
 
   // A new job in status accepted; QueueFull when `max_queued` jobs are already waiting.
   JobRecord insert(const std::string& process, const nlohmann::json& given,
-                   const nlohmann::json& resolved, std::int64_t max_queued);
+                   const nlohmann::json& resolved, std::int64_t max_queued, const std::string& parent = "");
+  // The checkpoint a worker just took (opaque JSON). It also resets the job's count of daemon
+  // deaths (recover_interrupted): a job that keeps checkpointing makes progress.
+  void set_checkpoint(const std::string& id, const nlohmann::json& checkpoint);
+  // All metrics samples at once (a resumed run: those its result file holds).
+  void replace_metrics(const std::string& id, const std::vector<nlohmann::json>& samples);
   std::optional<JobRecord> get(const std::string& id);
   std::vector<JobRecord> list(const JobFilter& f);  // newest first, without the specs (null)
   // The oldest accepted job, now running (attempts + 1), or nothing.
@@ -99,8 +106,9 @@ class JobStore {
   std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr);
   // At start-up: jobs left running by a daemon that died are queued again (or dismissed if a
   // cancel had been asked). Returns their ids.
-  // A job the daemon has now died under `max_attempts` times fails instead ("N times"): a run
-  // that kills the daemon must not do so forever. Graceful drains do not count.
+  // A job the daemon has now died under `max_attempts` times since its last checkpoint fails
+  // instead ("N times"): a run that kills the daemon must not do so forever. Graceful drains do
+  // not count.
   std::vector<std::string> recover_interrupted(int max_attempts = 3);
   std::map<std::string, std::int64_t> count_by_status();
 

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "api/job.hpp"
+#include "api/runner.hpp"
 
 namespace colony::server {
 
@@ -127,9 +128,11 @@ namespace {
 class Reporter : public api::JobReporter {
  public:
   Reporter(JobStore& store, EventHub& hub, std::string id, double flush_seconds, std::atomic<bool>& cancel,
-           std::function<void(double, double)> on_rate, std::function<void(const std::string&)> on_snapshot)
-      : store_(store), hub_(hub), id_(std::move(id)), flush_seconds_(flush_seconds), cancel_(cancel),
-        on_rate_(std::move(on_rate)), on_snapshot_(std::move(on_snapshot)), last_flush_(now_seconds()) {}
+           std::atomic<bool>& requeue, std::function<void(double, double)> on_rate,
+           std::function<void(const std::string&)> on_snapshot, Logger log)
+      : store_(store), hub_(hub), id_(std::move(id)), flush_seconds_(flush_seconds), cancel_(cancel), requeue_(requeue),
+        on_rate_(std::move(on_rate)), on_snapshot_(std::move(on_snapshot)), log_(std::move(log)),
+        last_flush_(now_seconds()) {}
 
   void snapshot(const std::string& file) override { on_snapshot_(file); }
 
@@ -148,7 +151,25 @@ class Reporter : public api::JobReporter {
     pending_.push_back(m);
     maybe_flush();
   }
-  bool cancel_requested() override { return cancel_.load(std::memory_order_relaxed); }
+  // The daemon stopping (drain) suspends the run: it takes a checkpoint and is re-queued.
+  bool cancel_requested() override {
+    return cancel_.load(std::memory_order_relaxed) && !requeue_.load(std::memory_order_relaxed);
+  }
+  bool suspend_requested() override { return requeue_.load(std::memory_order_relaxed); }
+  void checkpoint(const json& c) override {
+    flush();  // the metrics up to the checkpoint first
+    store_.set_checkpoint(id_, c);
+    hub_.publish(id_, "checkpoint", c);
+  }
+  void resumed(const json& c, const std::vector<json>& samples) override {
+    pending_.clear();
+    store_.replace_metrics(id_, samples);
+    store_.set_checkpoint(id_, c);
+    n_ = static_cast<std::int64_t>(samples.size());
+    log_("job " + id_ + ": resumed from its checkpoint at step " + std::to_string(c.value("step", 0)) + " (t = " +
+         std::to_string(c.value("time", 0.0)) + " h), " + std::to_string(samples.size()) + " metrics samples kept");
+  }
+  void note(const std::string& n) override { log_("job " + id_ + ": " + n); }
 
   void flush() {
     store_.append_metrics(id_, pending_);
@@ -168,8 +189,10 @@ class Reporter : public api::JobReporter {
   std::string id_;
   double flush_seconds_;
   std::atomic<bool>& cancel_;
+  std::atomic<bool>& requeue_;
   std::function<void(double, double)> on_rate_;
   std::function<void(const std::string&)> on_snapshot_;
+  Logger log_;
   double last_flush_;
   std::int64_t n_ = 0;
   std::vector<json> pending_;
@@ -208,17 +231,29 @@ void WorkerPool::run_one(const JobRecord& job) {
   double cell_steps = 0;
   try {
     fs::create_directories(dir);
-    const api::ResolvedSpec spec = api::resolve_spec(job.spec_given, job.process, opt_.limits);
-    Reporter rep(store_, hub_, job.id, opt_.store_flush_seconds, state->cancel, [&](double cs, double wall) {
-      std::lock_guard lock(mu_);
-      state->cell_steps = cs;
-      state->wall = wall;
-    }, [&](const std::string& file) {
-      std::lock_guard lock(mu_);
-      state->live_file = file;
-      ++state->live_frames;
-    });
-    const api::JobOutcome o = api::run_job(spec, result, rep, opt_.threads_per_job);
+    Reporter rep(store_, hub_, job.id, opt_.store_flush_seconds, state->cancel, state->requeue,
+                 [&](double cs, double wall) {
+                   std::lock_guard lock(mu_);
+                   state->cell_steps = cs;
+                   state->wall = wall;
+                 },
+                 [&](const std::string& file) {
+                   std::lock_guard lock(mu_);
+                   state->live_file = file;
+                   ++state->live_frames;
+                 },
+                 log_);
+    api::JobOutcome o;
+    if (job.parent.empty()) {
+      const api::ResolvedSpec spec = api::resolve_spec(job.spec_given, job.process, opt_.limits);
+      o = api::run_job(spec, result, rep, opt_.threads_per_job);
+    } else {
+      // A continuation: from the parent's result, under the stop it was given.
+      const std::string parent = (fs::path(job_dir(opt_.data_dir, job.parent)) / "result.h5").string();
+      if (!fs::exists(parent)) throw std::runtime_error("the parent job's result " + job.parent + " is gone (dismissed?)");
+      const api::ResolvedSpec spec = api::continuation_spec(parent, job.spec_given.at("stop"), opt_.limits);
+      o = api::continue_job(parent, job.parent, spec, result, rep, opt_.threads_per_job);
+    }
     rep.flush();
     cell_steps = state->cell_steps;
     if (o.status == "successful") {
@@ -230,6 +265,9 @@ void WorkerPool::run_one(const JobRecord& job) {
     } else if (o.status == "limit_reached") {
       status = kFailed;
       message = "limit reached: " + o.message + "; partial result kept";
+    } else if (o.status == "suspended") {
+      status = kAccepted;
+      message = "re-queued: the daemon stopped while it ran; it resumes from its checkpoint";
     } else {
       status = state->requeue ? kAccepted : kDismissed;
       message = state->requeue ? "re-queued: the daemon stopped while it ran"
@@ -258,6 +296,7 @@ void WorkerPool::run_one(const JobRecord& job) {
         }
       }
       if (status == kAccepted) {
+        // The work folder (result.h5.partial: checkpoint, journal) stays for the next attempt.
         std::error_code ec;
         fs::remove(result, ec);
         store_.requeue(job.id, message);

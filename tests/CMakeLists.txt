@@ -44,6 +44,12 @@ add_test(NAME checkpoint.kill_resume
                  ${CMAKE_CURRENT_BINARY_DIR}/kill_resume)
 set_tests_properties(checkpoint.kill_resume PROPERTIES LABELS checkpoint ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# kill -9 of colonyd while its jobs run; continuations through the service.
+add_test(NAME checkpoint.daemon_kill
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint/daemon_kill.py $<TARGET_FILE:colonyd>
+                 $<TARGET_FILE:colony> ${CMAKE_CURRENT_BINARY_DIR}/daemon_kill)
+set_tests_properties(checkpoint.daemon_kill PROPERTIES LABELS checkpoint ENVIRONMENT "${COLONY_TEST_ENV}")
+
 # The reference travelling waves of the validation report (no engine: ODE shooting only).
 add_executable(colony_validation_tests validation/test_travelling_wave.cpp)
 target_link_libraries(colony_validation_tests PRIVATE colony_travelling_wave GTest::gtest_main)

@@ -72,6 +72,13 @@ function render(job) {
   c.status.textContent = info.status;
   c.status.className = "status status-" + info.status;
   c.status.title = info.message || "";
+  const resumed = resumeNote(info);
+  if (resumed) {
+    const small = document.createElement("small");
+    small.className = "resume-note";
+    small.textContent = resumed;
+    c.status.append(document.createElement("br"), small);
+  }
   c.bar.value = info.progress || 0;
   c.pct.textContent = " " + (info.progress || 0) + "%";
   const m = info.metrics || {};

@@ -28,3 +28,14 @@ function fmt(x, digits = 3) {
   if (x !== 0 && (Math.abs(x) >= 1e5 || Math.abs(x) < 1e-3)) return x.toExponential(2);
   return Number(x.toPrecision(digits)).toString();
 }
+
+// "attempt 2 · checkpoint 20:41:07 UTC (t = 0.83 h)": how a job has survived stops, or "" for a
+// job that ran once and took no checkpoint worth showing.
+function resumeNote(info) {
+  const parts = [];
+  if ((info.attempts || 0) > 1) parts.push("attempt " + info.attempts);
+  const c = info.checkpoint;
+  if (c && !FINAL.has(info.status)) parts.push("checkpoint " + String(c.taken).slice(11, 19) + " UTC (t = " + fmt(c.time) + " h)");
+  if (info.continues) parts.push("continues " + info.continues.slice(0, 8));
+  return parts.join(" · ");
+}

@@ -108,6 +108,7 @@ async function pollStatus() {
   $("job-progress").value = s.progress || 0;
   $("job-percent").textContent = (s.progress || 0) + "%";
   $("job-message").textContent = s.message || "";
+  $("job-resume").textContent = resumeNote(s);
   const links = $("job-links");
   links.textContent = "";
   if (FINAL.has(s.status)) {
