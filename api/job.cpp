@@ -7,6 +7,7 @@
 
 #include "api/runner.hpp"
 #include "results/h5file.hpp"
+#include "results/snapshot.hpp"
 
 namespace colony::api {
 
@@ -100,7 +101,12 @@ class Bridge : public RunObserver {
     } catch (const std::exception& e) {
       r_.note(std::string("the resumed file's observables could not be read: ") + e.what());
     }
-    r_.resumed(checkpoint_json(c), samples);
+    int frames = 0;
+    try {
+      frames = results::ResultFile(file).frames();
+    } catch (const std::exception&) {
+    }
+    r_.resumed(checkpoint_json(c), samples, file, frames);
   }
 
  private:

@@ -30,8 +30,10 @@ class JobReporter {
   // A checkpoint was taken: {"taken" (RFC 3339 UTC), "step", "time", "attempt"}.
   virtual void checkpoint(const nlohmann::json&) {}
   // The run resumed from a checkpoint: every metrics sample up to it (what the result holds),
-  // in place of whatever was reported before.
-  virtual void resumed(const nlohmann::json& /*checkpoint*/, const std::vector<nlohmann::json>& /*samples*/) {}
+  // in place of whatever was reported before, and the snapshots `file` (the temporary name)
+  // holds complete.
+  virtual void resumed(const nlohmann::json& /*checkpoint*/, const std::vector<nlohmann::json>& /*samples*/,
+                       const std::string& /*file*/, int /*frames*/) {}
   // What the runner has to say (resuming, a refused checkpoint).
   virtual void note(const std::string&) {}
 };

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <cerrno>
 #include <csignal>
 #include <cstdlib>
@@ -153,6 +154,10 @@ bool kill_due(const char* where) {
   return ++seen == std::atol(spec.c_str() + colon + 1);
 }
 void kill_now() { ::kill(::getpid(), SIGKILL); }
+
+double wall_clock() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 // Writes all of n bytes (a short write is retried; a failure throws, naming the disk's error).
 void write_all(int fd, const char* data, std::size_t n, const std::string& what) {
@@ -392,6 +397,7 @@ void ResultWriter::create_file() {
 }
 
 ResultWriter::~ResultWriter() {
+  if (checkpointing_.joinable()) checkpointing_.join();
   for (auto& [name, s] : series_) {
     H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
     delete s;
@@ -618,9 +624,13 @@ void ResultWriter::resume(const Checkpoint& c) {
   keep_ = false;
 }
 
+// A checkpoint file: "COLONYCK", a u64 length, an archive of the checkpoint's own fields (spec,
+// journal_bytes, step, time, wall_seconds, attempt, taken_at), then the state archive as it is
+// (both with their CRC): the large state is written without a copy.
+constexpr char kCheckpointMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'C', 'K'};
+
 void ResultWriter::checkpoint(Checkpoint& c) {
-  // The journal first: a checkpoint must never point past what is on the disk.
-  if (::fdatasync(journal_) != 0) throw std::runtime_error("cannot sync " + dir_ + "/journal (" + std::strerror(errno) + ")");
+  wait_checkpoint();
   c.journal_bytes = journal_bytes_;
   StateWriter w;
   w.bytes("spec", c.spec);
@@ -630,36 +640,85 @@ void ResultWriter::checkpoint(Checkpoint& c) {
   w.put("wall_seconds", c.wall_seconds);
   w.put("attempt", c.attempt);
   w.put("taken_at", c.taken_at);
-  w.bytes("state", c.state);
-  const std::string bytes = w.finish();
-  ensure_space(bytes.size());
-  const std::string tmp = dir_ + "/checkpoint.tmp", final = dir_ + "/checkpoint";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot create " + tmp + " (" + std::strerror(errno) + ")");
-  try {
-    if (kill_due("checkpoint")) {
-      write_all(fd, bytes.data(), bytes.size() / 2, tmp);
-      kill_now();
+  std::string meta = w.finish();
+  ensure_space((meta.size() + c.state.size()) / 2 + 1);  // ensure_space counts every byte twice
+  std::string state = std::move(c.state);
+  c.state.clear();
+  Checkpoint done = c;  // without its state: what the run reports once it is durable
+  auto job = [this, meta = std::move(meta), state = std::move(state), done = std::move(done)]() {
+    const double t0 = wall_clock();
+    try {
+      // The journal first: a checkpoint must never point past what is on the disk.
+      if (::fdatasync(journal_) != 0) throw std::runtime_error("cannot sync " + dir_ + "/journal (" + std::strerror(errno) + ")");
+      const std::string tmp = dir_ + "/checkpoint.tmp", final = dir_ + "/checkpoint";
+      const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+      if (fd < 0) throw std::runtime_error("cannot create " + tmp + " (" + std::strerror(errno) + ")");
+      try {
+        const std::uint64_t n = meta.size();
+        write_all(fd, kCheckpointMagic, sizeof kCheckpointMagic, tmp);
+        write_all(fd, reinterpret_cast<const char*>(&n), sizeof n, tmp);
+        write_all(fd, meta.data(), meta.size(), tmp);
+        if (kill_due("checkpoint")) {
+          write_all(fd, state.data(), state.size() / 2, tmp);
+          kill_now();
+        }
+        write_all(fd, state.data(), state.size(), tmp);
+        if (::fsync(fd) != 0) throw std::runtime_error("cannot sync " + tmp + " (" + std::strerror(errno) + ")");
+      } catch (...) {
+        ::close(fd);
+        std::remove(tmp.c_str());
+        throw;
+      }
+      ::close(fd);
+      // The one before stays as a fallback, should this one be found damaged.
+      if (std::filesystem::exists(final)) std::rename(final.c_str(), (dir_ + "/checkpoint.prev").c_str());
+      if (std::rename(tmp.c_str(), final.c_str()) != 0)
+        throw std::runtime_error("cannot rename " + tmp + " to " + final + " (" + std::strerror(errno) + ")");
+      fsync_dir(dir_);
+      std::lock_guard lock(checkpoint_mu_);
+      completed_ = done;
+      write_seconds_ += wall_clock() - t0;
+    } catch (...) {
+      std::lock_guard lock(checkpoint_mu_);
+      checkpoint_error_ = std::current_exception();
     }
-    write_all(fd, bytes.data(), bytes.size(), tmp);
-    if (::fsync(fd) != 0) throw std::runtime_error("cannot sync " + tmp + " (" + std::strerror(errno) + ")");
-  } catch (...) {
-    ::close(fd);
-    std::remove(tmp.c_str());
-    throw;
+  };
+  checkpointing_ = std::thread(std::move(job));
+}
+
+void ResultWriter::wait_checkpoint() {
+  if (checkpointing_.joinable()) checkpointing_.join();
+  std::exception_ptr e;
+  {
+    std::lock_guard lock(checkpoint_mu_);
+    std::swap(e, checkpoint_error_);
   }
-  ::close(fd);
-  // The one before stays as a fallback, should this one be found damaged.
-  if (std::filesystem::exists(final)) std::rename(final.c_str(), (dir_ + "/checkpoint.prev").c_str());
-  if (std::rename(tmp.c_str(), final.c_str()) != 0)
-    throw std::runtime_error("cannot rename " + tmp + " to " + final + " (" + std::strerror(errno) + ")");
-  fsync_dir(dir_);
+  if (e) std::rethrow_exception(e);
+}
+
+double ResultWriter::checkpoint_write_seconds() {
+  std::lock_guard lock(checkpoint_mu_);
+  return write_seconds_;
+}
+
+std::optional<Checkpoint> ResultWriter::completed_checkpoint() {
+  std::lock_guard lock(checkpoint_mu_);
+  std::optional<Checkpoint> c;
+  std::swap(c, completed_);
+  return c;
 }
 
 static std::optional<Checkpoint> read_checkpoint_file(const std::string& path, std::string& why) {
   Checkpoint c;
   try {
-    StateReader r(read_whole(path));
+    std::string bytes = read_whole(path);
+    std::uint64_t n = 0;
+    if (bytes.size() < sizeof kCheckpointMagic + sizeof n || std::memcmp(bytes.data(), kCheckpointMagic, sizeof kCheckpointMagic) != 0)
+      throw StateError("not a checkpoint (bad magic)");
+    std::memcpy(&n, bytes.data() + sizeof kCheckpointMagic, sizeof n);
+    const std::size_t at = sizeof kCheckpointMagic + sizeof n;
+    if (n > bytes.size() - at) throw StateError("checkpoint: truncated");
+    StateReader r(bytes.substr(at, n));
     r.bytes("spec", c.spec);
     r.get("journal_bytes", c.journal_bytes);
     r.get("step", c.step);
@@ -667,8 +726,11 @@ static std::optional<Checkpoint> read_checkpoint_file(const std::string& path, s
     r.get("wall_seconds", c.wall_seconds);
     r.get("attempt", c.attempt);
     r.get("taken_at", c.taken_at);
-    r.bytes("state", c.state);
     r.done();
+    bytes.erase(0, at + n);
+    // The state's own magic, version and checksum, before anyone relies on it.
+    StateReader check(std::move(bytes));
+    c.state = std::move(check).release();
   } catch (const std::exception& e) {
     why = path + ": " + e.what();
     return std::nullopt;
@@ -852,6 +914,7 @@ std::int64_t ResultWriter::bytes() const {
 }
 
 void ResultWriter::commit() {
+  wait_checkpoint();
   for (auto& [name, s] : series_) {
     H5Dclose(s->step); H5Dclose(s->time); H5Dclose(s->value); H5Gclose(s->group);
     delete s;

@@ -39,9 +39,12 @@
 #pragma once
 
 #include <cstdint>
+#include <exception>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -98,9 +101,18 @@ class ResultWriter {
   // After write_metadata, on a writer made with resuming = true: rebuilds the result from the
   // journal up to c.journal_bytes (checking every record) and cuts the journal there.
   void resume(const Checkpoint& c);
-  // Makes the journal durable, then writes c to the work folder atomically (temporary name,
-  // fsync, rename; the previous one kept as a fallback). c.journal_bytes is set here.
+  // Writes c to the work folder: the journal made durable first, then c atomically (temporary
+  // name, fsync, rename; the previous one kept as a fallback). c.journal_bytes is set here, and
+  // c.state is moved from. The disk work runs on a thread of its own while the run goes on (at
+  // 1e6 cells a state is ~270 MB); the next checkpoint, wait_checkpoint(), commit() and the
+  // destructor wait for it. Throws a failure of the previous checkpoint's write.
   void checkpoint(Checkpoint& c);
+  // Waits for the checkpoint being written; throws if it failed.
+  void wait_checkpoint();
+  // The checkpoint whose write has completed since the last call (its state empty), if any.
+  std::optional<Checkpoint> completed_checkpoint();
+  // Seconds the checkpoint thread spent writing (syncs included), over every checkpoint so far.
+  double checkpoint_write_seconds();
   void append_observables(const Metrics& m);
   // One snapshot of the cells. nutrient, growth_rate: per cell (c at the cell, phi f(c) in 1/h).
   void append_cells(std::int64_t step, double time, const Cells& cells, double period_x, int dimension,
@@ -124,7 +136,10 @@ class ResultWriter {
   void set_status(const std::string& status, const std::string& message);
   void commit();
   // The run stopped to go on later: the destructor keeps the work folder (checkpoint, journal).
-  void keep_for_resume() { keep_ = true; }
+  void keep_for_resume() {
+    wait_checkpoint();
+    keep_ = true;
+  }
 
   // Size of the file as written so far (bytes; what a result-size limit is checked against).
   std::int64_t bytes() const;
@@ -148,6 +163,11 @@ class ResultWriter {
   std::uint64_t journal_bytes_ = 0;
   std::map<std::string, Series*> series_;
   bool committed_ = false, keep_ = false;
+  std::thread checkpointing_;           // the checkpoint being written
+  std::exception_ptr checkpoint_error_;
+  std::mutex checkpoint_mu_;
+  std::optional<Checkpoint> completed_;  // written, not yet reported
+  double write_seconds_ = 0;
 };
 
 }  // namespace colony

@@ -95,11 +95,20 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     obs.on_progress(p);
   };
   // The state between two steps, as one archive: the loop's, then the model's.
+  std::size_t state_size = 0;  // the last one's: the next is about as large
   auto state = [&]() {
-    StateWriter w;
+    StateWriter w(state_size + state_size / 8);
     loop_state(w, L);
     sim.save_state(w);
-    return w.finish();
+    std::string bytes = w.finish();
+    state_size = bytes.size();
+    return bytes;
+  };
+  // Checkpoints are written on the writer's own thread: reported here once durable.
+  auto report_checkpoints = [&](bool wait) {
+    if (!writer) return;
+    if (wait) writer->wait_checkpoint();
+    if (auto done = writer->completed_checkpoint()) obs.on_checkpoint(*done);
   };
   double next_checkpoint = t_start + opt.checkpoint_seconds;
   auto take_checkpoint = [&]() {
@@ -114,7 +123,6 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     c.taken_at = unix_seconds();
     writer->checkpoint(c);
     ++checkpoints;
-    obs.on_checkpoint(c);
     const double c1 = wall_seconds();
     checkpoint_seconds += c1 - c0;
     next_checkpoint = c1 + opt.checkpoint_seconds;
@@ -213,6 +221,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     }
     // Between two steps, where a resumed run starts: the wall clock says when, never what.
     if (writer && w >= next_checkpoint) take_checkpoint();
+    report_checkpoints(false);
   }
 
   RunOutcome o;
@@ -231,7 +240,8 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     // A checkpoint to go on from, and the work folder kept: nothing is committed.
     if (writer) {
       take_checkpoint();
-      writer->keep_for_resume();
+      writer->keep_for_resume();  // waits for it
+      report_checkpoints(true);
     }
     sim.set_status(RunStatus::Suspended, "suspended at t = " + format_number(sim.time()) + " h (step " +
                                              std::to_string(sim.steps()) + "), to be resumed from its checkpoint");
@@ -248,6 +258,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     // What a continuation starts from (colony continue).
     if (writer) writer->write_final_state(state());
   }
+  report_checkpoints(true);
   progress();
   outcome();
   if (writer) {
@@ -256,6 +267,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
                                                      {"attempt", static_cast<double>(attempt)},
                                                      {"checkpoints", static_cast<double>(checkpoints)},
                                                      {"checkpoint_seconds", checkpoint_seconds},
+                                                     {"checkpoint_write_seconds", writer->checkpoint_write_seconds()},
                                                      {"steps", static_cast<double>(o.steps)}};
     for (auto& kv : sim.timing()) t.push_back(kv);
     const double cs = sim.cell_steps();

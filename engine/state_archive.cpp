@@ -37,7 +37,8 @@ std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc) {
   return static_cast<std::uint32_t>(c);
 }
 
-StateWriter::StateWriter() {
+StateWriter::StateWriter(std::size_t reserve) {
+  out_.reserve(reserve + 64);
   out_.append(kMagic, sizeof kMagic);
   append(out_, kVersion);
 }

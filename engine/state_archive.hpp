@@ -31,7 +31,9 @@ std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc = 0);
 class StateWriter {
  public:
   static constexpr std::uint32_t kVersion = 1;
-  StateWriter();
+  // reserve: the expected size in bytes (the last state's), so that a large state is not
+  // copied again and again as it grows.
+  explicit StateWriter(std::size_t reserve = 0);
   template <class T>
   void put(const char* name, const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
@@ -82,6 +84,8 @@ class StateReader {
   void io(const char* name, T& v) { get(name, v); }
   // Throws unless every section was read.
   void done() const;
+  // The bytes it was given (checked), back.
+  std::string release() && { return std::move(in_); }
 
  private:
   struct Section {

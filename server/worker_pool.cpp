@@ -129,9 +129,11 @@ class Reporter : public api::JobReporter {
  public:
   Reporter(JobStore& store, EventHub& hub, std::string id, double flush_seconds, std::atomic<bool>& cancel,
            std::atomic<bool>& requeue, std::function<void(double, double)> on_rate,
-           std::function<void(const std::string&)> on_snapshot, Logger log)
+           std::function<void(const std::string&)> on_snapshot,
+           std::function<void(const std::string&, int)> on_resumed, Logger log)
       : store_(store), hub_(hub), id_(std::move(id)), flush_seconds_(flush_seconds), cancel_(cancel), requeue_(requeue),
-        on_rate_(std::move(on_rate)), on_snapshot_(std::move(on_snapshot)), log_(std::move(log)),
+        on_rate_(std::move(on_rate)), on_snapshot_(std::move(on_snapshot)), on_resumed_(std::move(on_resumed)),
+        log_(std::move(log)),
         last_flush_(now_seconds()) {}
 
   void snapshot(const std::string& file) override { on_snapshot_(file); }
@@ -161,7 +163,8 @@ class Reporter : public api::JobReporter {
     store_.set_checkpoint(id_, c);
     hub_.publish(id_, "checkpoint", c);
   }
-  void resumed(const json& c, const std::vector<json>& samples) override {
+  void resumed(const json& c, const std::vector<json>& samples, const std::string& file, int frames) override {
+    on_resumed_(file, frames);
     pending_.clear();
     store_.replace_metrics(id_, samples);
     store_.set_checkpoint(id_, c);
@@ -192,6 +195,7 @@ class Reporter : public api::JobReporter {
   std::atomic<bool>& requeue_;
   std::function<void(double, double)> on_rate_;
   std::function<void(const std::string&)> on_snapshot_;
+  std::function<void(const std::string&, int)> on_resumed_;
   Logger log_;
   double last_flush_;
   std::int64_t n_ = 0;
@@ -241,6 +245,11 @@ void WorkerPool::run_one(const JobRecord& job) {
                    std::lock_guard lock(mu_);
                    state->live_file = file;
                    ++state->live_frames;
+                 },
+                 [&](const std::string& file, int frames) {  // a resumed run's rebuilt file
+                   std::lock_guard lock(mu_);
+                   state->live_file = frames > 0 ? file : std::string();
+                   state->live_frames = frames;
                  },
                  log_);
     api::JobOutcome o;

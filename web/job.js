@@ -100,6 +100,13 @@ async function pollStatus() {
   const r = await api("GET", "/jobs/" + jobId);
   if (!r.ok) { $("job-line").textContent = (r.data && r.data.detail) || ("HTTP " + r.status); return; }
   const s = r.data;
+  // Another attempt (the daemon stopped, the job resumed): its samples are renumbered from the
+  // rebuilt result, so the charts start over from the first.
+  if (state.attempts !== undefined && s.attempts !== state.attempts) {
+    state.series = { time: [] };
+    state.last = 0;
+  }
+  state.attempts = s.attempts;
   state.status = s.status;
   document.body.dataset.status = s.status;
   $("job-line").textContent = s.processID + " · created " + (s.created || "") + (s.finished ? " · finished " + s.finished : "");

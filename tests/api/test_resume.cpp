@@ -5,7 +5,9 @@
 // (or a fresh start) gives the same file again; a checkpoint of another spec is refused.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <iterator>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -250,6 +252,57 @@ TEST(Checkpoints, OneOfAnotherSpecIsRefusedNamingTheField) {
   fresh.fresh = true;
   EXPECT_EQ(api::run_to_file(api::resolve_spec(other), out, nullptr, 0, fresh).attempt, 1);
   remove_result(out);
+}
+
+std::string bytes_of(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// A continuation starts from the parent's last state (its first frame is the parent's last),
+// names the parent, runs to the new stop, and leaves the parent's file byte for byte as it was.
+TEST(Continuation, StartsWhereTheParentEndedAndLeavesItUntouched) {
+  for (const char* scene : {"strip2d", "vertical2d"}) {
+    const api::ResolvedSpec spec = spec_for(scene, "");
+    const std::string parent = test::temp_path("parent.h5"), child = test::temp_path("child.h5");
+    const RunOutcome p = api::run_to_file(spec, parent, nullptr);
+    ASSERT_EQ(p.status, RunStatus::Successful);
+    const std::string before = bytes_of(parent);
+    const double t_end = p.time;
+    // vertical2d stopped at its cell count: the new stop is a later time and more cells.
+    const api::ResolvedSpec next = api::continuation_spec(parent, {{"time", 1.5 * t_end}, {"cells", 100000}});
+    const RunOutcome o = api::continue_to_file(parent, "JOB", next, child, nullptr);
+    ASSERT_EQ(o.status, RunStatus::Successful) << o.message;
+    EXPECT_DOUBLE_EQ(o.time, 1.5 * t_end);
+    EXPECT_EQ(bytes_of(parent), before) << scene << ": the parent file changed";
+    const auto pt = test::read_doubles(parent, "/observables/cells/time");
+    const auto ct = test::read_doubles(child, "/observables/cells/time");
+    ASSERT_FALSE(ct.empty());
+    EXPECT_EQ(ct.front(), pt.back());
+    EXPECT_EQ(test::read_doubles(child, "/observables/biomass/value").front(),
+              test::read_doubles(parent, "/observables/biomass/value").back());
+    const std::string pos = "/particles/cells/length/value";
+    const auto pd = test::dataset_dims(parent, pos), cd = test::dataset_dims(child, pos);
+    const auto pv = test::read_doubles(parent, pos), cv = test::read_doubles(child, pos);
+    const std::size_t per_frame_p = pv.size() / pd[0], per_frame_c = cv.size() / cd[0];
+    // The parent's last frame is the child's first (the child's rows are at least as wide).
+    for (std::size_t i = 0; i < per_frame_p; ++i) {
+      const double a = pv[(pd[0] - 1) * per_frame_p + i], b = cv[i];
+      if (std::isnan(a)) continue;
+      ASSERT_EQ(a, b) << scene << " value " << i;
+    }
+    (void)per_frame_c;
+    EXPECT_EQ(test::read_root_attr(child, "status"), "successful");
+    // A stop the parent has met is refused, naming the field.
+    try {
+      api::continuation_spec(parent, {{"time", 0.5 * t_end}});
+      FAIL() << "a continuation to an earlier time was accepted";
+    } catch (const api::SpecError& e) {
+      EXPECT_EQ(e.path(), "stop.time");
+    }
+    remove_result(parent);
+    remove_result(child);
+  }
 }
 
 TEST(Checkpoints, TwoWritersOfOneFileAreNotAllowed) {
