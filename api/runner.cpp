@@ -151,16 +151,22 @@ RunOutcome continue_to_file(const std::string& parent_file, const std::string& p
   const FinalState parent = read_final_state(parent_file);
   if (parent.state.empty()) throw std::runtime_error(parent_file + " holds no final state to continue from");
   RunOptions ro;
-  ro.spec = resume_key(spec.resolved);
+  // Which parent state it goes on from is part of what a checkpoint must match: the same spec
+  // continued from another parent is another run.
+  json key = json::parse(resume_key(spec.resolved));
+  key["continues"] = {{"state_crc32", crc32_of(parent.state.data(), parent.state.size())},
+                      {"state_bytes", parent.state.size()}};
+  ro.spec = key.dump();
   ro.checkpoint_seconds = spec.config.output.checkpoint_interval;
+  const StateSummary end = summarize_state(spec.config, parent.state);
+  RunOptions::Parent p{std::filesystem::path(parent_file).filename().string(), parent_job, end.steps, end.time};
+  ro.parent = &p;
   RunOutcome o;
   // A continuation stopped part-way resumes like any run (its checkpoint is of its own spec).
   if (fo.fresh || !try_resume(spec, output_path, observer, ro, fo, o)) {
     const std::unique_ptr<Model> model = make_model(spec.config);
     ResultWriter writer(output_path);
     ro.start_state = &parent.state;
-    const StateSummary end = summarize_state(spec.config, parent.state);
-    writer.write_parent(std::filesystem::path(parent_file).filename().string(), parent_job, end.steps, end.time);
     o = run_simulation(*model, &writer, observer, ro);
   }
   if (o.status != RunStatus::Suspended) write_sidecar(output_path, o);

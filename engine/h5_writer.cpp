@@ -320,6 +320,9 @@ Frame decode(Cursor& c) {
   for (auto& d : f.dims) d = c.get<std::uint64_t>();
   const auto n = c.get<std::uint64_t>();
   if (f.rank < 1 || f.rank > 3 || f.group.empty()) throw StateError("result journal: a frame of an impossible shape");
+  for (int k = 0; k < f.rank; ++k)
+    if (f.chunk[k] == 0 || f.chunk[k] > (1u << 24)) throw StateError("result journal: a frame of an impossible chunk shape");
+  if (f.dims[0] > (1ull << 40) || f.dims[1] > (1ull << 20)) throw StateError("result journal: a frame of an impossible shape");
   const std::uint64_t expect = (f.rank == 1 ? 1 : f.dims[0] * (f.rank == 3 ? f.dims[1] : 1)) * type_size(f.type);
   if (n != expect) throw StateError("result journal: a frame's size does not match its shape");
   f.owned.assign(c.take(n), n);
@@ -602,8 +605,10 @@ void ResultWriter::resume(const Checkpoint& c) {
   while (at < c.journal_bytes) {
     std::uint64_t length = 0;
     std::uint32_t crc = 0;
+    if (c.journal_bytes - at < sizeof length + sizeof crc)
+      throw StateError(what + ": the checkpoint's position is not at a record boundary");
     in.read(reinterpret_cast<char*>(&length), sizeof length);
-    if (!in || length > c.journal_bytes - at - sizeof length)
+    if (!in || length > c.journal_bytes - at - sizeof length - sizeof crc)
       throw StateError(what + ": the record at byte " + std::to_string(at) + " runs past the checkpoint's position");
     payload.resize(length);
     in.read(payload.data(), static_cast<std::streamsize>(length));
@@ -612,7 +617,13 @@ void ResultWriter::resume(const Checkpoint& c) {
       throw StateError(what + ": the record at byte " + std::to_string(at) + " is damaged (checksum mismatch)");
     Cursor cur{payload.data(), payload.size()};
     const auto n = cur.get<std::uint32_t>();
-    for (std::uint32_t k = 0; k < n; ++k) put_hdf5(decode(cur));
+    try {
+      for (std::uint32_t k = 0; k < n; ++k) put_hdf5(decode(cur));
+    } catch (const StateError&) {
+      throw;
+    } catch (const std::exception& e) {  // HDF5 refusing what the record describes: the record is not usable
+      throw StateError(what + ": the record at byte " + std::to_string(at) + " cannot be written back (" + e.what() + ")");
+    }
     at += sizeof length + length + sizeof crc;
   }
   if (at != c.journal_bytes) throw StateError(what + ": the checkpoint's position is not at a record boundary");
@@ -621,8 +632,14 @@ void ResultWriter::resume(const Checkpoint& c) {
     throw std::runtime_error("cannot cut " + what + " at its checkpoint (" + std::strerror(errno) + ")");
   journal_bytes_ = c.journal_bytes;
   flush();
-  keep_ = false;
+  // Resumed from the one before: the newer one, refused, must not become the next fallback.
+  if (c.file.size() >= 5 && c.file.compare(c.file.size() - 5, 5, ".prev") == 0) {
+    std::error_code ec;
+    std::filesystem::remove(dir_ + "/checkpoint", ec);
+  }
 }
+
+void ResultWriter::resumed() { keep_ = false; }
 
 // A checkpoint file: "COLONYCK", a u64 length, an archive of the checkpoint's own fields (spec,
 // journal_bytes, step, time, wall_seconds, attempt, taken_at), then the state archive as it is
@@ -744,7 +761,10 @@ std::vector<Checkpoint> ResultWriter::checkpoints(const std::string& final_path,
     const std::string path = work_dir(final_path) + "/" + name;
     if (!std::filesystem::exists(path)) continue;
     std::string why;
-    if (auto c = read_checkpoint_file(path, why)) out.push_back(std::move(*c));
+    if (auto c = read_checkpoint_file(path, why)) {
+      c->file = path;
+      out.push_back(std::move(*c));
+    }
     else if (refused) refused->push_back(why);
   }
   return out;
@@ -909,8 +929,9 @@ void ResultWriter::ensure_space(std::size_t bytes) const {
 }
 
 std::int64_t ResultWriter::bytes() const {
-  hsize_t size = 0;
-  return H5Fget_filesize(file_, &size) < 0 ? 0 : static_cast<std::int64_t>(size);
+  // The journal's length: the frames' bytes as written, the same in a run resumed from a
+  // rebuilt file (whose HDF5 layout, and so size, differs) as in one that never stopped.
+  return static_cast<std::int64_t>(journal_bytes_);
 }
 
 void ResultWriter::commit() {
@@ -930,6 +951,9 @@ void ResultWriter::commit() {
     ::fsync(fd);
     ::close(fd);
   }
+  // No checkpoint may outlive the result it led to: a kill right after the rename would
+  // otherwise leave one to resume (and redo the end of the run) from.
+  for (const char* f : {"checkpoint", "checkpoint.prev", "checkpoint.tmp"}) std::remove((dir_ + "/" + f).c_str());
   if (std::rename(tmp_path_.c_str(), final_path_.c_str()) != 0)
     throw std::runtime_error("cannot rename " + tmp_path_ + " to " + final_path_);
   const std::size_t slash = final_path_.find_last_of('/');

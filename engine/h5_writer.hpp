@@ -66,6 +66,7 @@ struct Checkpoint {
   double wall_seconds = 0;          // wall time of every attempt up to here
   std::int32_t attempt = 1;         // which attempt took it (1: the first run)
   double taken_at = 0;              // seconds since the Unix epoch
+  std::string file;                 // where it was read from (not written)
 };
 
 // What a finished result file holds to be continued from (read_final_state).
@@ -101,6 +102,9 @@ class ResultWriter {
   // After write_metadata, on a writer made with resuming = true: rebuilds the result from the
   // journal up to c.journal_bytes (checking every record) and cuts the journal there.
   void resume(const Checkpoint& c);
+  // The model has loaded the checkpoint's state too: from now on a failure removes the work
+  // folder like any run's (until then the checkpoints are kept, for the one before to be tried).
+  void resumed();
   // Writes c to the work folder: the journal made durable first, then c atomically (temporary
   // name, fsync, rename; the previous one kept as a fallback). c.journal_bytes is set here, and
   // c.state is moved from. The disk work runs on a thread of its own while the run goes on (at
@@ -137,11 +141,12 @@ class ResultWriter {
   void commit();
   // The run stopped to go on later: the destructor keeps the work folder (checkpoint, journal).
   void keep_for_resume() {
+    keep_ = true;  // first: a failing last checkpoint must not take the earlier ones with it
     wait_checkpoint();
-    keep_ = true;
   }
 
-  // Size of the file as written so far (bytes; what a result-size limit is checked against).
+  // Bytes of frames written so far (the journal's length: what a result-size limit is checked
+  // against; the HDF5 file is about as large).
   std::int64_t bytes() const;
   const std::string& final_path() const { return final_path_; }
   const std::string& temporary_path() const { return tmp_path_; }

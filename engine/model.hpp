@@ -43,12 +43,17 @@ class Model {
   // it cannot take (damaged, of another scene, of another size).
   virtual void save_state(StateWriter& w) const = 0;
   virtual void load_state(StateReader& r) = 0;
+  // true: save_state leaves out the counts of work done (/timing's counters), for the final
+  // state a result file keeps. A resumed run re-evaluates the forces an uninterrupted one had
+  // cached, so its counts differ by that work; the file must not (a continuation counts anew).
+  void set_state_without_work_counts(bool on) { state_without_work_counts_ = on; }
 
   RunStatus status() const { return status_; }
   const std::string& message() const { return message_; }
   void set_status(RunStatus s, std::string message) { status_ = s; message_ = std::move(message); }
 
  protected:
+  bool state_without_work_counts_ = false;
   bool fail(const std::string& what) {
     status_ = RunStatus::Unstable;
     message_ = what;

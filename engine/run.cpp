@@ -105,9 +105,18 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     return bytes;
   };
   // Checkpoints are written on the writer's own thread: reported here once durable.
+  // A checkpoint that could not be written (a full disk) does not stop the run: the one before
+  // stays, and the result says how many failed and why.
+  int failed_checkpoints = 0;
+  std::string checkpoint_failure;
   auto report_checkpoints = [&](bool wait) {
     if (!writer) return;
-    if (wait) writer->wait_checkpoint();
+    try {
+      if (wait) writer->wait_checkpoint();
+    } catch (const std::exception& e) {
+      ++failed_checkpoints;
+      checkpoint_failure = e.what();
+    }
     if (auto done = writer->completed_checkpoint()) obs.on_checkpoint(*done);
   };
   double next_checkpoint = t_start + opt.checkpoint_seconds;
@@ -121,8 +130,13 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     c.wall_seconds = elapsed();
     c.attempt = attempt;
     c.taken_at = unix_seconds();
-    writer->checkpoint(c);
-    ++checkpoints;
+    try {
+      writer->checkpoint(c);  // throws the previous one's failure, or this one's lack of space
+      ++checkpoints;
+    } catch (const std::exception& e) {
+      ++failed_checkpoints;
+      checkpoint_failure = e.what();
+    }
     const double c1 = wall_seconds();
     checkpoint_seconds += c1 - c0;
     next_checkpoint = c1 + opt.checkpoint_seconds;
@@ -137,6 +151,8 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     StateReader r(opt.resume->state);
     loop_state(r, L);
     sim.load_state(r);
+    writer->resumed();
+    if (opt.parent) writer->write_parent(opt.parent->file, opt.parent->job, opt.parent->step, opt.parent->time);
     wall_before = opt.resume->wall_seconds;
     attempt = opt.resume->attempt + 1;
     obs.on_resumed(*opt.resume, writer->temporary_path());
@@ -147,6 +163,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
       sim.load_state(r);
     }
     if (writer) sim.write_metadata(*writer);
+    if (writer && opt.parent) writer->write_parent(opt.parent->file, opt.parent->job, opt.parent->step, opt.parent->time);
     const Metrics first = sample();
     if (!opt.start_state) {
       L.front0 = first.front_position;
@@ -235,12 +252,19 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     o.total_wall_seconds = elapsed();
     o.attempt = attempt;
     o.checkpoints = checkpoints;
+    if (failed_checkpoints > 0)
+      o.message += " (" + std::to_string(failed_checkpoints) + " checkpoint(s) failed, the last: " + checkpoint_failure + ")";
   };
   if (suspended) {
     // A checkpoint to go on from, and the work folder kept: nothing is committed.
     if (writer) {
       take_checkpoint();
-      writer->keep_for_resume();  // waits for it
+      try {
+        writer->keep_for_resume();  // waits for it; the earlier ones stay if it failed
+      } catch (const std::exception& e) {
+        ++failed_checkpoints;
+        checkpoint_failure = e.what();
+      }
       report_checkpoints(true);
     }
     sim.set_status(RunStatus::Suspended, "suspended at t = " + format_number(sim.time()) + " h (step " +
@@ -255,8 +279,13 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
   if (sim.status() != RunStatus::Unstable) {
     if (!sampled_now) sample();
     if (!snapped_now) snapshot();
-    // What a continuation starts from (colony continue).
-    if (writer) writer->write_final_state(state());
+    // What a continuation starts from (colony continue): without the counts of work done,
+    // which a resumed run's re-evaluations change and the file must not show.
+    if (writer) {
+      sim.set_state_without_work_counts(true);
+      writer->write_final_state(state());
+      sim.set_state_without_work_counts(false);
+    }
   }
   report_checkpoints(true);
   progress();
@@ -267,6 +296,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
                                                      {"attempt", static_cast<double>(attempt)},
                                                      {"checkpoints", static_cast<double>(checkpoints)},
                                                      {"checkpoint_seconds", checkpoint_seconds},
+                                                     {"failed_checkpoints", static_cast<double>(failed_checkpoints)},
                                                      {"checkpoint_write_seconds", writer->checkpoint_write_seconds()},
                                                      {"steps", static_cast<double>(o.steps)}};
     for (auto& kv : sim.timing()) t.push_back(kv);

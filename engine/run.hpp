@@ -65,6 +65,14 @@ struct RunOptions {
   // Continue: a finished run's final state (/checkpoint/state) the model starts from, in a new
   // file (its first frame is that state).
   const std::string* start_state = nullptr;
+  // A continuation's parent, written to /parameters/parent (after the metadata, and again on
+  // resume: it is not in the journal).
+  struct Parent {
+    std::string file, job;
+    std::int64_t step = 0;
+    double time = 0;
+  };
+  const Parent* parent = nullptr;
 };
 
 // Runs `model` to its stop condition. Writes to `writer` (may be null) and commits it at the end,

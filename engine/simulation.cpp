@@ -577,15 +577,19 @@ void Simulation::state(Archive& a) {
   // Its counters go on in /timing; its seconds are wall time, not state (a state is the same
   // bit for bit however long its steps took): they count from zero in each attempt.
   if constexpr (saving) {
-    StepProfile p = profile_;
+    StepProfile p = state_without_work_counts_ ? StepProfile{} : profile_;
     p.neighbours = p.contacts = p.integrate = p.growth = p.nutrient = p.uptake = p.division = 0;
     a.io("profile", p);
   } else {
     a.io("profile", profile_);
   }
-  a.io("near_passes", contacts_.near_passes);
-  a.io("far_passes", contacts_.far_passes);
-  a.io("near_joined", contacts_.near_joined);
+  auto count = [&](const char* name, std::int64_t& v) {
+    if constexpr (saving) a.io(name, state_without_work_counts_ ? std::int64_t{0} : v);
+    else a.io(name, v);
+  };
+  count("near_passes", contacts_.near_passes);
+  count("far_passes", contacts_.far_passes);
+  count("near_joined", contacts_.near_joined);
 }
 
 void Simulation::save_state(StateWriter& w) const {

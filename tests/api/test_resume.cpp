@@ -131,6 +131,29 @@ std::vector<Case> cases() {
 
 INSTANTIATE_TEST_SUITE_P(EveryScene, Resume, ::testing::ValuesIn(cases()), name_of);
 
+// Stopped after every single step and resumed each time: whatever a step boundary holds (forces
+// cached or not, a list just rebuilt, a division pending), the file is the uninterrupted one's,
+// its final state included.
+TEST(Resume, StoppedAfterEveryStepWritesTheSameFile) {
+  json s = {{"scene", "strip2d"}, {"seed", 9}, {"params", {{"width", 30}}}, {"stop", {{"time", 0.3}}},
+            {"output", {{"metrics_interval", 0.01}, {"snapshot_interval", 0.04}}}};
+  const api::ResolvedSpec spec = api::resolve_spec(s);
+  const std::string ref = test::temp_path("ref.h5"), out = test::temp_path("every.h5");
+  const RunOutcome r = api::run_to_file(spec, ref, nullptr);
+  ASSERT_EQ(r.status, RunStatus::Successful);
+  int attempts = 0;
+  while (!fs::exists(out) && attempts < r.steps + 5) {
+    SuspendAt one(1);
+    api::run_to_file(spec, out, &one, 1 + attempts % 2);
+    ++attempts;
+  }
+  EXPECT_GE(attempts, r.steps - 1);
+  EXPECT_GT(r.steps, 100);
+  EXPECT_EQ(test::compare_h5(ref, out), "") << attempts << " attempts";
+  remove_result(ref);
+  remove_result(out);
+}
+
 // Taking checkpoints (here after every step) changes nothing in the run it is taken from.
 TEST(Checkpoints, TakingThemChangesNothing) {
   for (const char* scene : {"strip2d", "radial2d"}) {
@@ -293,6 +316,15 @@ TEST(Continuation, StartsWhereTheParentEndedAndLeavesItUntouched) {
     }
     (void)per_frame_c;
     EXPECT_EQ(test::read_root_attr(child, "status"), "successful");
+    EXPECT_TRUE(test::exists(child, "/parameters/parent"));
+    // Stopped part-way and resumed: the same file, its parent still named.
+    const std::string again = test::temp_path("child_again.h5");
+    SuspendAt s(5);
+    ASSERT_EQ(api::continue_to_file(parent, "JOB", next, again, &s).status, RunStatus::Suspended);
+    ASSERT_EQ(api::continue_to_file(parent, "JOB", next, again, nullptr).attempt, 2);
+    EXPECT_EQ(test::compare_h5(child, again), "");
+    EXPECT_TRUE(test::exists(again, "/parameters/parent"));
+    remove_result(again);
     // A stop the parent has met is refused, naming the field.
     try {
       api::continuation_spec(parent, {{"time", 0.5 * t_end}});
