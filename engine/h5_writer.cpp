@@ -646,17 +646,23 @@ void ResultWriter::resumed() { keep_ = false; }
 // (both with their CRC): the large state is written without a copy.
 constexpr char kCheckpointMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'C', 'K'};
 
+// The checkpoint's own fields, in order, for a StateWriter or a StateReader: one list for both.
+template <class Archive>
+void checkpoint_fields(Archive& a, Checkpoint& c) {
+  a.bytes("spec", c.spec);
+  a.io("journal_bytes", c.journal_bytes);
+  a.io("step", c.step);
+  a.io("time", c.time);
+  a.io("wall_seconds", c.wall_seconds);
+  a.io("attempt", c.attempt);
+  a.io("taken_at", c.taken_at);
+}
+
 void ResultWriter::checkpoint(Checkpoint& c) {
   wait_checkpoint();
   c.journal_bytes = journal_bytes_;
   StateWriter w;
-  w.bytes("spec", c.spec);
-  w.put("journal_bytes", c.journal_bytes);
-  w.put("step", c.step);
-  w.put("time", c.time);
-  w.put("wall_seconds", c.wall_seconds);
-  w.put("attempt", c.attempt);
-  w.put("taken_at", c.taken_at);
+  checkpoint_fields(w, c);
   std::string meta = w.finish();
   ensure_space((meta.size() + c.state.size()) / 2 + 1);  // ensure_space counts every byte twice
   std::string state = std::move(c.state);
@@ -736,13 +742,7 @@ static std::optional<Checkpoint> read_checkpoint_file(const std::string& path, s
     const std::size_t at = sizeof kCheckpointMagic + sizeof n;
     if (n > bytes.size() - at) throw StateError("checkpoint: truncated");
     StateReader r(bytes.substr(at, n));
-    r.bytes("spec", c.spec);
-    r.get("journal_bytes", c.journal_bytes);
-    r.get("step", c.step);
-    r.get("time", c.time);
-    r.get("wall_seconds", c.wall_seconds);
-    r.get("attempt", c.attempt);
-    r.get("taken_at", c.taken_at);
+    checkpoint_fields(r, c);
     r.done();
     bytes.erase(0, at + n);
     // The state's own magic, version and checksum, before anyone relies on it.
