@@ -153,8 +153,17 @@ async function poll() {
       jobs.set(info.jobID, job);
     } else {
       const metrics = job.info.metrics;
+      // Another attempt (the daemon stopped, the job resumed from its checkpoint): its samples
+      // are renumbered from the rebuilt result, so the stream starts over from the first.
+      const resumed = info.attempts !== job.info.attempts;
       job.info = info;
-      if (job.source && metrics) job.info.metrics = metrics;  // the stream is ahead of the poll
+      if (resumed && job.source) {
+        job.source.close();
+        job.source = null;
+        job.series = [];
+      } else if (job.source && metrics) {
+        job.info.metrics = metrics;  // the stream is ahead of the poll
+      }
     }
     if (tbody.children[i] !== job.row) tbody.insertBefore(job.row, tbody.children[i] || null);
     if (i < 12) openStream(job);
