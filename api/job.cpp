@@ -1,7 +1,6 @@
 #include "api/job.hpp"
 
 #include <algorithm>
-#include <ctime>
 #include <map>
 #include <stdexcept>
 
@@ -111,12 +110,7 @@ class Bridge : public RunObserver {
 
  private:
   static json checkpoint_json(const Checkpoint& c) {
-    const std::time_t t = static_cast<std::time_t>(c.taken_at);
-    std::tm tm{};
-    gmtime_r(&t, &tm);
-    char buf[32];
-    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-    return {{"taken", buf}, {"step", c.step}, {"time", c.time}, {"attempt", c.attempt}};
+    return {{"taken", utc_rfc3339(c.taken_at)}, {"step", c.step}, {"time", c.time}, {"attempt", c.attempt}};
   }
   JobReporter& r_;
 };

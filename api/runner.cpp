@@ -34,15 +34,6 @@ std::string first_difference(const json& a, const json& b, const std::string& pa
   return "";
 }
 
-std::string utc(double unix_seconds) {
-  const std::time_t t = static_cast<std::time_t>(unix_seconds);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 std::string number(double x) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6g", x);
@@ -91,7 +82,7 @@ bool try_resume(const ResolvedSpec& spec, const std::string& output_path, RunObs
       ResultWriter writer(output_path, true);
       ro.resume = &c;
       note("resuming " + output_path + " from its checkpoint at t = " + number(c.time) + " h (step " +
-           std::to_string(c.step) + ", taken " + utc(c.taken_at) + " by attempt " + std::to_string(c.attempt) + ")");
+           std::to_string(c.step) + ", taken " + utc_rfc3339(c.taken_at) + " by attempt " + std::to_string(c.attempt) + ")");
       o = run_simulation(*model, &writer, observer, ro);
       return true;
     } catch (const StateError& e) {
@@ -103,6 +94,15 @@ bool try_resume(const ResolvedSpec& spec, const std::string& output_path, RunObs
 }
 
 }  // namespace
+
+std::string utc_rfc3339(double unix_seconds) {
+  const std::time_t t = static_cast<std::time_t>(unix_seconds);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
 
 std::string resume_key(const json& resolved) {
   json k = resolved;

@@ -48,6 +48,9 @@ RunOutcome continue_to_file(const std::string& parent_file, const std::string& p
                             const std::string& output_path, RunObserver* observer, int threads = 0,
                             const FileRunOptions& options = {});
 
+// A time (seconds since the Unix epoch) as RFC 3339 UTC to the second: 2026-12-24T21:58:31Z.
+std::string utc_rfc3339(double unix_seconds);
+
 // The resolved spec as checkpoints record it: what must match for a run to resume (the
 // checkpoint interval may differ, it changes no result).
 std::string resume_key(const nlohmann::json& resolved);

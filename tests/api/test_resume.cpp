@@ -305,16 +305,15 @@ TEST(Continuation, StartsWhereTheParentEndedAndLeavesItUntouched) {
     EXPECT_EQ(test::read_doubles(child, "/observables/biomass/value").front(),
               test::read_doubles(parent, "/observables/biomass/value").back());
     const std::string pos = "/particles/cells/length/value";
-    const auto pd = test::dataset_dims(parent, pos), cd = test::dataset_dims(child, pos);
+    const auto pd = test::dataset_dims(parent, pos);
     const auto pv = test::read_doubles(parent, pos), cv = test::read_doubles(child, pos);
-    const std::size_t per_frame_p = pv.size() / pd[0], per_frame_c = cv.size() / cd[0];
+    const std::size_t per_frame_p = pv.size() / pd[0];
     // The parent's last frame is the child's first (the child's rows are at least as wide).
     for (std::size_t i = 0; i < per_frame_p; ++i) {
       const double a = pv[(pd[0] - 1) * per_frame_p + i], b = cv[i];
       if (std::isnan(a)) continue;
       ASSERT_EQ(a, b) << scene << " value " << i;
     }
-    (void)per_frame_c;
     EXPECT_EQ(test::read_root_attr(child, "status"), "successful");
     EXPECT_TRUE(test::exists(child, "/parameters/parent"));
     // Stopped part-way and resumed: the same file, its parent still named.
