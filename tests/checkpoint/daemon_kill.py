@@ -10,6 +10,7 @@ Usage: daemon_kill.py COLONYD COLONY WORKDIR [SEED]
 import json
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -118,8 +119,11 @@ for k, job in enumerate(ids):
     r = subprocess.run(["h5diff", "--exclude-path", "/timing", ref, result], capture_output=True, text=True)
     if r.returncode != 0:
         fail(f"job {job}: its file differs from colony run's: {r.stdout[-300:]}")
-    attempts = subprocess.run(["h5dump", "-d", "/timing/attempt", result], capture_output=True, text=True).stdout
-    if "(0): 1" not in attempts:
+    dump = subprocess.run(["h5dump", "-d", "/timing/attempt", result], capture_output=True, text=True).stdout
+    attempt = re.search(r"\(0\): (\d+)", dump)
+    if not attempt:
+        fail(f"job {job}: no /timing/attempt in its file: {dump[-300:]}")
+    elif int(attempt.group(1)) > 1:
         interrupted += 1
     if os.path.exists(result + ".partial"):
         fail(f"job {job}: its work folder outlives the result")
