@@ -1,4 +1,5 @@
 #include "api/job.hpp"
+#include "api/sweep.hpp"
 
 #include <algorithm>
 #include <map>
@@ -150,10 +151,12 @@ std::vector<std::string> process_ids() {
   std::vector<std::string> ids;
   for (const auto& s : scene_names())
     if (scene_runnable(s)) ids.push_back(s);
+  ids.push_back("sweep");
   return ids;
 }
 
 json process_summary(const std::string& id) {
+  if (id == "sweep") return sweep_process_summary();
   const auto& t = scene_texts().at(id);
   return {{"id", id},
           {"title", t.title},
@@ -196,6 +199,7 @@ json openapi30_schema(const json& s) {
 }
 
 json process_description(const std::string& id) {
+  if (id == "sweep") return sweep_process_description();
   if (!scene_texts().count(id) || !scene_runnable(id)) throw std::out_of_range("unknown process " + id);
   json d = process_summary(id);
   const json schema = json_schema(id);

@@ -4,7 +4,7 @@ pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 find_package(Threads REQUIRED)
 
 add_executable(colony colony_cli.cpp)
-target_link_libraries(colony PRIVATE colony_api colony_results)
+target_link_libraries(colony PRIVATE colony_api colony_results colony_chart)
 
 # The daemon's parts, as a library so that tests can use them directly.
 add_library(colony_server STATIC job_store.cpp event_hub.cpp worker_pool.cpp http_api.cpp event_stream.cpp openapi.cpp

@@ -2,6 +2,8 @@
 //   colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--fresh]
 //                                   resumes from OUT.h5's checkpoint when there is one of SPEC
 //   colony continue OUT.h5 --stop JSON [-o NEW.h5]   goes on from where OUT.h5 ended
+//   colony sweep SWEEP.json --out DIR [--threads N] [--fresh]   every run of a sweep, one after
+//                                   another, and its summary; the same command goes on after a stop
 //   colony validate SPEC.json       prints the resolved spec
 //   colony validate --jsonl         one spec per line of stdin, one verdict per line of stdout
 //   colony schema [--scene NAME]    prints the JSON Schema of the run spec
@@ -12,6 +14,9 @@
 // written, status recorded in it), 4 cancelled, 5 stopped at a safety limit (--max-cells,
 // --max-wall-seconds; file written, the limit named in its status), 6 suspended by SIGINT or
 // SIGTERM (a checkpoint taken, no result yet: the same command resumes), 1 any other failure.
+// colony sweep: 0 every run successful, 7 some run did not succeed (the summary says which), 6
+// suspended, 2 bad input.
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cmath>
@@ -19,6 +24,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <iostream>
 #include <sstream>
@@ -27,10 +33,12 @@
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
+#include "api/sweep.hpp"
 #include "results/movie.hpp"
 #include "results/picture.hpp"
 #include "results/snapshot.hpp"
 #include "results/xdmf.hpp"
+#include "validation/chart.hpp"
 
 namespace {
 
@@ -40,6 +48,9 @@ int usage(const char* msg = nullptr) {
                "                     resumes from the checkpoint of an interrupted run of SPEC to OUT.h5 (--fresh: start over)\n"
                "       colony continue OUT.h5 --stop JSON [-o NEW.h5] [--threads N] [--quiet]\n"
                "                     a new run from where OUT.h5 ended, to the new stop (e.g. '{\"time\": 10}')\n"
+               "       colony sweep SWEEP.json --out DIR [--threads N] [--fresh] [--quiet]\n"
+               "                     every run of the sweep into DIR/runs/, then DIR/summary.csv, summary.json,\n"
+               "                     aggregate.csv and chart.svg; the same command goes on after a stop\n"
                "       colony validate SPEC.json | --jsonl\n"
                "       colony schema [--scene NAME]\n"
                "       colony spec-doc                 the run spec reference (docs/SPEC.md)\n"
@@ -262,6 +273,150 @@ int xdmf(int argc, char** argv) {
   return 0;
 }
 
+void write_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::binary);
+    o << text;
+    if (!o) throw std::runtime_error("cannot write " + path);
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+// The chart of a sweep: an observable's mean over seeds (error bars: standard error) against
+// the first axis, one line per value of the second.
+void write_sweep_chart(const nlohmann::json& summary, const std::string& path) {
+  const auto names = summary["sweep"]["observables"].get<std::vector<std::string>>();
+  const auto& axes = summary["sweep"]["axes"];
+  if (axes.empty() || names.empty()) return;
+  const std::string x_field = axes[0]["field"].get<std::string>();
+  std::string obs = names[0];
+  for (const char* pref : {"front_speed", "roughness"})
+    if (std::find(names.begin(), names.end(), pref) != names.end()) { obs = pref; break; }
+  bool numeric = true, positive = true;
+  double lo = 1e300, hi = -1e300;
+  for (const auto& v : axes[0]["values"]) {
+    if (!v.is_number()) numeric = false;
+    else { lo = std::min(lo, v.get<double>()); hi = std::max(hi, v.get<double>()); positive = positive && v.get<double>() > 0; }
+  }
+  if (!numeric) return;
+  const bool logx = positive && hi / lo > 20;
+  std::map<std::string, colony::validation::Series> lines;
+  std::vector<std::string> order;
+  for (const auto& p : summary["points"]) {
+    std::string key;
+    if (axes.size() > 1) key = axes[1]["field"].get<std::string>() + " = " + p["axes"][axes[1]["field"].get<std::string>()].dump();
+    if (!lines.count(key)) { lines[key].name = key.empty() ? obs : key; order.push_back(key); }
+    const auto& a = p["observables"][obs];
+    if (!a["mean"].is_number()) continue;
+    auto& s = lines[key];
+    s.x.push_back(p["axes"][x_field].get<double>());
+    s.y.push_back(a["mean"].get<double>());
+    s.yerr.push_back(a["se"].is_number() ? a["se"].get<double>() : 0.0);
+  }
+  const std::string unit = obs == "front_speed" ? " (um/h)" : obs == "roughness" ? " (um^2)" : obs == "wall_seconds" ? " (s)" : "";
+  colony::validation::Chart chart("sweep: " + obs + " against " + x_field + " (mean over seeds, bars: standard error)",
+                                  x_field, obs + unit, logx, false);
+  for (const auto& k : order) chart.add(lines[k]);
+  chart.write_svg(path);
+}
+
+// colony sweep: every run of a sweep into DIR/runs/NNNN.h5, one after another (each resumes
+// from its own checkpoint after a stop), then the summary beside them.
+int sweep(int argc, char** argv) {
+  std::string spec_path, dir;
+  int threads = 0;
+  bool quiet = false, fresh = false;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if ((a == "--out" || a == "-o") && i + 1 < argc) dir = argv[++i];
+    else if (a == "--threads" && i + 1 < argc) {
+      double x = 0;
+      if (!parse_number(argv[++i], 1, 1024, x) || x != std::floor(x)) return usage("--threads must be an integer from 1 to 1024");
+      threads = static_cast<int>(x);
+    } else if (a == "--quiet") quiet = true;
+    else if (a == "--fresh") fresh = true;
+    else if (spec_path.empty() && (a.empty() || a[0] != '-' || a == "-")) spec_path = a;
+    else return usage(("unknown argument " + a).c_str());
+  }
+  if (spec_path.empty()) return usage("sweep needs a sweep spec file");
+  if (dir.empty()) return usage("sweep needs --out DIR");
+  std::string text;
+  if (!read_file(spec_path, text)) throw colony::api::SpecError("", "cannot read " + spec_path);
+  const colony::api::Sweep sw = colony::api::resolve_sweep_text(text);
+  namespace fs = std::filesystem;
+  const fs::path root(dir), runs = root / "runs";
+  const std::string sweep_file = (root / "sweep.json").string();
+  if (std::string old; !fresh && read_file(sweep_file, old)) {
+    nlohmann::json was;
+    try {
+      was = nlohmann::json::parse(old).at("resolved");
+    } catch (const std::exception&) {
+    }
+    if (was != sw.resolved) {
+      std::cerr << "colony: " << dir << " holds another sweep (sweep.json differs); --fresh starts over there, or choose another --out\n";
+      return 2;
+    }
+  }
+  fs::create_directories(runs);
+  write_atomically(sweep_file, nlohmann::json({{"given", sw.given}, {"resolved", sw.resolved}}).dump(2) + "\n");
+  std::fprintf(stderr, "colony: sweep of %s: %d points x %d seeds = %zu runs -> %s\n", sw.scene.c_str(), sw.points, sw.seeds,
+               sw.children.size(), dir.c_str());
+  catch_stop_signals();
+  std::vector<colony::api::ChildState> states(sw.children.size());
+  auto write_summary = [&] {
+    const nlohmann::json summary = colony::api::sweep_summary(sw, states);
+    write_atomically((root / "summary.json").string(), summary.dump(2) + "\n");
+    write_atomically((root / "summary.csv").string(), colony::api::summary_csv(summary));
+    write_atomically((root / "aggregate.csv").string(), colony::api::aggregate_csv(summary));
+    write_sweep_chart(summary, (root / "chart.svg").string());
+  };
+  int not_ok = 0;
+  for (const auto& c : sw.children) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%04d", c.index);
+    const std::string out = (runs / (std::string(name) + ".h5")).string();
+    write_atomically((runs / (std::string(name) + ".json")).string(), c.spec.given.dump(2) + "\n");
+    auto& st = states[static_cast<std::size_t>(c.index)];
+    st.result_file = out;
+    // A finished run of this very spec is kept (the sweep goes on after a stop).
+    if (!fresh && fs::exists(out)) {
+      try {
+        colony::results::H5File f(out);
+        if (colony::api::resume_key(nlohmann::json::parse(f.string_dataset("/parameters/resolved_spec"))) ==
+            colony::api::resume_key(c.spec.resolved)) {
+          const std::string status = f.string_attr("/", "status");
+          st.status = status == "successful" ? "successful" : "failed";
+          if (st.status != "successful") ++not_ok;
+          if (!quiet) std::fprintf(stderr, "colony: run %s (%s): done before, %s\n", name, c.axes.dump().c_str(), status.c_str());
+          continue;
+        }
+      } catch (const std::exception&) {
+      }
+    }
+    if (!quiet) std::fprintf(stderr, "colony: run %s of %zu: %s, seed %lld\n", name, sw.children.size(), c.axes.dump().c_str(),
+                             static_cast<long long>(c.seed));
+    StderrProgress progress(true);
+    colony::api::FileRunOptions fo;
+    fo.fresh = fresh;
+    fo.refuse_other_spec = false;  // the sweep's own file name: an older checkpoint there is stale
+    fo.note = [](const std::string& s) { std::fprintf(stderr, "colony: %s\n", s.c_str()); };
+    const auto o = colony::api::run_to_file(c.spec, out, &progress, threads, fo);
+    if (o.status == colony::RunStatus::Suspended) {
+      write_summary();
+      std::fprintf(stderr, "suspended: run %s has a checkpoint; the same command goes on from it\n", name);
+      return 6;
+    }
+    st.status = o.status == colony::RunStatus::Successful ? "successful" : o.status == colony::RunStatus::Cancelled ? "dismissed" : "failed";
+    if (st.status != "successful") ++not_ok;
+    if (!quiet) std::fprintf(stderr, "colony: run %s: %s: %s (%.1f s)\n", name, colony::status_name(o.status), o.message.c_str(), o.wall_seconds);
+    write_summary();
+  }
+  write_summary();
+  std::fprintf(stderr, "colony: sweep done: %zu runs, %d not successful -> %s/summary.csv\n", sw.children.size(), not_ok, dir.c_str());
+  return not_ok ? 7 : 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -279,6 +434,7 @@ int main(int argc, char** argv) {
     }
     if (cmd == "render") return render(argc, argv);
     if (cmd == "xdmf") return xdmf(argc, argv);
+    if (cmd == "sweep") return sweep(argc, argv);
     if (cmd == "spec-doc") {
       std::cout << colony::api::spec_reference_markdown();
       return 0;

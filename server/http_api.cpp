@@ -16,6 +16,7 @@
 #include "api/runner.hpp"
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
+#include "api/sweep.hpp"
 #include "results/picture.hpp"
 #include "results/snapshot.hpp"
 
@@ -42,7 +43,11 @@ void write_json(Response& res, int status, json body) {
 }
 
 const char* result_type(const std::string& name) {
-  return name.size() > 4 && name.compare(name.size() - 4, 4, ".xmf") == 0 ? "application/xml" : "application/x-hdf5";
+  auto ends = [&](const char* e) { return name.size() > 4 && name.compare(name.size() - 4, 4, e) == 0; };
+  if (ends(".xmf")) return "application/xml";
+  if (ends(".csv")) return "text/csv; charset=utf-8";
+  if (ends("json")) return "application/json";
+  return "application/x-hdf5";
 }
 
 bool valid_job_id(const std::string& s) {
@@ -190,7 +195,7 @@ void write_problem(Response& res, int status, const std::string& type, const std
   res.set_content(p.dump(-1, ' ', false, json::error_handler_t::replace), "application/problem+json");
 }
 
-Service::Service(JobStore& store, EventHub& hub, WorkerPool& pool, ServiceOptions opt, Logger log)
+Service::Service(JobStore& store, EventHub& hub, Executor& pool, ServiceOptions opt, Logger log)
     : store_(store), hub_(hub), pool_(pool), opt_(std::move(opt)), log_(std::move(log)), started_(now_seconds()) {
   build_routes();
 }
@@ -226,6 +231,25 @@ json Service::status_info(const JobRecord& r) const {
   if (r.cancel_requested && !is_final_status(r.status)) s["message"] = "cancel requested";
   s["attempts"] = r.attempts;
   if (!r.checkpoint.is_null()) s["checkpoint"] = r.checkpoint;
+  if (r.process == kSweepProcess) {
+    // A sweep has no snapshots or events of its own: its runs have.
+    s["links"] = json::array({links[0]});
+    s["links"].push_back({{"href", "/jobs?sweep=" + r.id + "&limit=10000"}, {"rel", "item"}, {"type", "application/json"},
+                          {"title", "the runs of this sweep"}});
+    s["links"].push_back({{"href", self + "/results"}, {"rel", "http://www.opengis.net/def/rel/ogc/1.0/results"},
+                          {"type", "application/json"}, {"title", "summary (per run and over seeds)"}});
+    s["links"].push_back({{"href", self + "/results/summary.csv"}, {"rel", "enclosure"}, {"type", "text/csv"},
+                          {"title", "one row per run: axes, seed, status, observables"}});
+    if (r.spec_resolved.is_object()) s["sweep"] = {{"runs", r.spec_resolved.value("runs", 0)}, {"points", r.spec_resolved.value("points", 0)},
+                                                   {"axes", r.spec_resolved.value("axes", json::array())},
+                                                   {"seeds", r.spec_resolved.value("seeds", 1)}};
+    s.erase("attempts");
+  }
+  if (!r.sweep.empty()) {
+    s["sweep"] = {{"jobID", r.sweep}, {"index", r.sweep_index}};
+    s["links"].push_back({{"href", "/jobs/" + r.sweep}, {"rel", "up"}, {"type", "application/json"}, {"title", "the sweep this run is part of"}});
+  }
+  if (!r.executor_ref.empty()) s["executor"] = r.executor_ref;
   if (!r.parent.empty()) {
     s["continues"] = r.parent;
     s["links"].push_back({{"href", "/jobs/" + r.parent}, {"rel", "related"}, {"type", "application/json"},
@@ -533,6 +557,7 @@ void Service::execute(const Request& req, Response& res) {
     write_problem(res, 503, kProblems + "shutting-down", "Service Unavailable", "the daemon is shutting down; submit again after it restarts");
     return;
   }
+  if (pid == kSweepProcess) return execute_sweep(req, res);
   api::ResolvedSpec spec;
   try {
     const json body = api::parse_json(req.body);
@@ -569,6 +594,45 @@ void Service::execute(const Request& req, Response& res) {
       if (token == "respond-async") res.set_header("Preference-Applied", "respond-async");
     }
   }
+  pool_.notify();
+  res.set_header("Location", t_base_url + "/jobs/" + r.id);
+  write_json(res, 201, status_info(r));
+}
+
+void Service::execute_sweep(const Request& req, Response& res) {
+  // Every run's spec is resolved and checked before anything is queued; one bad run rejects
+  // the sweep, naming the run and the field.
+  api::Sweep sweep;
+  try {
+    const json body = api::parse_json(req.body);
+    api::SweepLimits sl;
+    sl.max_children = opt_.max_sweep_runs;
+    sweep = api::resolve_sweep_request(body, opt_.limits, sl);
+  } catch (const api::SpecError& e) {
+    if (e.rule() == api::kMalformedJson)
+      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
+    else
+      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid sweep spec", e.what(),
+                    {{"field", e.path()}, {"reason", e.reason()}});
+    return;
+  }
+  std::vector<NewChild> children;
+  children.reserve(sweep.children.size());
+  for (const auto& c : sweep.children) children.push_back({sweep.scene, c.spec.given, c.spec.resolved});
+  JobRecord r;
+  try {
+    r = store_.insert_sweep(sweep.given, sweep.resolved, children, opt_.max_queued);
+  } catch (const QueueFull& e) {
+    res.set_header("Retry-After", "10");
+    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
+    return;
+  } catch (const StoreFull& e) {
+    res.set_header("Retry-After", "60");
+    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
+                  std::string("the sweep was not accepted: ") + e.what());
+    return;
+  }
+  log_("job " + r.id + " sweep: submitted -> accepted (" + std::to_string(children.size()) + " runs of " + sweep.scene + ")");
   pool_.notify();
   res.set_header("Location", t_base_url + "/jobs/" + r.id);
   write_json(res, 201, status_info(r));
@@ -634,11 +698,11 @@ void Service::jobs(const Request& req, Response& res) {
   // minDuration and maxDuration (seconds from started to finished, or to now while running),
   // limit (default 10, at most 10000); before / after are this server's paging cursors.
   static const std::vector<std::string> known = {"type", "processID", "status", "datetime", "minDuration", "maxDuration",
-                                                 "limit", "before", "after", "access_token", "f"};
+                                                 "limit", "before", "after", "sweep", "access_token", "f"};
   for (const auto& [k, v] : req.params) {
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid parameter",
-                    "unknown query parameter " + k + " (known: type, processID, status, datetime, minDuration, maxDuration, limit, before, after)",
+                    "unknown query parameter " + k + " (known: type, processID, status, datetime, minDuration, maxDuration, limit, before, after, sweep)",
                     {{"field", k}, {"reason", "unknown"}});
       return;
     }
@@ -666,6 +730,13 @@ void Service::jobs(const Request& req, Response& res) {
   for (const auto& p : values("processID")) {
     if (!known_process(p)) return invalid("processID", "no process \"" + p + "\"");
     f.process.push_back(p);
+  }
+  if (req.has_param("sweep")) {
+    // sweep=none: jobs that are not runs of a sweep (the jobs page's rows); sweep=ID: its runs.
+    const std::string v = req.get_param_value("sweep");
+    if (v == "none") f.sweep = "";
+    else if (valid_job_id(v)) f.sweep = v;
+    else return invalid("sweep", "must be a sweep's job id or \"none\" (got \"" + v + "\")");
   }
   if (req.has_param("datetime")) {
     const std::string v = req.get_param_value("datetime");
@@ -736,7 +807,19 @@ void Service::job(const Request& req, Response& res) {
       write_problem(res, 404, kProblems + "not-found", "Not Found", "the job page is not installed (--web-dir)");
     return;
   }
-  if (auto r = find_job(req, res)) write_json(res, 200, status_info(*r));
+  if (auto r = find_job(req, res)) {
+    json s = status_info(*r);
+    if (r->process == kSweepProcess) {
+      // Its runs, by index: each an ordinary job.
+      json runs = json::array();
+      for (const auto& c : store_.sweep_children(r->id))
+        runs.push_back({{"index", c.sweep_index}, {"jobID", c.id}, {"status", c.status},
+                        {"progress", static_cast<int>(std::floor(std::clamp(c.progress, 0.0, 100.0)))},
+                        {"href", "/jobs/" + c.id}});
+      s["runs"] = runs;
+    }
+    write_json(res, 200, s);
+  }
 }
 
 std::string Service::snapshot_file(const JobRecord& r, Response& res, int& frames) {
@@ -898,6 +981,28 @@ void Service::dismiss(const Request& req, Response& res) {
   // Act on the status the store saw inside its transaction, not on the one read above: a
   // worker may have claimed (or finished) the job in between.
   std::string before;
+  if (r->process == kSweepProcess) {
+    std::vector<std::string> running, finished;
+    r = store_.dismiss(r->id, &before, &running, &finished);
+    if (!r) { find_job(req, res); return; }
+    for (const auto& id : running) pool_.cancel(id);
+    for (const auto& id : finished) {
+      std::error_code ec;
+      if (is_final_status(before)) fs::remove_all(WorkerPool::job_dir(opt_.data_dir, id), ec);
+      else fs::remove_all(fs::path(WorkerPool::job_dir(opt_.data_dir, id)) / "result.h5.partial", ec);
+      if (auto c = store_.get(id)) hub_.close(id, status_info(*c));
+    }
+    const double until = now_seconds() + 10;
+    while (!running.empty() && !is_final_status(r->status) && now_seconds() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (auto now = store_.get(r->id)) r = now;
+    }
+    if (is_final_status(r->status)) hub_.close(r->id, status_info(*r));
+    log_("job " + r->id + ": DELETE sweep (" + before + " -> " + r->status + "; " + std::to_string(running.size()) +
+         " runs stopped, " + std::to_string(finished.size()) + " dismissed)");
+    write_json(res, 200, status_info(*r));
+    return;
+  }
   r = store_.dismiss(r->id, &before);
   if (!r) { find_job(req, res); return; }
   if (before == kRunning) {
@@ -924,9 +1029,52 @@ void Service::dismiss(const Request& req, Response& res) {
   write_json(res, 200, status_info(*r));
 }
 
+void Service::sweep_result(const JobRecord& r, const std::string& name, Response& res) {
+  // Made on request from the runs' records and result files: always current. Re-resolving the
+  // stored sweep spec gives the same runs (resolve_sweep is deterministic and was checked at
+  // submission); the daemon's limits do not change which runs a sweep has.
+  api::Sweep sweep;
+  try {
+    api::SweepLimits sl;
+    sl.max_children = 1 << 30;
+    sweep = api::resolve_sweep(r.spec_given, RunLimits{}, sl);
+  } catch (const std::exception& e) {
+    write_problem(res, 500, kProblems + "internal", "Internal Server Error", std::string("the stored sweep spec no longer resolves: ") + e.what());
+    return;
+  }
+  std::vector<api::ChildState> states(sweep.children.size());
+  for (const auto& c : store_.sweep_children(r.id)) {
+    if (c.sweep_index < 0 || c.sweep_index >= static_cast<int>(states.size())) continue;
+    auto& st = states[static_cast<std::size_t>(c.sweep_index)];
+    st.status = c.status;
+    st.job = c.id;
+    st.result_file = c.result_file;
+  }
+  const json summary = api::sweep_summary(sweep, states);
+  res.status = 200;
+  res.set_header("Cache-Control", "no-cache");
+  if (name == "summary.json") {
+    json s = summary;
+    s["jobID"] = r.id;
+    s["status"] = r.status;
+    res.set_content(s.dump(2) + "\n", "application/json");
+  } else {
+    res.set_header("Content-Disposition", "attachment; filename=\"sweep-" + r.id + "-" + name + "\"");
+    res.set_content(name == "summary.csv" ? api::summary_csv(summary) : api::aggregate_csv(summary), "text/csv; charset=utf-8");
+  }
+}
+
 void Service::results(const Request& req, Response& res) {
   auto r = find_job(req, res);
   if (!r) return;
+  if (r->process == kSweepProcess) {
+    // A sweep's summary exists from the start: each run's row says its status.
+    json doc = json::object();
+    for (const auto& name : api::sweep_result_names())
+      doc[name] = {{"href", "/jobs/" + r->id + "/results/" + name}, {"type", result_type(name)}};
+    write_json(res, 200, doc);
+    return;
+  }
   if (!is_final_status(r->status)) {
     write_problem(res, 404, kOgcExceptions + "result-not-ready", "Result not ready",
                   "job " + r->id + " is " + r->status + "; results exist once it has finished");
@@ -960,6 +1108,13 @@ void Service::result_file(const Request& req, Response& res) {
   if (!r) return;
   const std::string name = req.matches[2];
   bool known = false;
+  if (r->process == kSweepProcess) {
+    for (const auto& n : api::sweep_result_names()) known |= n == name;
+    if (known) return sweep_result(*r, name, res);
+    write_problem(res, 404, kProblems + "no-such-result", "No such result",
+                  "a sweep's results are: summary.json, summary.csv, aggregate.csv (asked for \"" + name + "\")");
+    return;
+  }
   for (const auto& n : api::result_names()) known |= n == name;
   if (!known) {
     write_problem(res, 404, kProblems + "no-such-result", "No such result",

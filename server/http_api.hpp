@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "server/event_hub.hpp"
+#include "server/executor.hpp"
 #include "server/job_store.hpp"
 #include "server/worker_pool.hpp"
 
@@ -32,6 +33,7 @@ struct ServiceOptions {
   int metrics_replay = 5000;       // newest samples a late SSE subscriber is sent first
   int max_renders = 2;             // pictures drawn at once; more answer 503 (each takes a core)
   colony::RunLimits limits;        // per job; a spec exceeding one it fixes in advance answers 400
+  int max_sweep_runs = 1000;       // runs one sweep may make; more answer 400
 };
 
 // The URL this server is reached at by the request's client, for absolute links: scheme, host
@@ -55,7 +57,7 @@ struct Route {
 
 class Service {
  public:
-  Service(JobStore& store, EventHub& hub, WorkerPool& pool, ServiceOptions opt, Logger log);
+  Service(JobStore& store, EventHub& hub, Executor& pool, ServiceOptions opt, Logger log);
   // Registers every route, the error, exception and auth handlers, the request logger.
   void install(httplib::Server& svr);
   // Draining: new submissions answer 503, /ready answers 503.
@@ -73,11 +75,13 @@ class Service {
   void processes(const httplib::Request&, httplib::Response&);
   void process(const httplib::Request&, httplib::Response&);
   void execute(const httplib::Request&, httplib::Response&);
+  void execute_sweep(const httplib::Request&, httplib::Response&);
   void jobs(const httplib::Request&, httplib::Response&);
   void job(const httplib::Request&, httplib::Response&);
   void dismiss(const httplib::Request&, httplib::Response&);
   void continuation(const httplib::Request&, httplib::Response&);
   void results(const httplib::Request&, httplib::Response&);
+  void sweep_result(const JobRecord& sweep, const std::string& name, httplib::Response&);
   void result_file(const httplib::Request&, httplib::Response&);
   void events(const httplib::Request&, httplib::Response&);
   void frames(const httplib::Request&, httplib::Response&);
@@ -98,7 +102,7 @@ class Service {
 
   JobStore& store_;
   EventHub& hub_;
-  WorkerPool& pool_;
+  Executor& pool_;
   ServiceOptions opt_;
   Logger log_;
   std::vector<Route> routes_;

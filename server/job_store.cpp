@@ -104,11 +104,13 @@ class Transaction {
 
 constexpr const char* kColumns =
     "seq, id, process, spec_given, spec_resolved, status, message, progress, progress_detail, metrics, "
-    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent";
+    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent, "
+    "sweep, sweep_index, executor_ref";
 
 constexpr const char* kListColumns =
     "seq, id, process, NULL, NULL, status, message, progress, progress_detail, metrics, "
-    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent";
+    "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent, "
+    "sweep, sweep_index, executor_ref";
 
 JobRecord read_row(const Stmt& s) {
   JobRecord r;
@@ -131,6 +133,9 @@ JobRecord read_row(const Stmt& s) {
   r.cancel_requested = s.integer(16) != 0;
   r.checkpoint = s.null(17) ? json() : json::parse(s.text(17));
   r.parent = s.text(18);
+  r.sweep = s.text(19);
+  r.sweep_index = static_cast<int>(s.integer(20));
+  r.executor_ref = s.text(21);
   return r;
 }
 
@@ -179,6 +184,15 @@ JobStore::JobStore(const std::string& path) {
     exec("ALTER TABLE jobs ADD COLUMN checkpoint TEXT");
   if (sqlite3_exec(db_, "SELECT parent FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
     exec("ALTER TABLE jobs ADD COLUMN parent TEXT NOT NULL DEFAULT ''");
+  // The sweep a run belongs to ('' : none) and its index there; the handle of the executor a
+  // job was handed on to ('' : the local worker pool). Added later, like interruptions.
+  if (sqlite3_exec(db_, "SELECT sweep FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK) {
+    exec("ALTER TABLE jobs ADD COLUMN sweep TEXT NOT NULL DEFAULT ''");
+    exec("ALTER TABLE jobs ADD COLUMN sweep_index INTEGER NOT NULL DEFAULT -1");
+  }
+  if (sqlite3_exec(db_, "SELECT executor_ref FROM jobs LIMIT 0", nullptr, nullptr, nullptr) != SQLITE_OK)
+    exec("ALTER TABLE jobs ADD COLUMN executor_ref TEXT NOT NULL DEFAULT ''");
+  exec("CREATE INDEX IF NOT EXISTS jobs_by_sweep ON jobs (sweep, sweep_index)");
   exec(
       "CREATE TABLE IF NOT EXISTS job_metrics ("
       " job_seq INTEGER NOT NULL REFERENCES jobs(seq) ON DELETE CASCADE,"
@@ -204,7 +218,7 @@ JobRecord JobStore::insert(const std::string& process, const json& given, const 
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   {
-    Stmt q(db_, "SELECT COUNT(*) FROM jobs WHERE status = 'accepted'");
+    Stmt q(db_, "SELECT COUNT(*) FROM jobs WHERE status = 'accepted' AND process != 'sweep'");
     q.step();
     if (q.integer(0) >= max_queued)
       throw QueueFull(std::to_string(q.integer(0)) + " jobs are queued (--max-queued " + std::to_string(max_queued) + ")");
@@ -228,6 +242,168 @@ JobRecord JobStore::insert(const std::string& process, const json& given, const 
   r.created = r.updated = now;
   r.parent = parent;
   return r;
+}
+
+JobRecord JobStore::insert_sweep(const json& given, const json& resolved, const std::vector<NewChild>& children,
+                                 std::int64_t max_queued) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  {
+    Stmt q(db_, "SELECT COUNT(*) FROM jobs WHERE status = 'accepted' AND process != 'sweep'");
+    q.step();
+    if (q.integer(0) + static_cast<std::int64_t>(children.size()) > max_queued)
+      throw QueueFull(std::to_string(q.integer(0)) + " jobs are queued and the sweep adds " + std::to_string(children.size()) +
+                      " (--max-queued " + std::to_string(max_queued) + ")");
+  }
+  const std::string id = new_job_id(), now = utc_now_rfc3339();
+  const std::string message = "queued: " + std::to_string(children.size()) + " runs";
+  {
+    Stmt s(db_, "INSERT INTO jobs (id, process, spec_given, spec_resolved, status, message, created, updated)"
+                " VALUES (?, 'sweep', ?, ?, 'accepted', ?, ?, ?)");
+    s.bind(1, id).bind(2, given.dump()).bind(3, resolved.dump()).bind(4, message).bind(5, now).bind(6, now);
+    s.step();
+  }
+  JobRecord r;
+  r.seq = sqlite3_last_insert_rowid(db_);
+  {
+    Stmt c(db_, "INSERT INTO jobs (id, process, spec_given, spec_resolved, status, message, created, updated, sweep, sweep_index)"
+                " VALUES (?, ?, ?, ?, 'accepted', 'queued (a run of a sweep)', ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < children.size(); ++i) {
+      c.bind(1, new_job_id()).bind(2, children[i].process).bind(3, children[i].given.dump()).bind(4, children[i].resolved.dump())
+          .bind(5, now).bind(6, now).bind(7, id).bind(8, static_cast<std::int64_t>(i));
+      c.step();
+      c.reset();
+    }
+  }
+  tx.commit();
+  r.id = id;
+  r.process = kSweepProcess;
+  r.spec_given = given;
+  r.spec_resolved = resolved;
+  r.status = kAccepted;
+  r.message = message;
+  r.created = r.updated = now;
+  return r;
+}
+
+std::vector<JobRecord> JobStore::sweep_children(const std::string& sweep_id) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, (std::string("SELECT ") + kListColumns + " FROM jobs WHERE sweep = ? ORDER BY sweep_index").c_str());
+  s.bind(1, sweep_id);
+  std::vector<JobRecord> out;
+  while (s.step()) out.push_back(read_row(s));
+  return out;
+}
+
+void JobStore::refresh_sweep_of_locked(const std::string& child_id) {
+  std::string sweep;
+  {
+    Stmt q(db_, "SELECT sweep FROM jobs WHERE id = ?");
+    q.bind(1, child_id);
+    if (q.step()) sweep = q.text(0);
+  }
+  if (!sweep.empty()) refresh_sweep_locked(sweep);
+}
+
+void JobStore::refresh_sweep_locked(const std::string& sweep_id) {
+  std::map<std::string, std::int64_t> n;
+  std::int64_t total = 0;
+  double progress = 0;
+  std::string first_start, last_finish;
+  {
+    Stmt q(db_, "SELECT status, progress, started, finished FROM jobs WHERE sweep = ?");
+    q.bind(1, sweep_id);
+    while (q.step()) {
+      const std::string st = q.text(0);
+      ++n[st];
+      ++total;
+      progress += is_final_status(st) ? 100.0 : q.real(1);
+      const std::string started = q.text(2), finished = q.text(3);
+      if (!started.empty() && (first_start.empty() || started < first_start)) first_start = started;
+      if (finished > last_finish) last_finish = finished;
+    }
+  }
+  bool cancelled = false;
+  std::string started_before;
+  {
+    Stmt q(db_, "SELECT cancel_requested, started FROM jobs WHERE id = ?");
+    q.bind(1, sweep_id);
+    if (!q.step()) return;
+    cancelled = q.integer(0) != 0;
+    started_before = q.text(1);
+  }
+  const std::int64_t done = n[kSuccessful] + n[kFailed] + n[kDismissed];
+  std::string status;
+  if (total == 0 || done == total) status = cancelled ? kDismissed : n[kSuccessful] > 0 ? kSuccessful : total == n[kDismissed] ? kDismissed : kFailed;
+  else if (n[kAccepted] == total) status = kAccepted;
+  else status = kRunning;
+  // A failed run does not fail the sweep: its status says whether any run gave a result.
+  std::string message = std::to_string(done) + " of " + std::to_string(total) + " runs finished: " +
+                        std::to_string(n[kSuccessful]) + " successful, " + std::to_string(n[kFailed]) + " failed, " +
+                        std::to_string(n[kDismissed]) + " dismissed; " + std::to_string(n[kRunning]) + " running, " +
+                        std::to_string(n[kAccepted]) + " queued";
+  if (cancelled && done < total) message = "cancel requested; " + message;
+  const std::string now = utc_now_rfc3339();
+  const std::string started = !started_before.empty() ? started_before : status == kAccepted ? "" : first_start.empty() ? now : first_start;
+  Stmt u(db_, "UPDATE jobs SET status = ?, message = ?, progress = ?, started = ?, finished = ?, updated = ? WHERE id = ?");
+  u.bind(1, status).bind(2, message).bind(3, total ? progress / static_cast<double>(total) : 100.0).bind(4, started)
+      .bind(5, is_final_status(status) ? (last_finish.empty() ? now : last_finish) : std::string()).bind(6, now).bind(7, sweep_id);
+  u.step();
+}
+
+void JobStore::set_external(const std::string& id, const std::string& ref, const std::string& status, const std::string& message) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  const std::string now = utc_now_rfc3339();
+  Stmt s(db_, "UPDATE jobs SET executor_ref = ?, status = ?, message = ?, updated = ?,"
+              " started = CASE WHEN ? = 'running' AND started = '' THEN ? ELSE started END WHERE id = ?");
+  s.bind(1, ref).bind(2, status).bind(3, message).bind(4, now).bind(5, status).bind(6, now).bind(7, id);
+  s.step();
+  refresh_sweep_of_locked(id);
+  tx.commit();
+}
+
+std::vector<JobRecord> JobStore::handed_on(const std::string& prefix) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, (std::string("SELECT ") + kColumns +
+               " FROM jobs WHERE status IN ('accepted', 'running') AND executor_ref != '' AND substr(executor_ref, 1, ?) = ?"
+               " ORDER BY seq").c_str());
+  s.bind(1, static_cast<std::int64_t>(prefix.size())).bind(2, prefix);
+  std::vector<JobRecord> out;
+  while (s.step()) out.push_back(read_row(s));
+  return out;
+}
+
+bool JobStore::requeue_lost(const std::string& id, const std::string& message, int max_attempts) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  std::int64_t lost = 0;
+  {
+    Stmt q(db_, "SELECT interruptions + 1 FROM jobs WHERE id = ?");
+    q.bind(1, id);
+    if (!q.step()) return false;
+    lost = q.integer(0);
+  }
+  const std::string now = utc_now_rfc3339();
+  const bool again = lost < max_attempts;
+  if (again) {
+    Stmt d(db_, "DELETE FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)");
+    d.bind(1, id);
+    d.step();
+    Stmt u(db_, "UPDATE jobs SET status = 'accepted', message = ?, executor_ref = '', progress = 0, progress_detail = NULL,"
+                " metrics = NULL, started = '', updated = ?, interruptions = interruptions + 1 WHERE id = ?");
+    u.bind(1, "re-queued: " + message).bind(2, now).bind(3, id);
+    u.step();
+  } else {
+    Stmt u(db_, "UPDATE jobs SET status = 'failed', message = ?, finished = ?, updated = ?, interruptions = interruptions + 1"
+                " WHERE id = ?");
+    u.bind(1, "failed: " + message + "; lost " + std::to_string(lost) + " times without a checkpoint in between, not re-queued again")
+        .bind(2, now).bind(3, now).bind(4, id);
+    u.step();
+  }
+  refresh_sweep_of_locked(id);
+  tx.commit();
+  return again;
 }
 
 void JobStore::set_checkpoint(const std::string& id, const json& checkpoint) {
@@ -272,6 +448,7 @@ std::vector<JobRecord> JobStore::list(const JobFilter& f) {
     for (std::size_t i = 0; i < n; ++i) sql += i ? ", ?" : "?";
     sql += ")";
   };
+  if (f.sweep) sql += " AND sweep = ?";
   in("status", f.status.size());
   in("process", f.process.size());
   if (f.before_seq > 0) sql += " AND seq < ?";
@@ -286,6 +463,7 @@ std::vector<JobRecord> JobStore::list(const JobFilter& f) {
   sql += f.after_seq > 0 ? " ORDER BY seq ASC LIMIT ?" : " ORDER BY seq DESC LIMIT ?";
   Stmt s(db_, sql.c_str());
   int k = 1;
+  if (f.sweep) s.bind(k++, *f.sweep);
   for (const auto& v : f.status) s.bind(k++, v);
   for (const auto& v : f.process) s.bind(k++, v);
   if (f.before_seq > 0) s.bind(k++, f.before_seq);
@@ -310,7 +488,8 @@ std::optional<JobRecord> JobStore::claim_next() {
   Transaction tx(db_);
   std::optional<JobRecord> r;
   {
-    Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE status = 'accepted' ORDER BY seq LIMIT 1").c_str());
+    Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE status = 'accepted' AND process != 'sweep' AND executor_ref = ''"
+                       " ORDER BY seq LIMIT 1").c_str());
     if (!s.step()) return std::nullopt;
     r = read_row(s);
   }
@@ -321,6 +500,7 @@ std::optional<JobRecord> JobStore::claim_next() {
     u.bind(1, now).bind(2, now).bind(3, r->seq);
     u.step();
   }
+  if (!r->sweep.empty()) refresh_sweep_locked(r->sweep);
   tx.commit();
   r->status = kRunning;
   r->message = "running";
@@ -341,6 +521,11 @@ void JobStore::set_progress(const std::string& id, double percent, const json& d
   Stmt s(db_, "UPDATE jobs SET progress = ?, progress_detail = ?, updated = ? WHERE id = ? AND status = 'running'");
   s.bind(1, percent).bind(2, detail.dump()).bind(3, utc_now_rfc3339()).bind(4, id);
   s.step();
+  // A sweep's progress is its runs' mean (a final run counts 100).
+  Stmt p(db_, "UPDATE jobs SET progress = (SELECT AVG(CASE WHEN c.status IN ('successful', 'failed', 'dismissed') THEN 100.0"
+              " ELSE c.progress END) FROM jobs c WHERE c.sweep = jobs.id) WHERE id = (SELECT sweep FROM jobs WHERE id = ?)");
+  p.bind(1, id);
+  p.step();
 }
 
 void JobStore::append_metrics(const std::string& id, const std::vector<json>& samples) {
@@ -384,11 +569,14 @@ std::vector<std::pair<std::int64_t, json>> JobStore::metrics_since(const std::st
 
 void JobStore::finish(const std::string& id, const std::string& status, const std::string& message) {
   std::lock_guard lock(mu_);
+  Transaction tx(db_);
   const std::string now = utc_now_rfc3339();
   Stmt s(db_, "UPDATE jobs SET status = ?, message = ?, finished = ?, updated = ?,"
               " progress = CASE WHEN ? = 'successful' THEN 100 ELSE progress END WHERE id = ?");
   s.bind(1, status).bind(2, message).bind(3, now).bind(4, now).bind(5, status).bind(6, id);
   s.step();
+  refresh_sweep_of_locked(id);
+  tx.commit();
 }
 
 void JobStore::requeue(const std::string& id, const std::string& message) {
@@ -405,10 +593,12 @@ void JobStore::requeue(const std::string& id, const std::string& message) {
     s.bind(1, message).bind(2, utc_now_rfc3339()).bind(3, id);
     s.step();
   }
+  refresh_sweep_of_locked(id);
   tx.commit();
 }
 
-std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* previous) {
+std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* previous, std::vector<std::string>* running,
+                                           std::vector<std::string>* finished) {
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   std::optional<JobRecord> r;
@@ -420,6 +610,53 @@ std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* p
   }
   if (previous) *previous = r->status;
   const std::string now = utc_now_rfc3339();
+  if (r->process == kSweepProcess) {
+    // Every run at once: queued ones are dismissed, running ones asked to stop; the sweep's
+    // status then follows theirs (dismissed once none runs).
+    struct Child {
+      std::string id, status;
+    };
+    std::vector<Child> kids;
+    {
+      Stmt q(db_, "SELECT id, status FROM jobs WHERE sweep = ? ORDER BY sweep_index");
+      q.bind(1, id);
+      while (q.step()) kids.push_back({q.text(0), q.text(1)});
+    }
+    const bool was_final = is_final_status(r->status);
+    for (const auto& k : kids) {
+      if (k.status == kAccepted) {
+        Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed with its sweep before it started', updated = ?,"
+                    " finished = ? WHERE id = ?");
+        u.bind(1, now).bind(2, now).bind(3, k.id);
+        u.step();
+        if (finished) finished->push_back(k.id);  // its work folder, if it was interrupted once
+      } else if (k.status == kRunning) {
+        Stmt u(db_, "UPDATE jobs SET cancel_requested = 1, updated = ? WHERE id = ?");
+        u.bind(1, now).bind(2, k.id);
+        u.step();
+        if (running) running->push_back(k.id);
+      } else if (was_final) {
+        // A finished sweep dismissed: its runs' results go too.
+        if (k.status != kDismissed) {
+          Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed with its sweep; results removed', updated = ?,"
+                      " result_file = '' WHERE id = ?");
+          u.bind(1, now).bind(2, k.id);
+          u.step();
+        }
+        if (finished) finished->push_back(k.id);
+      }
+    }
+    Stmt u(db_, "UPDATE jobs SET cancel_requested = 1, updated = ? WHERE id = ?");
+    u.bind(1, now).bind(2, id);
+    u.step();
+    refresh_sweep_locked(id);
+    Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?").c_str());
+    s.bind(1, id);
+    s.step();
+    r = read_row(s);
+    tx.commit();
+    return r;
+  }
   if (r->status == kRunning) {
     Stmt u(db_, "UPDATE jobs SET cancel_requested = 1, updated = ? WHERE id = ?");
     u.bind(1, now).bind(2, id);
@@ -435,6 +672,7 @@ std::optional<JobRecord> JobStore::dismiss(const std::string& id, std::string* p
     r->message = msg;
   }
   r->updated = now;
+  refresh_sweep_of_locked(id);
   tx.commit();
   return r;
 }
@@ -450,7 +688,8 @@ std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
   };
   std::vector<Row> rows;
   {
-    Stmt s(db_, "SELECT id, cancel_requested, interruptions + 1 FROM jobs WHERE status = 'running' ORDER BY seq");
+    Stmt s(db_, "SELECT id, cancel_requested, interruptions + 1 FROM jobs WHERE status = 'running' AND process != 'sweep'"
+                " AND executor_ref = '' ORDER BY seq");
     while (s.step()) rows.push_back({s.text(0), s.integer(1) != 0, s.integer(2)});
   }
   const std::string now = utc_now_rfc3339();
@@ -479,6 +718,7 @@ std::vector<std::string> JobStore::recover_interrupted(int max_attempts) {
       u.step();
       ids.push_back(id);
     }
+    refresh_sweep_of_locked(id);
   }
   tx.commit();
   return ids;

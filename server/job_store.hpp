@@ -41,6 +41,20 @@ struct JobRecord {
   bool cancel_requested = false;
   nlohmann::json checkpoint;        // the last one taken: {taken, step, time, attempt}; null: none
   std::string parent;               // a continuation: the job it goes on from ("" : none)
+  std::string sweep;                // a run of a sweep: the sweep's job id ("" : none)
+  int sweep_index = -1;             // its index in the sweep (0..), -1 for other jobs
+  // The executor's handle of a job it handed on ("slurm:1234"); "" : the local worker pool. An
+  // accepted job with a handle waits in that executor's queue and is not claimed again.
+  std::string executor_ref;
+};
+
+// Process id of a sweep's own job: it never runs, its status is derived from its runs'.
+inline constexpr const char* kSweepProcess = "sweep";
+
+// A run of a sweep, to be inserted with it.
+struct NewChild {
+  std::string process;
+  nlohmann::json given, resolved;
 };
 
 class QueueFull : public std::runtime_error {
@@ -68,6 +82,9 @@ struct JobFilter {
   std::string created_min, created_max;
   // Seconds from started to finished (or to now while running); jobs not started are left out.
   std::optional<double> min_duration, max_duration;
+  // "": jobs that are not runs of a sweep (sweeps themselves included); an id: that sweep's
+  // runs; nullopt: every job.
+  std::optional<std::string> sweep;
 };
 
 class JobStore {
@@ -80,6 +97,16 @@ class JobStore {
   // A new job in status accepted; QueueFull when `max_queued` jobs are already waiting.
   JobRecord insert(const std::string& process, const nlohmann::json& given,
                    const nlohmann::json& resolved, std::int64_t max_queued, const std::string& parent = "");
+  // A sweep and its runs in one transaction (all or nothing): the sweep's job (process
+  // "sweep", never claimed) and one accepted job per child, each naming the sweep. QueueFull
+  // when the runs would take the queue past `max_queued`. Returns the sweep's record.
+  JobRecord insert_sweep(const nlohmann::json& given, const nlohmann::json& resolved,
+                         const std::vector<NewChild>& children, std::int64_t max_queued);
+  // A sweep's runs, by index.
+  std::vector<JobRecord> sweep_children(const std::string& sweep_id);
+  // An executor that hands jobs on (Slurm) records its handle and what its queue says:
+  // status accepted (waiting there) or running, with a message. A final status goes by finish().
+  void set_external(const std::string& id, const std::string& ref, const std::string& status, const std::string& message);
   // The checkpoint a worker just took (opaque JSON). It also resets the job's count of daemon
   // deaths (recover_interrupted): a job that keeps checkpointing makes progress.
   void set_checkpoint(const std::string& id, const nlohmann::json& checkpoint);
@@ -103,17 +130,32 @@ class JobStore {
   // DELETE: accepted -> dismissed at once; running -> cancel_requested (the worker finishes it);
   // final -> dismissed (the caller removes its files). Returns the record after the change;
   // `previous`, when given, receives the status the change was made from.
-  std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr);
+  // A sweep: the same for every run of it at once (`running`, when given, receives the runs
+  // that were running, which the caller must stop; `finished`, the final ones, whose files the
+  // caller removes when the sweep itself was final), and the sweep's status follows theirs.
+  std::optional<JobRecord> dismiss(const std::string& id, std::string* previous = nullptr,
+                                   std::vector<std::string>* running = nullptr,
+                                   std::vector<std::string>* finished = nullptr);
   // At start-up: jobs left running by a daemon that died are queued again (or dismissed if a
   // cancel had been asked). Returns their ids.
   // A job the daemon has now died under `max_attempts` times since its last checkpoint fails
   // instead ("N times"): a run that kills the daemon must not do so forever. Graceful drains do
   // not count.
+  // Jobs handed on to an executor (executor_ref set) are left alone: that executor re-attaches.
   std::vector<std::string> recover_interrupted(int max_attempts = 3);
+  // Jobs running or waiting in an executor's queue (executor_ref starting with `prefix`).
+  std::vector<JobRecord> handed_on(const std::string& prefix);
+  // A job an executor lost (its queue forgot it without an outcome): queued again to be handed
+  // on afresh (it resumes from its checkpoint), or failed after `max_attempts` such losses
+  // without a checkpoint in between. Returns true if it was queued again.
+  bool requeue_lost(const std::string& id, const std::string& message, int max_attempts = 3);
   std::map<std::string, std::int64_t> count_by_status();
 
  private:
   void exec(const char* sql);
+  // Recomputes a sweep's status, message and progress from its runs (mu_ held).
+  void refresh_sweep_locked(const std::string& sweep_id);
+  void refresh_sweep_of_locked(const std::string& child_id);
   sqlite3* db_ = nullptr;
   std::mutex mu_;
 };

@@ -18,6 +18,7 @@
 
 #include "engine/config.hpp"  // RunLimits: resource bounds, no physics
 #include "server/event_hub.hpp"
+#include "server/executor.hpp"
 #include "server/job_store.hpp"
 
 namespace colony::server {
@@ -34,28 +35,29 @@ struct WorkerOptions {
 using StatusJson = std::function<nlohmann::json(const JobRecord&)>;
 using Logger = std::function<void(const std::string&)>;
 
-class WorkerPool {
+class WorkerPool : public Executor {
  public:
   WorkerPool(JobStore& store, EventHub& hub, WorkerOptions opt, StatusJson status_json, Logger log);
-  ~WorkerPool();
-  void start();
-  void notify();  // a job was queued
+  ~WorkerPool() override;
+  std::string kind() const override { return "local"; }
+  void start() override;
+  void notify() override;  // a job was queued
   // Asks the running job to stop (DELETE). False if no worker of this pool runs it.
-  bool cancel(const std::string& id);
+  bool cancel(const std::string& id) override;
   // Stops taking jobs and waits up to `seconds` (< 0: for as long as they take) for the running
   // ones; those still running then, or when stop_now() is called, are stopped and put back in
   // the queue (they run again from the start at the next start-up).
-  void drain(double seconds);
-  void stop_now();
-  int busy() const { return busy_.load(); }
-  int size() const { return opt_.workers; }
-  double cell_steps_total() const;
-  double cell_steps_per_second() const;  // over the running jobs, from their last progress
+  void drain(double seconds) override;
+  void stop_now() override;
+  int busy() const override { return busy_.load(); }
+  int size() const override { return opt_.workers; }
+  double cell_steps_total() const override;
+  double cell_steps_per_second() const override;  // over the running jobs, from their last progress
   static std::string job_dir(const std::string& data_dir, const std::string& id);
   // The temporary result file of a job this pool is running, once a snapshot is in it ("" if
   // none): a reader in this process may open it read-only (HDF5 shares the open file).
   // frames: how many snapshots in it are complete (a later one may be half-written).
-  std::string live_file(const std::string& id, int* frames = nullptr) const;
+  std::string live_file(const std::string& id, int* frames = nullptr) const override;
 
  private:
   struct Running {

@@ -28,7 +28,7 @@ add_executable(colony_front_tests engine/test_front_outline.cpp)
 target_link_libraries(colony_front_tests PRIVATE colony_test_support GTest::gtest_main)
 gtest_discover_tests(colony_front_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS validation ENVIRONMENT "${COLONY_TEST_ENV}")
 
-add_executable(colony_api_tests api/test_run_spec.cpp api/test_spec_bounds.cpp)
+add_executable(colony_api_tests api/test_run_spec.cpp api/test_spec_bounds.cpp api/test_sweep.cpp)
 target_link_libraries(colony_api_tests PRIVATE colony_test_support GTest::gtest_main)
 target_compile_definitions(colony_api_tests PRIVATE COLONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(colony_api_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS api ENVIRONMENT "${COLONY_TEST_ENV}")

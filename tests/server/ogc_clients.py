@@ -108,7 +108,10 @@ try:
         for name, inp in d["inputs"].items():
             walk(f"{pid}.{name}", inp["schema"])
         check(f"{pid} input schemas in the OpenAPI 3.0 dialect", not bad, bad[:5])
-        check(f"{pid} scene default", d["inputs"]["scene"]["schema"].get("default") == pid, d["inputs"]["scene"]["schema"])
+        if pid == "sweep":  # its inputs are the sweep spec's members; its base is a run spec
+            check("sweep inputs", {"base", "axes", "seeds"} <= set(d["inputs"]) and d["inputs"]["base"]["minOccurs"] == 1, list(d["inputs"]))
+        else:
+            check(f"{pid} scene default", d["inputs"]["scene"]["schema"].get("default") == pid, d["inputs"]["scene"]["schema"])
 
     # --- /api with a real OpenAPI 3.0 validator ----------------------------------------------
     _, _, raw_api = http("GET", base + "/api")
