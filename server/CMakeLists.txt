@@ -7,7 +7,7 @@ add_executable(colony colony_cli.cpp)
 target_link_libraries(colony PRIVATE colony_api colony_results colony_chart)
 
 # The daemon's parts, as a library so that tests can use them directly.
-add_library(colony_server STATIC job_store.cpp event_hub.cpp worker_pool.cpp http_api.cpp event_stream.cpp openapi.cpp
+add_library(colony_server STATIC job_store.cpp event_hub.cpp worker_pool.cpp slurm_executor.cpp subprocess.cpp http_api.cpp event_stream.cpp openapi.cpp
             file_serving.cpp http_front.cpp)
 target_include_directories(colony_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(colony_server PUBLIC colony_api colony_results PkgConfig::HTTPLIB PkgConfig::SQLITE3 Threads::Threads)

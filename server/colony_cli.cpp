@@ -18,6 +18,9 @@
 // suspended, 2 bad input.
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <fcntl.h>
+#include <unistd.h>
 #include <csignal>
 #include <cmath>
 #include <cstdio>
@@ -30,6 +33,7 @@
 #include <sstream>
 #include <string>
 
+#include "api/job.hpp"
 #include "api/json_input.hpp"
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
@@ -45,6 +49,7 @@ namespace {
 int usage(const char* msg = nullptr) {
   if (msg) std::cerr << "colony: " << msg << "\n";
   std::cerr << "usage: colony run SPEC.json -o OUT.h5 [--threads N] [--quiet] [--fresh] [--max-cells N] [--max-wall-seconds S]\n"
+               "                     [--max-result-bytes N] [--report FILE]  (every event as a JSON line appended to FILE)\n"
                "                     resumes from the checkpoint of an interrupted run of SPEC to OUT.h5 (--fresh: start over)\n"
                "       colony continue OUT.h5 --stop JSON [-o NEW.h5] [--threads N] [--quiet]\n"
                "                     a new run from where OUT.h5 ended, to the new stop (e.g. '{\"time\": 10}')\n"
@@ -110,6 +115,43 @@ void catch_stop_signals() {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 }
+
+// colony run --report FILE: every event of the run as one JSON line appended to FILE, for a
+// daemon that follows a run it does not host (colonyd --executor slurm reads it over the
+// shared filesystem). Each line is written whole with one write() on an O_APPEND descriptor;
+// a reader takes only lines that end in a newline.
+class LineReporter : public colony::api::JobReporter {
+ public:
+  explicit LineReporter(const std::string& path) {
+    fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw std::runtime_error("cannot open the report file " + path + ": " + std::strerror(errno));
+  }
+  ~LineReporter() override {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  void line(nlohmann::json j, const char* event, bool sync = false) {
+    j["event"] = event;
+    const std::string text = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+    if (::write(fd_, text.data(), text.size()) != static_cast<ssize_t>(text.size()))
+      std::fprintf(stderr, "colony: cannot write the report file: %s\n", std::strerror(errno));
+    if (sync) ::fdatasync(fd_);
+  }
+  void progress(const nlohmann::json& p) override { line({{"progress", p}}, "progress"); }
+  void metrics(const nlohmann::json& m) override { line({{"sample", m}}, "metrics"); }
+  void snapshot(const std::string& file) override { line({{"file", file}}, "snapshot"); }
+  bool suspend_requested() override { return g_suspend.load(); }
+  void checkpoint(const nlohmann::json& c) override { line({{"checkpoint", c}}, "checkpoint", true); }
+  void resumed(const nlohmann::json& c, const std::vector<nlohmann::json>& samples, const std::string& file, int frames) override {
+    line({{"checkpoint", c}, {"samples", samples}, {"file", file}, {"frames", frames}}, "resumed", true);
+  }
+  void note(const std::string& n) override {
+    std::fprintf(stderr, "colony: %s\n", n.c_str());
+    line({{"note", n}}, "note");
+  }
+
+ private:
+  int fd_ = -1;
+};
 
 int report(const colony::RunOutcome& o, const std::string& out_path) {
   if (o.status == colony::RunStatus::Suspended) {
@@ -447,7 +489,7 @@ int main(int argc, char** argv) {
     }
     if (cmd == "run" || cmd == "continue") {
       const bool cont = cmd == "continue";
-      std::string spec_path, out_path, stop_text;
+      std::string spec_path, out_path, stop_text, report_path, parent_job;
       int threads = 0;
       bool quiet = false, fresh = false;
       colony::RunLimits limits;
@@ -468,7 +510,13 @@ int main(int argc, char** argv) {
           double x = 0;
           if (!parse_number(argv[++i], 1e-3, 1e9, x)) return usage("--max-wall-seconds must be a number from 0.001 to 1e9");
           limits.wall_seconds = x;
+        } else if (a == "--max-result-bytes" && i + 1 < argc) {
+          double x = 0;
+          if (!parse_number(argv[++i], 1 << 20, 1e15, x) || x != std::floor(x)) return usage("--max-result-bytes must be an integer from 1048576 to 1e15");
+          limits.result_bytes = static_cast<std::int64_t>(x);
         } else if (cont && a == "--stop" && i + 1 < argc) stop_text = argv[++i];
+        else if (cont && a == "--parent-job" && i + 1 < argc) parent_job = argv[++i];
+        else if (a == "--report" && i + 1 < argc) report_path = argv[++i];
         else if (a == "--quiet") quiet = true;
         else if (a == "--fresh") fresh = true;
         else if (spec_path.empty() && (a.empty() || a[0] != '-' || a == "-")) spec_path = a;
@@ -503,8 +551,33 @@ int main(int argc, char** argv) {
         if (out_path.empty()) return usage("run needs -o OUT.h5");
         spec = load(spec_path, limits);
       }
-      StderrProgress progress(quiet);
       catch_stop_signals();
+      if (!report_path.empty()) {
+        // As a daemon's worker runs it (api::run_job): the same file, the events as JSON lines.
+        LineReporter rep(report_path);
+        const char* job = std::getenv("SLURM_JOB_ID");
+        const char* restart = std::getenv("SLURM_RESTART_COUNT");
+        char host[256] = "";
+        gethostname(host, sizeof host - 1);
+        rep.line({{"pid", static_cast<long long>(getpid())}, {"host", host}, {"slurm_job", job ? job : ""},
+                  {"slurm_restart_count", restart ? std::atoi(restart) : 0}}, "start", true);
+        colony::api::JobOutcome o;
+        try {
+          o = cont ? colony::api::continue_job(spec_path, parent_job, spec, out_path, rep, threads)
+                   : colony::api::run_job(spec, out_path, rep, threads);
+        } catch (const std::exception& e) {
+          rep.line({{"status", "error"}, {"message", e.what()}}, "end", true);
+          throw;
+        }
+        rep.line({{"status", o.status}, {"message", o.message}, {"summary", o.summary}}, "end", true);
+        if (!quiet) std::fprintf(stderr, "%s: %s -> %s\n", o.status.c_str(), o.message.c_str(), out_path.c_str());
+        if (o.status == "suspended") return 6;
+        if (o.status == "unstable") return 3;
+        if (o.status == "cancelled") return 4;
+        if (o.status == "limit_reached") return 5;
+        return 0;
+      }
+      StderrProgress progress(quiet);
       colony::api::FileRunOptions fo;
       fo.fresh = fresh;
       fo.note = [](const std::string& s) { std::fprintf(stderr, "colony: %s\n", s.c_str()); };

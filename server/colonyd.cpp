@@ -13,8 +13,10 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <atomic>
 #include <chrono>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -25,6 +27,7 @@
 #include "server/http_api.hpp"
 #include "server/http_front.hpp"
 #include "server/job_store.hpp"
+#include "server/slurm_executor.hpp"
 #include "server/worker_pool.hpp"
 
 #ifndef COLONY_WEB_DIR
@@ -46,6 +49,8 @@ struct Options {
   int threads_per_job = 0;
   ServiceOptions service;
   double drain_seconds = -1;  // wait for running jobs to finish
+  std::string executor = "local";
+  SlurmOptions slurm;
 };
 
 const char* kUsage =
@@ -69,7 +74,20 @@ const char* kUsage =
     "  --drain-seconds S       on SIGTERM/SIGINT, running jobs get S seconds to finish, then\n"
     "                          are stopped and re-queued (default: as long as they take;\n"
     "                          a second SIGTERM/SIGINT stops and re-queues them at once)\n"
-    "  --web-dir DIR           the jobs page (default: the source tree's web/)\n";
+    "  --web-dir DIR           the jobs page (default: the source tree's web/)\n"
+    "  --max-sweep-runs N      runs one sweep may make; more answer 400 (default 1000)\n"
+    "  --executor local|slurm  where jobs run: this daemon's worker pool (default), or a Slurm\n"
+    "                          cluster: each run is an sbatch job running `colony run` on a compute\n"
+    "                          node in the data dir, which the nodes must share (docs/CLUSTER.md)\n"
+    "  --slurm-partition P     sbatch --partition (default: the cluster's default partition)\n"
+    "  --slurm-account A       sbatch --account\n"
+    "  --slurm-time T          sbatch --time; a run that reaches it stops with a checkpoint and\n"
+    "                          colonyd submits it again (it resumes from there)\n"
+    "  --slurm-extra 'ARGS'    more sbatch arguments, split on spaces (e.g. '--qos=low --mem=4G')\n"
+    "  --slurm-max-jobs N      Slurm jobs submitted at once (default 1000)\n"
+    "  --slurm-poll-seconds S  squeue and the runs' reports, this often (default 2)\n"
+    "  --colony PATH           the colony program the compute nodes run (default: the one\n"
+    "                          beside this colonyd)\n";
 
 [[noreturn]] void bad(const std::string& msg) {
   std::cerr << "colonyd: " << msg << "\n" << kUsage;
@@ -119,6 +137,20 @@ Options parse(int argc, char** argv) {
     else if (a == "--max-streams") o.service.max_streams = static_cast<int>(integer_arg(a, v, 1, 4096));
     else if (a == "--heartbeat-seconds") o.service.heartbeat_seconds = number_arg(a, v, 0.05, 3600);
     else if (a == "--drain-seconds") o.drain_seconds = number_arg(a, v, 0, 86400);
+    else if (a == "--max-sweep-runs") o.service.max_sweep_runs = static_cast<int>(integer_arg(a, v, 1, 100000));
+    else if (a == "--executor") {
+      o.executor = v;
+      if (o.executor != "local" && o.executor != "slurm") bad("--executor must be local or slurm (got \"" + o.executor + "\")");
+    } else if (a == "--slurm-partition") o.slurm.partition = v;
+    else if (a == "--slurm-account") o.slurm.account = v;
+    else if (a == "--slurm-time") o.slurm.time = v;
+    else if (a == "--slurm-extra") {
+      std::istringstream in(v);
+      std::string w;
+      while (in >> w) o.slurm.extra.push_back(w);
+    } else if (a == "--slurm-max-jobs") o.slurm.max_submitted = static_cast<int>(integer_arg(a, v, 1, 1000000));
+    else if (a == "--slurm-poll-seconds") o.slurm.poll_seconds = number_arg(a, v, 0.1, 3600);
+    else if (a == "--colony") o.slurm.colony = v;
     else bad("unknown argument " + a);
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -216,7 +248,28 @@ int main(int argc, char** argv) {
     wo.threads_per_job = opt.threads_per_job;
     wo.data_dir = opt.data_dir;
     wo.limits = opt.service.limits;
-    WorkerPool pool(store, hub, wo, [&](const JobRecord& r) { return service_ptr->status_info(r); }, log_line);
+    const StatusJson status_json = [&](const JobRecord& r) { return service_ptr->status_info(r); };
+    std::unique_ptr<Executor> executor;
+    std::string executor_note;
+    if (opt.executor == "slurm") {
+      SlurmOptions so = opt.slurm;
+      so.data_dir = fs::absolute(opt.data_dir).lexically_normal().string();
+      if (so.colony.empty()) so.colony = (fs::read_symlink("/proc/self/exe").parent_path() / "colony").string();
+      so.colony = fs::absolute(so.colony).string();
+      if (!fs::exists(so.colony)) {
+        log_line("colonyd: --colony " + so.colony + " does not exist (the program the compute nodes run)");
+        return 2;
+      }
+      so.threads_per_job = opt.threads_per_job;
+      so.limits = opt.service.limits;
+      executor_note = "Slurm (partition " + (so.partition.empty() ? std::string("default") : so.partition) + ", " +
+                      std::to_string(so.threads_per_job) + " threads per run, " + so.colony + ")";
+      executor = std::make_unique<SlurmExecutor>(store, hub, so, status_json, log_line);
+    } else {
+      executor_note = std::to_string(opt.workers) + " workers x " + std::to_string(opt.threads_per_job) + " threads";
+      executor = std::make_unique<WorkerPool>(store, hub, wo, status_json, log_line);
+    }
+    Executor& pool = *executor;
     Service service(store, hub, pool, opt.service, log_line);
     service_ptr = &service;
 
@@ -243,8 +296,7 @@ int main(int argc, char** argv) {
     raise_listen_backlog(port);
     pool.start();
     log_line("colonyd listening on http://" + opt.host + ":" + std::to_string(port) + " (data " + opt.data_dir +
-             ", " + std::to_string(opt.workers) + " workers x " + std::to_string(opt.threads_per_job) +
-             " threads, token " + (opt.service.token.empty() ? "off" : "on") + ")");
+             ", " + executor_note + ", token " + (opt.service.token.empty() ? "off" : "on") + ")");
     if (!opt.port_file.empty()) write_port_file(opt.port_file, port);
 
     // First SIGTERM/SIGINT: drain. A second one while draining: stop the running jobs now

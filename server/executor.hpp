@@ -8,6 +8,10 @@
 
 namespace colony::server {
 
+// What a run's outcome (api::JobOutcome::status, "successful", "unstable", "limit_reached",
+// "cancelled"; not "suspended") means for its job: the final status and message it is stored with.
+void final_status_of(const std::string& outcome, const std::string& message, std::string& status, std::string& stored);
+
 class Executor {
  public:
   virtual ~Executor() = default;

@@ -107,8 +107,10 @@ constexpr const char* kColumns =
     "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent, "
     "sweep, sweep_index, executor_ref";
 
+// A sweep's resolved spec is small (its axes and counts, not its runs' specs) and the jobs page
+// shows it: listed with the sweep.
 constexpr const char* kListColumns =
-    "seq, id, process, NULL, NULL, status, message, progress, progress_detail, metrics, "
+    "seq, id, process, NULL, CASE WHEN process = 'sweep' THEN spec_resolved ELSE NULL END, status, message, progress, progress_detail, metrics, "
     "created, started, finished, updated, result_file, attempts, cancel_requested, checkpoint, parent, "
     "sweep, sweep_index, executor_ref";
 
@@ -404,6 +406,13 @@ bool JobStore::requeue_lost(const std::string& id, const std::string& message, i
   refresh_sweep_of_locked(id);
   tx.commit();
   return again;
+}
+
+void JobStore::add_attempt(const std::string& id) {
+  std::lock_guard lock(mu_);
+  Stmt s(db_, "UPDATE jobs SET attempts = attempts + 1, updated = ? WHERE id = ?");
+  s.bind(1, utc_now_rfc3339()).bind(2, id);
+  s.step();
 }
 
 void JobStore::set_checkpoint(const std::string& id, const json& checkpoint) {

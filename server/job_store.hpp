@@ -107,6 +107,8 @@ class JobStore {
   // An executor that hands jobs on (Slurm) records its handle and what its queue says:
   // status accepted (waiting there) or running, with a message. A final status goes by finish().
   void set_external(const std::string& id, const std::string& ref, const std::string& status, const std::string& message);
+  // One more attempt of a running job (an executor's queue ran it again).
+  void add_attempt(const std::string& id);
   // The checkpoint a worker just took (opaque JSON). It also resets the job's count of daemon
   // deaths (recover_interrupted): a job that keeps checkpointing makes progress.
   void set_checkpoint(const std::string& id, const nlohmann::json& checkpoint);

@@ -20,6 +20,25 @@ double now_seconds() {
 
 }  // namespace
 
+void final_status_of(const std::string& outcome, const std::string& message, std::string& status, std::string& stored) {
+  if (outcome == "successful") {
+    status = kSuccessful;
+    stored = message;
+  } else if (outcome == "unstable") {
+    status = kFailed;
+    stored = "unstable: " + message + " (the result file keeps the last finite state)";
+  } else if (outcome == "limit_reached") {
+    status = kFailed;
+    stored = "limit reached: " + message + "; partial result kept";
+  } else if (outcome == "cancelled") {
+    status = kDismissed;
+    stored = "dismissed: " + message + "; partial result kept";
+  } else {
+    status = kFailed;
+    stored = "internal error: " + message;
+  }
+}
+
 std::string WorkerPool::job_dir(const std::string& data_dir, const std::string& id) {
   return (fs::path(data_dir) / "jobs" / id).string();
 }
@@ -265,15 +284,8 @@ void WorkerPool::run_one(const JobRecord& job) {
     }
     rep.flush();
     cell_steps = state->cell_steps;
-    if (o.status == "successful") {
-      status = kSuccessful;
-      message = o.message;
-    } else if (o.status == "unstable") {
-      status = kFailed;
-      message = "unstable: " + o.message + " (the result file keeps the last finite state)";
-    } else if (o.status == "limit_reached") {
-      status = kFailed;
-      message = "limit reached: " + o.message + "; partial result kept";
+    if (o.status == "successful" || o.status == "unstable" || o.status == "limit_reached") {
+      final_status_of(o.status, o.message, status, message);
     } else if (o.status == "suspended") {
       status = kAccepted;
       message = "re-queued: the daemon stopped while it ran; it resumes from its checkpoint";
