@@ -53,7 +53,7 @@ int usage(const char* msg = nullptr) {
                "                     resumes from the checkpoint of an interrupted run of SPEC to OUT.h5 (--fresh: start over)\n"
                "       colony continue OUT.h5 --stop JSON [-o NEW.h5] [--threads N] [--quiet]\n"
                "                     a new run from where OUT.h5 ended, to the new stop (e.g. '{\"time\": 10}')\n"
-               "       colony sweep SWEEP.json --out DIR [--threads N] [--fresh] [--quiet]\n"
+               "       colony sweep SWEEP.json --out DIR [--threads N] [--fresh] [--quiet] | --dry-run\n"
                "                     every run of the sweep into DIR/runs/, then DIR/summary.csv, summary.json,\n"
                "                     aggregate.csv and chart.svg; the same command goes on after a stop\n"
                "       colony validate SPEC.json | --jsonl\n"
@@ -368,10 +368,11 @@ void write_sweep_chart(const nlohmann::json& summary, const std::string& path) {
 int sweep(int argc, char** argv) {
   std::string spec_path, dir;
   int threads = 0;
-  bool quiet = false, fresh = false;
+  bool quiet = false, fresh = false, dry_run = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if ((a == "--out" || a == "-o") && i + 1 < argc) dir = argv[++i];
+    else if (a == "--dry-run") dry_run = true;
     else if (a == "--threads" && i + 1 < argc) {
       double x = 0;
       if (!parse_number(argv[++i], 1, 1024, x) || x != std::floor(x)) return usage("--threads must be an integer from 1 to 1024");
@@ -382,10 +383,17 @@ int sweep(int argc, char** argv) {
     else return usage(("unknown argument " + a).c_str());
   }
   if (spec_path.empty()) return usage("sweep needs a sweep spec file");
-  if (dir.empty()) return usage("sweep needs --out DIR");
+  if (dir.empty() && !dry_run) return usage("sweep needs --out DIR (or --dry-run)");
   std::string text;
   if (!read_file(spec_path, text)) throw colony::api::SpecError("", "cannot read " + spec_path);
   const colony::api::Sweep sw = colony::api::resolve_sweep_text(text);
+  if (dry_run) {
+    // The resolved sweep and every run's axis values and seed: what would run; nothing runs.
+    nlohmann::json runs = nlohmann::json::array();
+    for (const auto& c : sw.children) runs.push_back({{"index", c.index}, {"axes", c.axes}, {"seed", c.seed}});
+    std::cout << nlohmann::json({{"resolved", sw.resolved}, {"runs", runs}}).dump(2) << "\n";
+    return 0;
+  }
   namespace fs = std::filesystem;
   const fs::path root(dir), runs = root / "runs";
   const std::string sweep_file = (root / "sweep.json").string();

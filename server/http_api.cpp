@@ -987,6 +987,8 @@ void Service::dismiss(const Request& req, Response& res) {
     if (!r) { find_job(req, res); return; }
     for (const auto& id : running) pool_.cancel(id);
     for (const auto& id : finished) {
+      // A run waiting in Slurm's queue is taken out of it.
+      if (!is_final_status(before)) pool_.cancel(id);
       std::error_code ec;
       if (is_final_status(before)) fs::remove_all(WorkerPool::job_dir(opt_.data_dir, id), ec);
       else fs::remove_all(fs::path(WorkerPool::job_dir(opt_.data_dir, id)) / "result.h5.partial", ec);
@@ -1015,6 +1017,8 @@ void Service::dismiss(const Request& req, Response& res) {
       if (now && is_final_status(now->status)) { r = now; break; }
     }
   } else if (before == kAccepted) {
+    // Waiting in an executor's queue (Slurm): taken out of it.
+    if (!r->executor_ref.empty()) pool_.cancel(r->id);
     // A job re-queued after an interruption may hold a work folder to resume from: no longer.
     std::error_code ec;
     fs::remove_all(fs::path(WorkerPool::job_dir(opt_.data_dir, r->id)) / "result.h5.partial", ec);

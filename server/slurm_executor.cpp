@@ -243,6 +243,9 @@ void SlurmExecutor::poll_slurm() {
     for (auto& [id, t] : tracked_) all.push_back(t);
   }
   if (all.empty()) return;
+  // The reports first, then squeue: what squeue says is then no older than the lines read (a
+  // run's "start" line read after an older squeue's PENDING would look like a requeue).
+  for (auto& t : all) read_report(*t);
   // One squeue for every job this daemon follows (in chunks: a command line has a limit).
   std::map<std::string, std::pair<std::string, std::string>> state;  // slurm id -> state, reason
   bool answered = true;
@@ -265,9 +268,7 @@ void SlurmExecutor::poll_slurm() {
     }
   }
   for (auto& t : all) {
-    read_report(*t);
-    if (t->ended) continue;
-    if (!answered) continue;
+    if (t->ended || !answered) continue;
     const auto it = state.find(t->slurm_id);
     const std::string st = it == state.end() ? "gone" : it->second.first;
     const std::string reason = it == state.end() ? "" : it->second.second;

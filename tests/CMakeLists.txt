@@ -50,6 +50,15 @@ add_test(NAME checkpoint.daemon_kill
                  $<TARGET_FILE:colony> ${CMAKE_CURRENT_BINARY_DIR}/daemon_kill)
 set_tests_properties(checkpoint.daemon_kill PROPERTIES LABELS checkpoint ENVIRONMENT "${COLONY_TEST_ENV}")
 
+# A sweep on a real one-node Slurm cluster (slurmctld, slurmd, munged started by the test in a
+# temporary folder; Debian's slurm-wlm and munge, which scripts/test installs): scancel, a
+# colonyd restart and a node failure mid-sweep; files equal to the local executor's and to
+# colony run's. Needs root (the daemons run as root); skipped otherwise.
+add_test(NAME slurm.sweep
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/slurm/sweep_on_slurm.py $<TARGET_FILE:colonyd>
+                 $<TARGET_FILE:colony> ${CMAKE_CURRENT_BINARY_DIR}/slurm_sweep)
+set_tests_properties(slurm.sweep PROPERTIES LABELS slurm TIMEOUT 900 SKIP_RETURN_CODE 77 ENVIRONMENT "${COLONY_TEST_ENV}")
+
 # The reference travelling waves of the validation report (no engine: ODE shooting only).
 add_executable(colony_validation_tests validation/test_travelling_wave.cpp)
 target_link_libraries(colony_validation_tests PRIVATE colony_travelling_wave GTest::gtest_main)
@@ -93,7 +102,7 @@ add_test(NAME cli.exit_codes
 set_tests_properties(cli.exit_codes PROPERTIES LABELS cli TIMEOUT 300 ENVIRONMENT "${COLONY_TEST_ENV}")
 
 # The daemon, end to end over HTTP on 127.0.0.1 (each test starts its own colonyd).
-add_executable(colony_server_tests server/daemon.cpp server/test_colonyd.cpp server/test_job_store.cpp server/test_hostile.cpp
+add_executable(colony_server_tests server/daemon.cpp server/test_colonyd.cpp server/test_job_store.cpp server/test_hostile.cpp server/test_sweeps.cpp
                server/test_jobs_page.cpp)
 target_link_libraries(colony_server_tests PRIVATE colony_test_support colony_server GTest::gtest_main)
 add_dependencies(colony_server_tests colonyd colony)

@@ -16,8 +16,32 @@ check() {  # name expected_code actual_code
 grep -q '"additionalProperties": false' "$dir/schema.json"; check schema-content 0 $?
 
 for ex in "$examples"/*.json; do
-  "$colony" validate "$ex" > /dev/null; check "validate-$(basename "$ex")" 0 $?
+  case "$(basename "$ex")" in
+    sweep_*) "$colony" sweep "$ex" --dry-run > /dev/null; check "sweep-dry-run-$(basename "$ex")" 0 $? ;;
+    *) "$colony" validate "$ex" > /dev/null; check "validate-$(basename "$ex")" 0 $? ;;
+  esac
 done
+
+# colony sweep: every run, the summary; the same command again keeps the finished runs; a bad
+# run is named before anything runs (exit 2, no folder).
+cat > "$dir/sweep.json" <<'EOF'
+{"base": {"scene": "agents1d", "params": {"beta": 0.7}, "numerics": {"domain_length": 300},
+          "stop": {"time": 0.3}, "output": {"metrics_interval": 0.01, "snapshot_interval": 0.1}},
+ "axes": [{"field": "params.E", "values": [1e6, 4e6]}], "seeds": 2}
+EOF
+"$colony" sweep "$dir/sweep.json" --out "$dir/sw" --quiet 2> /dev/null; check sweep 0 $?
+[ "$(grep -c ',successful,' "$dir/sw/summary.csv")" = 4 ] && [ -s "$dir/sw/aggregate.csv" ] && [ -s "$dir/sw/chart.svg" ]
+check sweep-summary 0 $?
+[ "$(ls "$dir"/sw/runs/*.h5 | wc -l)" = 4 ]; check sweep-files 0 $?
+"$colony" sweep "$dir/sweep.json" --out "$dir/sw" 2> "$dir/err.txt"; check sweep-again 0 $?
+[ "$(grep -c 'done before' "$dir/err.txt")" = 4 ]; check sweep-again-keeps-runs 0 $?
+sed 's/4e6/-4e6/' "$dir/sweep.json" > "$dir/badsweep.json"
+"$colony" sweep "$dir/badsweep.json" --out "$dir/bad-sw" 2> "$dir/err.txt"; check sweep-bad-run 2 $?
+grep -q 'children\[2\].params.E' "$dir/err.txt" && [ ! -e "$dir/bad-sw" ]; check sweep-bad-run-named 0 $?
+"$colony" sweep "$dir/badsweep.json" --out "$dir/sw" 2> "$dir/err.txt"; check sweep-bad-spec-any-folder 2 $?
+sed 's/"seeds": 2/"seeds": 3/' "$dir/sweep.json" > "$dir/other.json"
+"$colony" sweep "$dir/other.json" --out "$dir/sw" 2> "$dir/err.txt"; check sweep-other-spec-same-folder 2 $?
+grep -q 'holds another sweep' "$dir/err.txt"; check sweep-other-spec-message 0 $?
 "$colony" validate "$examples/strip2d.json" > "$dir/resolved.json"; check validate 0 $?
 grep -q '"beta": 0.5' "$dir/resolved.json"; check validate-content 0 $?
 

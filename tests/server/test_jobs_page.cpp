@@ -182,6 +182,55 @@ TEST(JobsPage, ListsASubmittedJobAndShowsItFinish) {
   EXPECT_EQ(d.wait_final(longer, 60)["status"], "dismissed");
 }
 
+// A sweep is one row (its runs are not rows of their own); the row expands to a chart of the
+// chosen observable against the axis, one point per axis value, and a table of every run.
+TEST(JobsPage, ShowsASweepAsOneRowThatExpandsToItsChartAndRuns) {
+  if (access(kChromium, X_OK) != 0) GTEST_SKIP() << kChromium << " is not installed (scripts/test installs it)";
+  Daemon d({"--workers", "2"});
+  const json sweep = {{"base", {{"scene", "agents1d"}, {"params", {{"beta", 0.7}}}, {"numerics", {{"domain_length", 300}}},
+                                {"stop", {{"time", 0.3}}}, {"output", {{"metrics_interval", 0.01}, {"snapshot_interval", 0.1}}}}},
+                      {"axes", json::array({{{"field", "params.E"}, {"values", {1e6, 4e6, 1.6e7}}}})},
+                      {"seeds", 2}};
+  const auto r = d.post_json("/processes/sweep/execution", sweep.dump());
+  ASSERT_TRUE(r && r->status == 201) << (r ? r->body : std::string("no answer"));
+  const std::string id = json::parse(r->body)["jobID"];
+  EXPECT_EQ(d.wait_final(id, 120)["status"], "successful");
+  Browser b;
+  const std::string session = b.open("http://127.0.0.1:" + std::to_string(d.port()) + "/");
+  ASSERT_FALSE(session.empty());
+  const std::string state =
+      "(() => { const rows = document.querySelectorAll('#jobs > tbody > tr[data-job]');"
+      " const r = document.querySelector('tr[data-job=\"" + id + "\"]'); if (!r) return {rows: rows.length};"
+      " const t = r.querySelector('button.toggle'); const d = r.nextElementSibling;"
+      " const open = d && d.classList.contains('sweep-detail') && !d.hidden;"
+      " const cv = open ? d.querySelector('canvas.sweep-chart') : null;"
+      " return {rows: rows.length, toggle: t ? t.textContent : '', status: r.dataset.status, open: !!open,"
+      " points: cv ? Number(cv.dataset.points || 0) : 0, runs: open ? d.querySelectorAll('table.runs tbody tr').length : 0,"
+      " ok: open ? d.querySelectorAll('table.runs td.status-successful').length : 0}; })()";
+  json last;
+  double until = now_s() + 30;
+  while (now_s() < until) {
+    last = b.eval(session, state);
+    if (last.is_object() && last.value("status", "") == "successful") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_EQ(last.value("status", ""), "successful") << last.dump();
+  EXPECT_EQ(last["rows"], 1) << "a sweep's runs must not be rows of the jobs list: " << last.dump();
+  EXPECT_NE(last["toggle"].get<std::string>().find("6 runs"), std::string::npos) << last.dump();
+  EXPECT_FALSE(last["open"].get<bool>());
+  b.eval(session, "document.querySelector('tr[data-job=\"" + id + "\"] button.toggle').click()");
+  until = now_s() + 30;
+  while (now_s() < until) {
+    last = b.eval(session, state);
+    if (last["points"] == 3 && last["runs"] == 6) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_TRUE(last["open"].get<bool>()) << last.dump();
+  EXPECT_EQ(last["points"], 3) << "one point per value of params.E: " << last.dump();
+  EXPECT_EQ(last["runs"], 6) << last.dump();
+  EXPECT_EQ(last["ok"], 6) << last.dump();
+}
+
 // What the job page shows: its status, the frame its picture has loaded, how many frames it
 // knows, whether it has settled on a finished job, and the charts' sample counts.
 const char* kJobPageState =
