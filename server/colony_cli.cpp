@@ -41,6 +41,7 @@
 #include "results/movie.hpp"
 #include "results/picture.hpp"
 #include "results/snapshot.hpp"
+#include "engine/measurements.hpp"
 #include "results/xdmf.hpp"
 #include "validation/chart.hpp"
 
@@ -326,7 +327,8 @@ void write_atomically(const std::string& path, const std::string& text) {
 }
 
 // The chart of a sweep: an observable's mean over seeds (error bars: standard error) against
-// the first axis, one line per value of the second.
+// the first axis, one line per value of the second. Log-log when the axis spans a decade or
+// more and every value is positive, with the power law fitted to each line (its exponent).
 void write_sweep_chart(const nlohmann::json& summary, const std::string& path) {
   const auto names = summary["sweep"]["observables"].get<std::vector<std::string>>();
   const auto& axes = summary["sweep"]["axes"];
@@ -335,16 +337,15 @@ void write_sweep_chart(const nlohmann::json& summary, const std::string& path) {
   std::string obs = names[0];
   for (const char* pref : {"front_speed", "roughness"})
     if (std::find(names.begin(), names.end(), pref) != names.end()) { obs = pref; break; }
-  bool numeric = true, positive = true;
   double lo = 1e300, hi = -1e300;
   for (const auto& v : axes[0]["values"]) {
-    if (!v.is_number()) numeric = false;
-    else { lo = std::min(lo, v.get<double>()); hi = std::max(hi, v.get<double>()); positive = positive && v.get<double>() > 0; }
+    if (!v.is_number()) return;  // a chart needs numbers along x
+    lo = std::min(lo, v.get<double>());
+    hi = std::max(hi, v.get<double>());
   }
-  if (!numeric) return;
-  const bool logx = positive && hi / lo > 20;
   std::map<std::string, colony::validation::Series> lines;
   std::vector<std::string> order;
+  bool positive = lo > 0;
   for (const auto& p : summary["points"]) {
     std::string key;
     if (axes.size() > 1) key = axes[1]["field"].get<std::string>() + " = " + p["axes"][axes[1]["field"].get<std::string>()].dump();
@@ -355,11 +356,30 @@ void write_sweep_chart(const nlohmann::json& summary, const std::string& path) {
     s.x.push_back(p["axes"][x_field].get<double>());
     s.y.push_back(a["mean"].get<double>());
     s.yerr.push_back(a["se"].is_number() ? a["se"].get<double>() : 0.0);
+    positive = positive && s.y.back() > 0;
   }
+  const bool loglog = positive && hi / lo >= 9;
   const std::string unit = obs == "front_speed" ? " (um/h)" : obs == "roughness" ? " (um^2)" : obs == "wall_seconds" ? " (s)" : "";
   colony::validation::Chart chart("sweep: " + obs + " against " + x_field + " (mean over seeds, bars: standard error)",
-                                  x_field, obs + unit, logx, false);
-  for (const auto& k : order) chart.add(lines[k]);
+                                  x_field, obs + unit, loglog, loglog);
+  int colour = 0;
+  for (const auto& k : order) {
+    colony::validation::Series s = lines[k];
+    s.colour = colour;
+    chart.add(s);
+    if (loglog && s.x.size() >= 2) {
+      std::vector<double> lx, ly;
+      for (std::size_t i = 0; i < s.x.size(); ++i) { lx.push_back(std::log(s.x[i])); ly.push_back(std::log(s.y[i])); }
+      const colony::LinearFit f = colony::fit_line(lx, ly);
+      char label[96];
+      std::snprintf(label, sizeof label, "%sfit: exponent %.3f +- %.3f", k.empty() ? "" : (k + ", ").c_str(), f.slope, f.slope_error);
+      colony::validation::Series fit{label, s.x, {}, {}, true, false, true};
+      for (double x : s.x) fit.y.push_back(std::exp(f.intercept) * std::pow(x, f.slope));
+      fit.colour = colour;
+      chart.add(fit);
+    }
+    ++colour;
+  }
   chart.write_svg(path);
 }
 
