@@ -87,8 +87,8 @@ SweepAxis parse_axis(const json& a, std::size_t k, int max_values) {
     if (!whole(r["count"], 2, max_values))
       throw SpecError(rp + ".count", "must be an integer from 2 to " + std::to_string(max_values));
     const int count = r["count"].get<int>();
-    const std::string spacing = r.value("spacing", std::string("linear"));
     if (r.contains("spacing") && !r["spacing"].is_string()) throw SpecError(rp + ".spacing", "must be \"linear\" or \"log\"");
+    const std::string spacing = r.value("spacing", std::string("linear"));
     if (spacing != "linear" && spacing != "log") throw SpecError(rp + ".spacing", "must be \"linear\" or \"log\", not \"" + spacing + "\"");
     if (spacing == "log" && !(from > 0 && to > 0)) throw SpecError(rp, "log spacing needs from > 0 and to > 0");
     if (from == to) throw SpecError(rp + ".to", "must differ from \"from\"");
@@ -167,8 +167,8 @@ Sweep resolve_sweep(const json& given, const RunLimits& limits, const SweepLimit
         throw SpecError(at("axes", k) + ".field", s.axes.back().field + " is already an axis");
     }
   }
-  const std::string combine = given.value("combine", std::string("grid"));
   if (given.contains("combine") && !given["combine"].is_string()) throw SpecError("combine", "must be \"grid\" or \"zip\"");
+  const std::string combine = given.value("combine", std::string("grid"));
   if (combine != "grid" && combine != "zip") throw SpecError("combine", "must be \"grid\" or \"zip\", not \"" + combine + "\"");
   s.zip = combine == "zip";
   if (s.zip)
@@ -182,7 +182,11 @@ Sweep resolve_sweep(const json& given, const RunLimits& limits, const SweepLimit
   if (given.contains("first_seed")) {
     if (!whole(given["first_seed"], 0, 9007199254740991LL - kMaxSeeds)) throw SpecError("first_seed", "must be an integer >= 0");
     s.first_seed = given["first_seed"].get<std::int64_t>();
-  } else if (base.contains("seed") && whole(base["seed"], 0, 9007199254740991LL - kMaxSeeds)) {
+  } else if (base.contains("seed")) {
+    // The base is a valid spec (checked above), so its seed is an integer in range; the seeds
+    // after it must be too.
+    if (!whole(base["seed"], 0, 9007199254740991LL - kMaxSeeds))
+      throw SpecError("base.seed", "leaves no room for the sweep's seeds after it (at most 2^53 - 1 - 1000); give first_seed");
     s.first_seed = base["seed"].get<std::int64_t>();
   }
   if (given.contains("observables")) {

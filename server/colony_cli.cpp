@@ -540,7 +540,8 @@ int main(int argc, char** argv) {
           limits.wall_seconds = x;
         } else if (a == "--max-result-bytes" && i + 1 < argc) {
           double x = 0;
-          if (!parse_number(argv[++i], 1 << 20, 1e15, x) || x != std::floor(x)) return usage("--max-result-bytes must be an integer from 1048576 to 1e15");
+          if (!parse_number(argv[++i], 1 << 20, 1125899906842624.0, x) || x != std::floor(x))
+            return usage("--max-result-bytes must be an integer from 1048576 to 2^50");
           limits.result_bytes = static_cast<std::int64_t>(x);
         } else if (cont && a == "--stop" && i + 1 < argc) stop_text = argv[++i];
         else if (cont && a == "--parent-job" && i + 1 < argc) parent_job = argv[++i];

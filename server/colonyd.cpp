@@ -17,6 +17,7 @@
 #include <atomic>
 #include <chrono>
 #include <memory>
+#include <set>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -172,8 +173,11 @@ void log_line(const std::string& s) {
 // from; one that was given up on (failed) loses it.
 void remove_stale_files(JobStore& store, const std::string& data_dir, const std::vector<std::string>& requeued) {
   std::error_code ec;
+  // The folders of runs going on in Slurm are theirs: their temporary files are live.
+  std::set<std::string> live;
+  for (const auto& r : store.handed_on("")) live.insert(r.id);
   for (const auto& dir : fs::directory_iterator(fs::path(data_dir) / "jobs", ec)) {
-    if (!dir.is_directory()) continue;
+    if (!dir.is_directory() || live.count(dir.path().filename().string())) continue;
     for (const auto& f : fs::directory_iterator(dir.path(), ec))
       if (f.path().filename().string().find(".tmp.") != std::string::npos) fs::remove(f.path(), ec);
   }
@@ -236,6 +240,12 @@ int main(int argc, char** argv) {
   try {
     fs::create_directories(fs::path(opt.data_dir) / "jobs");
     JobStore store((fs::path(opt.data_dir) / "jobs.sqlite").string());
+    if (const auto in_slurm = store.handed_on("slurm:"); !in_slurm.empty() && opt.executor != "slurm") {
+      // They run (or wait) in Slurm: only a daemon with --executor slurm follows them.
+      log_line("colonyd: " + std::to_string(in_slurm.size()) + " jobs of this data dir are in Slurm (e.g. " + in_slurm[0].id +
+               ", " + in_slurm[0].executor_ref + "): start with --executor slurm to follow them");
+      return 2;
+    }
     const auto requeued = store.recover_interrupted();
     for (const auto& id : requeued)
       if (const auto r = store.get(id)) log_line("job " + id + ": running -> " + r->status + " (" + r->message + ")");

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace colony::server {
 
@@ -20,6 +21,9 @@ class Executor {
   virtual void notify() = 0;  // a job was queued
   // Asks the job to stop (DELETE). False if this executor does not run it.
   virtual bool cancel(const std::string& id) = 0;
+  virtual void cancel_many(const std::vector<std::string>& ids) {
+    for (const auto& id : ids) cancel(id);
+  }
   // Stops taking jobs; the local pool waits up to `seconds` for its runs and suspends the rest
   // (they resume at the next start), Slurm's runs go on without the daemon (re-attached at the
   // next start).

@@ -985,10 +985,12 @@ void Service::dismiss(const Request& req, Response& res) {
     std::vector<std::string> running, finished;
     r = store_.dismiss(r->id, &before, &running, &finished);
     if (!r) { find_job(req, res); return; }
-    for (const auto& id : running) pool_.cancel(id);
+    // Every run at once (one scancel for a sweep's runs in Slurm), queued ones in an executor's
+    // queue too.
+    std::vector<std::string> stop = running;
+    if (!is_final_status(before)) stop.insert(stop.end(), finished.begin(), finished.end());
+    pool_.cancel_many(stop);
     for (const auto& id : finished) {
-      // A run waiting in Slurm's queue is taken out of it.
-      if (!is_final_status(before)) pool_.cancel(id);
       std::error_code ec;
       if (is_final_status(before)) fs::remove_all(WorkerPool::job_dir(opt_.data_dir, id), ec);
       else fs::remove_all(fs::path(WorkerPool::job_dir(opt_.data_dir, id)) / "result.h5.partial", ec);
@@ -1041,7 +1043,7 @@ void Service::sweep_result(const JobRecord& r, const std::string& name, Response
   try {
     api::SweepLimits sl;
     sl.max_children = 1 << 30;
-    sweep = api::resolve_sweep(r.spec_given, RunLimits{}, sl);
+    sweep = api::resolve_sweep(r.spec_given, opt_.limits, sl);
   } catch (const std::exception& e) {
     write_problem(res, 500, kProblems + "internal", "Internal Server Error", std::string("the stored sweep spec no longer resolves: ") + e.what());
     return;

@@ -358,7 +358,8 @@ void JobStore::set_external(const std::string& id, const std::string& ref, const
   Transaction tx(db_);
   const std::string now = utc_now_rfc3339();
   Stmt s(db_, "UPDATE jobs SET executor_ref = ?, status = ?, message = ?, updated = ?,"
-              " started = CASE WHEN ? = 'running' AND started = '' THEN ? ELSE started END WHERE id = ?");
+              " started = CASE WHEN ? = 'running' AND started = '' THEN ? ELSE started END WHERE id = ?"
+              " AND status NOT IN ('successful', 'failed', 'dismissed')");
   s.bind(1, ref).bind(2, status).bind(3, message).bind(4, now).bind(5, status).bind(6, now).bind(7, id);
   s.step();
   refresh_sweep_of_locked(id);
@@ -380,15 +381,22 @@ bool JobStore::requeue_lost(const std::string& id, const std::string& message, i
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   std::int64_t lost = 0;
+  bool cancelled = false;
   {
-    Stmt q(db_, "SELECT interruptions + 1 FROM jobs WHERE id = ?");
+    Stmt q(db_, "SELECT interruptions + 1, cancel_requested, status FROM jobs WHERE id = ?");
     q.bind(1, id);
-    if (!q.step()) return false;
+    if (!q.step() || is_final_status(q.text(2))) return false;
     lost = q.integer(0);
+    cancelled = q.integer(1) != 0;
   }
   const std::string now = utc_now_rfc3339();
-  const bool again = lost < max_attempts;
-  if (again) {
+  const bool again = lost < max_attempts && !cancelled;
+  if (cancelled) {
+    Stmt u(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed: cancelled, and its run is gone', finished = ?,"
+                " updated = ? WHERE id = ?");
+    u.bind(1, now).bind(2, now).bind(3, id);
+    u.step();
+  } else if (again) {
     Stmt d(db_, "DELETE FROM job_metrics WHERE job_seq = (SELECT seq FROM jobs WHERE id = ?)");
     d.bind(1, id);
     d.step();
@@ -492,17 +500,47 @@ std::vector<JobRecord> JobStore::list(const JobFilter& f) {
   return out;
 }
 
-std::optional<JobRecord> JobStore::claim_next() {
+std::optional<JobRecord> JobStore::claim_next(const std::string& hand_to) {
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   std::optional<JobRecord> r;
+  const std::string now = utc_now_rfc3339();
+  {
+    // A queued job whose owner asked for it to be dismissed (a DELETE that met it while an
+    // executor had it in hand) is dismissed, never run.
+    Stmt d(db_, "UPDATE jobs SET status = 'dismissed', message = 'dismissed before it started', finished = ?, updated = ?"
+                " WHERE status = 'accepted' AND cancel_requested = 1 AND process != 'sweep' AND executor_ref = ''");
+    d.bind(1, now).bind(2, now);
+    d.step();
+    if (sqlite3_changes(db_) > 0) {
+      Stmt q(db_, "SELECT DISTINCT sweep FROM jobs WHERE sweep != '' AND status = 'dismissed' AND finished = ?");
+      q.bind(1, now);
+      std::vector<std::string> sweeps;
+      while (q.step()) sweeps.push_back(q.text(0));
+      for (const auto& sw : sweeps) refresh_sweep_locked(sw);
+    }
+  }
   {
     Stmt s(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE status = 'accepted' AND process != 'sweep' AND executor_ref = ''"
                        " ORDER BY seq LIMIT 1").c_str());
-    if (!s.step()) return std::nullopt;
+    if (!s.step()) {
+      tx.commit();
+      return std::nullopt;
+    }
     r = read_row(s);
   }
-  const std::string now = utc_now_rfc3339();
+  if (!hand_to.empty()) {
+    // Handed to another executor: still waiting (accepted), now in its hands.
+    Stmt u(db_, "UPDATE jobs SET executor_ref = ?, message = 'being submitted', updated = ?, attempts = attempts + 1 WHERE seq = ?");
+    u.bind(1, hand_to).bind(2, now).bind(3, r->seq);
+    u.step();
+    tx.commit();
+    r->executor_ref = hand_to;
+    r->message = "being submitted";
+    r->updated = now;
+    ++r->attempts;
+    return r;
+  }
   {
     Stmt u(db_, "UPDATE jobs SET status = 'running', message = 'running', started = ?, updated = ?,"
                 " attempts = attempts + 1 WHERE seq = ?");
@@ -580,8 +618,11 @@ void JobStore::finish(const std::string& id, const std::string& status, const st
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   const std::string now = utc_now_rfc3339();
+  // Only a job not yet final: one dismissed meanwhile (a DELETE that met it queued in another
+  // executor) stays dismissed.
   Stmt s(db_, "UPDATE jobs SET status = ?, message = ?, finished = ?, updated = ?,"
-              " progress = CASE WHEN ? = 'successful' THEN 100 ELSE progress END WHERE id = ?");
+              " progress = CASE WHEN ? = 'successful' THEN 100 ELSE progress END WHERE id = ?"
+              " AND status NOT IN ('successful', 'failed', 'dismissed')");
   s.bind(1, status).bind(2, message).bind(3, now).bind(4, now).bind(5, status).bind(6, id);
   s.step();
   refresh_sweep_of_locked(id);
@@ -597,8 +638,8 @@ void JobStore::requeue(const std::string& id, const std::string& message) {
     d.step();
   }
   {
-    Stmt s(db_, "UPDATE jobs SET status = 'accepted', message = ?, progress = 0, progress_detail = NULL,"
-                " metrics = NULL, started = '', updated = ? WHERE id = ?");
+    Stmt s(db_, "UPDATE jobs SET status = 'accepted', message = ?, progress = 0, progress_detail = NULL, executor_ref = '',"
+                " metrics = NULL, started = '', updated = ? WHERE id = ? AND status NOT IN ('successful', 'failed', 'dismissed')");
     s.bind(1, message).bind(2, utc_now_rfc3339()).bind(3, id);
     s.step();
   }

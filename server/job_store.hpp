@@ -116,8 +116,11 @@ class JobStore {
   void replace_metrics(const std::string& id, const std::vector<nlohmann::json>& samples);
   std::optional<JobRecord> get(const std::string& id);
   std::vector<JobRecord> list(const JobFilter& f);  // newest first, without the specs (null)
-  // The oldest accepted job, now running (attempts + 1), or nothing.
-  std::optional<JobRecord> claim_next();
+  // The oldest accepted job no executor holds, now running (attempts + 1), or nothing. With
+  // `hand_to` (an executor's handle prefix, "slurm:"): it stays accepted, held by that executor
+  // (executor_ref = hand_to) until it says what became of it (set_external, requeue, finish).
+  // Queued jobs with a cancel requested are dismissed on the way.
+  std::optional<JobRecord> claim_next(const std::string& hand_to = "");
   void set_result_file(const std::string& id, const std::string& path);
   void set_progress(const std::string& id, double percent, const nlohmann::json& detail);
   // Appends metrics samples (numbered from 1 per job) and keeps the last as the job's metrics.
@@ -127,7 +130,8 @@ class JobStore {
                                                                       std::int64_t after, int limit);
   // running -> successful / failed / dismissed
   void finish(const std::string& id, const std::string& status, const std::string& message);
-  // running -> accepted (at shutdown, or after a crash): progress and metrics cleared.
+  // running -> accepted (at shutdown, or after a crash): progress and metrics cleared, and no
+  // executor holds it any more.
   void requeue(const std::string& id, const std::string& message);
   // DELETE: accepted -> dismissed at once; running -> cancel_requested (the worker finishes it);
   // final -> dismissed (the caller removes its files). Returns the record after the change;

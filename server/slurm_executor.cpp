@@ -59,9 +59,21 @@ SlurmExecutor::~SlurmExecutor() { drain(0); }
 void SlurmExecutor::start() {
   // Re-attach: every job the store says is in Slurm is followed again from its report's start.
   for (const auto& r : store_.handed_on("slurm:")) {
+    std::string slurm_id = r.executor_ref.substr(6);
+    if (slurm_id.empty()) {
+      // The daemon stopped while it submitted this one: it is in Slurm if sbatch got that far.
+      slurm_id = find_submitted(r.id);
+      if (slurm_id.empty()) {
+        store_.set_external(r.id, "", kAccepted, "queued (its submission to Slurm was interrupted)");
+        log_("job " + r.id + ": not in Slurm; queued to be submitted again");
+        continue;
+      }
+      store_.set_external(r.id, "slurm:" + slurm_id, kAccepted, "queued in Slurm as job " + slurm_id + " (found again by name)");
+      log_("job " + r.id + ": its Slurm job " + slurm_id + " found again by name");
+    }
     auto t = std::make_shared<Tracked>();
     t->id = r.id;
-    t->slurm_id = r.executor_ref.substr(6);
+    t->slurm_id = slurm_id;
     t->replaying = true;
     t->started = r.status == kRunning;
     tracked_[r.id] = t;
@@ -96,6 +108,40 @@ bool SlurmExecutor::cancel(const std::string& id) {
   return true;
 }
 
+std::string SlurmExecutor::job_name(const std::string& id) { return "colony-" + id; }
+
+std::string SlurmExecutor::find_submitted(const std::string& id) const {
+  const CommandResult r = run_command({"squeue", "-h", "-n", job_name(id), "-o", "%i"}, 30);
+  if (r.exit_code != 0) return {};
+  std::istringstream in(r.out);
+  std::string first;
+  in >> first;
+  return first.find_first_not_of("0123456789_") == std::string::npos ? first : std::string();
+}
+
+void SlurmExecutor::cancel_many(const std::vector<std::string>& ids) {
+  // One scancel for them all (a sweep's runs), in chunks a command line holds.
+  std::vector<std::string> slurm_ids;
+  {
+    std::lock_guard lock(mu_);
+    for (const auto& id : ids) {
+      auto it = tracked_.find(id);
+      if (it == tracked_.end()) continue;
+      it->second->cancel_sent = true;
+      slurm_ids.push_back(it->second->slurm_id);
+    }
+  }
+  for (std::size_t from = 0; from < slurm_ids.size(); from += 200) {
+    std::vector<std::string> argv = {"scancel"};
+    argv.insert(argv.end(), slurm_ids.begin() + static_cast<long>(from),
+                slurm_ids.begin() + static_cast<long>(std::min(slurm_ids.size(), from + 200)));
+    const CommandResult r = run_command(argv, 30);
+    if (r.exit_code != 0) log_("scancel of " + std::to_string(argv.size() - 1) + " jobs failed: " + trimmed(r.err));
+  }
+  if (!slurm_ids.empty()) log_("scancel of " + std::to_string(slurm_ids.size()) + " Slurm jobs");
+  notify();
+}
+
 void SlurmExecutor::drain(double) {
   {
     std::lock_guard lock(mu_);
@@ -124,7 +170,7 @@ double SlurmExecutor::cell_steps_per_second() const {
   std::lock_guard lock(mu_);
   double s = 0;
   for (const auto& [id, t] : tracked_)
-    if (t->wall > 0 && t->slurm_state == "RUNNING") s += t->cell_steps / t->wall;
+    if (t->wall > 0 && t->running) s += t->cell_steps / t->wall;
   return s;
 }
 
@@ -170,8 +216,8 @@ bool SlurmExecutor::submit(const JobRecord& job) {
     }
   }
   fs::permissions(dir / "job.sh", fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add, ec);
-  std::vector<std::string> argv = {"sbatch", "--parsable", "--job-name", "colony-" + job.id.substr(0, 8),
-                                   "--chdir", dir.string(), "--output", (dir / "slurm-%j.out").string(),
+  std::vector<std::string> argv = {"sbatch", "--parsable", "--job-name", job_name(job.id),
+                                   "--chdir", dir.string(), "--output", "slurm-%j.out",
                                    "--open-mode", "append", "--requeue", "--ntasks", "1",
                                    "--cpus-per-task", std::to_string(opt_.threads_per_job),
                                    "--comment", "colonyd job " + job.id};
@@ -181,9 +227,22 @@ bool SlurmExecutor::submit(const JobRecord& job) {
   argv.insert(argv.end(), opt_.extra.begin(), opt_.extra.end());
   argv.push_back((dir / "job.sh").string());
   const CommandResult r = run_command(argv, 60);
-  const std::string id = first_line(r.out).substr(0, first_line(r.out).find(';'));
-  if (r.exit_code != 0 || id.empty() || id.find_first_not_of("0123456789_") != std::string::npos) {
+  std::string id = first_line(r.out).substr(0, first_line(r.out).find(';'));
+  const bool ok = r.exit_code == 0 && !id.empty() && id.find_first_not_of("0123456789_") == std::string::npos;
+  // sbatch killed at its time limit may have been accepted all the same: look for the job by
+  // its name before submitting it again.
+  if (!ok && r.timed_out) id = find_submitted(job.id);
+  if (!ok && id.empty()) {
     const std::string why = r.timed_out ? "sbatch did not answer in 60 s" : "sbatch: " + trimmed(r.err.empty() ? r.out : r.err);
+    // The controller out of reach is the cluster's trouble, not the job's: everything waits.
+    const bool outage = r.timed_out || why.find("Unable to contact") != std::string::npos ||
+                        why.find("Socket timed out") != std::string::npos || why.find("Connection refused") != std::string::npos;
+    if (outage) {
+      store_.requeue(job.id, "waiting: Slurm does not answer (" + why + ")");
+      log_("job " + job.id + ": " + why + "; submissions wait 10 s");
+      pause_submissions_until_ = now_seconds() + 10;
+      return false;
+    }
     const int failures = ++submit_failures_[job.id];
     if (failures >= 3) {
       store_.finish(job.id, kFailed, "failed: could not submit to Slurm (3 tries): " + why);
@@ -197,7 +256,8 @@ bool SlurmExecutor::submit(const JobRecord& job) {
     return false;
   }
   submit_failures_.erase(job.id);
-  store_.set_external(job.id, "slurm:" + id, kAccepted, "queued in Slurm as job " + id);
+  // Followed from here on, before the store is told: a DELETE from now on finds it (and one
+  // that came while sbatch ran is seen below).
   auto t = std::make_shared<Tracked>();
   t->id = job.id;
   t->slurm_id = id;
@@ -205,8 +265,22 @@ bool SlurmExecutor::submit(const JobRecord& job) {
     std::lock_guard lock(mu_);
     tracked_[job.id] = t;
   }
+  try {
+    store_.set_external(job.id, "slurm:" + id, kAccepted, "queued in Slurm as job " + id);
+  } catch (const std::exception& e) {
+    // The store cannot record it: the Slurm job must not run unrecorded (and be submitted twice).
+    log_("job " + job.id + ": the store cannot record Slurm job " + id + " (" + e.what() + "): scancel");
+    run_command({"scancel", id}, 30);
+    std::lock_guard lock(mu_);
+    tracked_.erase(job.id);
+    throw;
+  }
   log_("job " + job.id + " " + job.process + ": submitted to Slurm as job " + id);
-  if (auto rec = store_.get(job.id)) hub_.publish(job.id, "status", status_json_(*rec));
+  if (auto rec = store_.get(job.id)) {
+    // A DELETE while sbatch ran (it dismissed the waiting job, or asked for its cancel).
+    if (rec->cancel_requested || is_final_status(rec->status)) cancel(job.id);
+    hub_.publish(job.id, "status", status_json_(*rec));
+  }
   return true;
 }
 
@@ -219,7 +293,7 @@ void SlurmExecutor::submit_some() {
     if (now_seconds() < pause_submissions_until_) return;
     std::optional<JobRecord> job;
     try {
-      job = store_.claim_next();
+      job = store_.claim_next("slurm:");
     } catch (const std::exception& e) {
       log_(std::string("slurm executor: job store error: ") + e.what());
       return;
@@ -229,7 +303,16 @@ void SlurmExecutor::submit_some() {
       if (!submit(*job)) return;
     } catch (const std::exception& e) {
       log_("job " + job->id + ": cannot submit: " + e.what());
-      store_.requeue(job->id, std::string("waiting: ") + e.what());
+      try {
+        if (++submit_failures_[job->id] >= 3) {
+          store_.finish(job->id, kFailed, std::string("failed: could not submit to Slurm (3 tries): ") + e.what());
+          submit_failures_.erase(job->id);
+        } else {
+          store_.requeue(job->id, std::string("waiting: ") + e.what());
+        }
+      } catch (const std::exception& e2) {
+        log_("job " + job->id + ": job store error: " + e2.what());
+      }
       pause_submissions_until_ = now_seconds() + 5;
       return;
     }
@@ -336,10 +419,20 @@ void SlurmExecutor::read_report(Tracked& t) {
     if (nl == std::string::npos) break;  // a line still being written
     const std::string line = chunk.substr(used, nl - used);
     used = nl + 1;
+    json parsed;
     try {
-      handle_line(t, json::parse(line));
+      parsed = json::parse(line);
     } catch (const json::exception& e) {
       log_("job " + t.id + ": a line of its report is not JSON (" + e.what() + "): skipped");
+      continue;
+    }
+    try {
+      handle_line(t, parsed);
+    } catch (const std::exception& e) {
+      // The store failed (a full disk): this line is handled again at the next poll.
+      log_("job " + t.id + ": cannot record its report (" + e.what() + "); tried again");
+      used = nl + 1 - (line.size() + 1);
+      break;
     }
     if (t.ended) break;
   }

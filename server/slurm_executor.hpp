@@ -59,6 +59,8 @@ class SlurmExecutor : public Executor {
   void start() override;
   void notify() override;
   bool cancel(const std::string& id) override;
+  void cancel_many(const std::vector<std::string>& ids) override;
+  static std::string job_name(const std::string& id);  // sbatch --job-name: colony-<job id>
   // The daemon stops; the runs go on in Slurm (followed again at the next start).
   void drain(double seconds) override;
   void stop_now() override { drain(0); }
@@ -92,6 +94,7 @@ class SlurmExecutor : public Executor {
     nlohmann::json progress;       // the newest progress report, not yet in the store
     double last_flush = 0;
   };
+  std::string find_submitted(const std::string& id) const;  // its Slurm job id, "" : none
   void loop();
   void submit_some();
   bool submit(const JobRecord& job);

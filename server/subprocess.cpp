@@ -30,6 +30,8 @@ CommandResult run_command(const std::vector<std::string>& argv, double timeout_s
   posix_spawn_file_actions_adddup2(&fa, out[1], 1);
   posix_spawn_file_actions_adddup2(&fa, err[1], 2);
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  // Nothing else of the daemon's (client sockets, open result files) leaks into the program.
+  posix_spawn_file_actions_addclosefrom_np(&fa, 3);
   // The daemon blocks SIGTERM/SIGINT in every thread (one thread takes them with sigwait): the
   // child must start with them unblocked and at their defaults.
   posix_spawnattr_t attr;
@@ -71,6 +73,7 @@ CommandResult run_command(const std::vector<std::string>& argv, double timeout_s
     }
     if (poll(fds, 2, static_cast<int>(left)) < 0) {
       if (errno == EINTR) continue;
+      kill(pid, SIGKILL);  // never wait for a program whose output cannot be read
       break;
     }
     for (int k = 0; k < 2; ++k) {

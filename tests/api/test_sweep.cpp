@@ -89,6 +89,11 @@ TEST(Sweep, EveryBadFieldIsNamedBeforeAnythingRuns) {
   EXPECT_EQ(error_path(with("seeds", 0)), "seeds");
   EXPECT_EQ(error_path(with("seeds", 1.5)), "seeds");
   EXPECT_EQ(error_path(with("combine", "cartesian")), "combine");
+  EXPECT_EQ(error_path(with("combine", 1)), "combine");  // a wrong type is a 400, never a 500
+  EXPECT_EQ(error_path(with("axes", {{{"field", "params.E"}, {"range", {{"from", 1}, {"to", 2}, {"count", 3}, {"spacing", true}}}}})),
+            "axes[0].range.spacing");
+  EXPECT_EQ(error_path(with("axes", {{{"field", 7}, {"values", {1}}}})), "axes[0].field");
+  EXPECT_EQ(error_path(with("window", {{"from", "0.5"}})), "window.from");
   EXPECT_EQ(error_path(with("observables", {"front_speed", "colour"})), "observables[1]");
   EXPECT_EQ(error_path(with("observables", {"front_speed", "front_speed"})), "observables[1]");
   EXPECT_EQ(error_path(with("window", {{"from", 0.8}, {"to", 0.5}})), "window.to");
@@ -108,6 +113,9 @@ TEST(Sweep, EveryBadFieldIsNamedBeforeAnythingRuns) {
   json b = ok;
   b["base"]["params"]["E"] = -1;
   EXPECT_EQ(error_path(b), "base.params.E");
+  json big_seed = ok;
+  big_seed["base"]["seed"] = 9007199254740990.0;  // a valid run seed, but no room for the seeds after it
+  EXPECT_EQ(error_path(big_seed), "base.seed");
   json child = with("axes", {{{"field", "params.E"}, {"values", {1e6, -5}}}});
   child["seeds"] = 3;
   EXPECT_EQ(error_path(child), "children[3].params.E");  // point 1, seed 1: run 3

@@ -25,6 +25,52 @@ struct TempDb {
   std::string path() const { return dir + "/jobs.sqlite"; }
 };
 
+// A sweep's status follows its runs; a job another executor holds is not claimed again; a
+// dismissed job stays dismissed whatever an executor reports late.
+TEST(JobStore, SweepStatusFollowsItsRunsAndHandedOnJobsAreNotClaimedTwice) {
+  TempDb t;
+  JobStore s(t.path());
+  const std::vector<NewChild> kids(3, NewChild{"strip2d", json::object(), json::object()});
+  const JobRecord sw = s.insert_sweep(json::object(), {{"runs", 3}}, kids, 100);
+  EXPECT_EQ(sw.status, kAccepted);
+  auto runs = s.sweep_children(sw.id);
+  ASSERT_EQ(runs.size(), 3u);
+  EXPECT_EQ(runs[2].sweep_index, 2);
+  EXPECT_THROW(s.insert_sweep(json::object(), json::object(), std::vector<NewChild>(98, kids[0]), 100), QueueFull);
+  // Handed to an executor: stays accepted, held, not claimed by anyone else.
+  const auto a = s.claim_next("slurm:");
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->id, runs[0].id);
+  EXPECT_EQ(s.get(a->id)->status, kAccepted);
+  EXPECT_EQ(s.get(a->id)->executor_ref, "slurm:");
+  EXPECT_EQ(s.get(sw.id)->status, kAccepted);
+  const auto b = s.claim_next();
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->id, runs[1].id) << "a held job was claimed again";
+  EXPECT_EQ(s.get(sw.id)->status, kRunning);
+  s.set_external(a->id, "slurm:17", kRunning, "running in Slurm job 17");
+  EXPECT_EQ(s.handed_on("slurm:").size(), 1u);
+  s.finish(a->id, kSuccessful, "done");
+  s.finish(b->id, kFailed, "unstable");
+  // The last run is dismissed while queued; an executor's late report does not revive it.
+  s.dismiss(runs[2].id);
+  s.set_external(runs[2].id, "slurm:18", kRunning, "late");
+  s.finish(runs[2].id, kSuccessful, "late");
+  EXPECT_EQ(s.get(runs[2].id)->status, kDismissed);
+  const auto fin = s.get(sw.id);
+  EXPECT_EQ(fin->status, kSuccessful) << fin->message;  // a failed run does not fail the sweep
+  EXPECT_NE(fin->message.find("1 successful, 1 failed, 1 dismissed"), std::string::npos) << fin->message;
+  EXPECT_DOUBLE_EQ(fin->progress, 100.0);
+  EXPECT_FALSE(s.claim_next()) << "a sweep's own job is never claimed";
+  // A queued job whose cancel was asked while an executor held it is dismissed, not run.
+  const JobRecord j = s.insert("strip2d", json::object(), json::object(), 100);
+  ASSERT_TRUE(s.claim_next("slurm:"));
+  s.set_external(j.id, "slurm:19", kRunning, "running");
+  s.dismiss(j.id);  // running: cancel requested
+  EXPECT_FALSE(s.requeue_lost(j.id, "its Slurm job is gone"));
+  EXPECT_EQ(s.get(j.id)->status, kDismissed);
+}
+
 TEST(JobStore, ClaimsInSubmissionOrderAndSurvivesReopening) {
   TempDb t;
   std::vector<std::string> ids;

@@ -197,6 +197,26 @@ with Cluster(slurm_dir, cpus=2) as c:
     q = subprocess.run(["squeue", "-h", "-j", final["executor"].split(":")[1], "-o", "%T"], env=c.env, capture_output=True, text=True)
     if q.stdout.strip() in ("RUNNING", "PENDING"):
         fail(f"DELETE: Slurm still has the job: {q.stdout.strip()}")
+    # 5. DELETE of a sweep while one run runs in Slurm and the others wait in its queue: one
+    # scancel for them all, every run dismissed, none left in Slurm, none run later.
+    long_sweep = {"base": dict(sweep["base"], stop={"time": 20.0}), "seeds": 4}
+    st, linfo = http("POST", d.base + "/processes/sweep/execution", long_sweep)
+    lsid = linfo["jobID"]
+    until = time.time() + 60
+    while time.time() < until and runs_of(d, lsid)[0]["status"] != "running":
+        time.sleep(0.2)
+    st, _ = http("DELETE", d.base + "/jobs/" + lsid)
+    until = time.time() + 60
+    while time.time() < until and runs_of(d, lsid)[0]["status"] not in ("dismissed", "successful", "failed"):
+        time.sleep(0.2)
+    linfo, lruns_s = runs_of(d, lsid)
+    log(f"DELETE of a sweep in Slurm: {linfo['status']}; runs {[r['status'] for r in lruns_s]}")
+    if linfo["status"] != "dismissed" or any(r["status"] != "dismissed" for r in lruns_s):
+        fail(f"DELETE of a sweep: {linfo['status']} {[r['status'] for r in lruns_s]}")
+    time.sleep(3)
+    left = subprocess.run(["squeue", "-h", "-o", "%i %j %T"], env=c.env, capture_output=True, text=True).stdout.strip()
+    if left:
+        fail(f"DELETE of a sweep: Slurm still has jobs: {left}")
     st, summary = http("GET", f"{d.base}/jobs/{sid}/results/summary.json")
     if st != 200 or len(summary["runs"]) != 4 or summary["counts"].get("successful") != 4:
         fail(f"summary.json: {st} {str(summary)[:300]}")
