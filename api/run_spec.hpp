@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "engine/config.hpp"
+#include "engine/core/config.hpp"
 
 namespace colony::api {
 

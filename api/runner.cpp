@@ -7,8 +7,8 @@
 #include <ctime>
 #include <filesystem>
 
-#include "engine/h5_writer.hpp"
-#include "engine/state_archive.hpp"
+#include "engine/output/h5_writer.hpp"
+#include "engine/output/state_archive.hpp"
 #include "results/xdmf.hpp"
 
 namespace colony::api {

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "api/run_spec.hpp"
-#include "engine/run.hpp"
+#include "engine/core/run.hpp"
 
 namespace colony::api {
 

@@ -11,7 +11,7 @@
 
 #include "api/job.hpp"
 #include "api/json_input.hpp"
-#include "engine/measurements.hpp"
+#include "engine/scenes/measurements.hpp"
 #include "results/h5file.hpp"
 
 namespace colony::api {

@@ -21,8 +21,8 @@
 
 #include "api/run_spec.hpp"
 #include "bench/peak_memory.hpp"
-#include "engine/simulation.hpp"
-#include "engine/support.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/core/support.hpp"
 
 namespace {
 

@@ -32,9 +32,9 @@
 
 #include "api/run_spec.hpp"
 #include "bench/peak_memory.hpp"
-#include "engine/measurements.hpp"
-#include "engine/simulation.hpp"
-#include "engine/support.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/core/support.hpp"
+#include "engine/scenes/measurements.hpp"
 #include "validation/chart.hpp"
 
 namespace {

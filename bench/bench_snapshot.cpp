@@ -23,10 +23,10 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/peak_memory.hpp"
-#include "engine/cells.hpp"
-#include "engine/contact_forces.hpp"
-#include "engine/neighbour_list.hpp"
-#include "engine/support.hpp"
+#include "engine/core/support.hpp"
+#include "engine/mechanics/cells.hpp"
+#include "engine/mechanics/contact_forces.hpp"
+#include "engine/mechanics/neighbour_list.hpp"
 #include "results/h5file.hpp"
 
 namespace {

@@ -38,10 +38,10 @@
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
 #include "api/sweep.hpp"
+#include "engine/scenes/measurements.hpp"
 #include "results/movie.hpp"
 #include "results/picture.hpp"
 #include "results/snapshot.hpp"
-#include "engine/measurements.hpp"
 #include "results/xdmf.hpp"
 #include "validation/chart.hpp"
 

@@ -30,7 +30,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "engine/config.hpp"  // RunLimits: resource bounds, no physics
+#include "engine/core/config.hpp"  // RunLimits: resource bounds, no physics
 #include "server/event_hub.hpp"
 #include "server/executor.hpp"
 #include "server/job_store.hpp"

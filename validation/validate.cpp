@@ -32,10 +32,10 @@
 
 #include "api/run_spec.hpp"
 #include "api/runner.hpp"
-#include "engine/measurements.hpp"
-#include "validation/chart.hpp"
+#include "engine/scenes/measurements.hpp"
 #include "results/h5file.hpp"
 #include "results/snapshot.hpp"
+#include "validation/chart.hpp"
 #include "validation/travelling_wave.hpp"
 
 namespace fs = std::filesystem;

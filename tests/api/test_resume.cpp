@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "api/runner.hpp"
-#include "engine/h5_writer.hpp"
-#include "engine/model.hpp"
+#include "engine/core/model.hpp"
+#include "engine/output/h5_writer.hpp"
 #include "tests/support/h5_compare.hpp"
 #include "tests/support/specs.hpp"
 

@@ -8,7 +8,7 @@
 
 #include "api/runner.hpp"
 #include "api/sweep.hpp"
-#include "engine/measurements.hpp"
+#include "engine/scenes/measurements.hpp"
 #include "results/h5file.hpp"
 
 namespace {

@@ -3,7 +3,7 @@
 again: every resumed file equals the uninterrupted one (h5diff, /timing aside).
 
 Of the 20 moments, 14 are random wall-clock times over the run, and 6 are the worst ones, hit
-exactly by the test hook COLONY_TEST_KILL (engine/h5_writer.cpp): in the middle of writing a
+exactly by the test hook COLONY_TEST_KILL (engine/output/h5_writer.cpp): in the middle of writing a
 checkpoint file (2), of a journal record (2) and of a snapshot's frames in the HDF5 file (2).
 After every kill: nothing under the final name. A second kill during the resumed attempt (the
 random ones, every other time) must not matter either.

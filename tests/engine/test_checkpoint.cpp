@@ -5,9 +5,9 @@
 
 #include <string>
 
-#include "engine/model.hpp"
-#include "engine/simulation.hpp"
-#include "engine/state_archive.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/core/model.hpp"
+#include "engine/output/state_archive.hpp"
 #include "tests/support/specs.hpp"
 
 namespace colony {

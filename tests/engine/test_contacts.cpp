@@ -6,12 +6,12 @@
 
 #include <omp.h>
 
-#include "engine/cells.hpp"
-#include "engine/contact_forces.hpp"
-#include "engine/geometry.hpp"
-#include "engine/growth.hpp"
-#include "engine/neighbour_list.hpp"
-#include "engine/parallel.hpp"
+#include "engine/agents2d/growth.hpp"
+#include "engine/core/parallel.hpp"
+#include "engine/mechanics/cells.hpp"
+#include "engine/mechanics/contact_forces.hpp"
+#include "engine/mechanics/geometry.hpp"
+#include "engine/mechanics/neighbour_list.hpp"
 
 namespace colony {
 namespace {

@@ -8,9 +8,9 @@
 #include <numbers>
 #include <random>
 
-#include "engine/front_outline.hpp"
-#include "engine/scene.hpp"
-#include "engine/simulation.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/scenes/front_outline.hpp"
+#include "engine/scenes/scene.hpp"
 #include "tests/support/specs.hpp"
 
 namespace colony {

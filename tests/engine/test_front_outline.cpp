@@ -1,6 +1,6 @@
 // The front measure sees whole rods: hand-placed rods with known profiles, and random rods
 // against a brute-force outline in both frames.
-#include "engine/front_outline.hpp"
+#include "engine/scenes/front_outline.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,9 +9,9 @@
 #include <numbers>
 #include <random>
 
-#include "engine/cells.hpp"
-#include "engine/growth.hpp"
-#include "engine/scene.hpp"
+#include "engine/agents2d/growth.hpp"
+#include "engine/mechanics/cells.hpp"
+#include "engine/scenes/scene.hpp"
 #include "tests/support/specs.hpp"
 
 namespace colony {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <random>
 
-#include "engine/geometry.hpp"
+#include "engine/mechanics/geometry.hpp"
 
 namespace colony {
 namespace {

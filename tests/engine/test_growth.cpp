@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "engine/growth.hpp"
-#include "engine/nutrient_field.hpp"
+#include "engine/agents2d/growth.hpp"
+#include "engine/nutrient/nutrient_field.hpp"
 
 namespace colony {
 namespace {

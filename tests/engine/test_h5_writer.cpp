@@ -6,9 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "engine/h5_writer.hpp"
-#include "engine/run.hpp"
-#include "engine/simulation.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/core/run.hpp"
+#include "engine/output/h5_writer.hpp"
 #include "tests/support/h5_compare.hpp"
 #include "tests/support/specs.hpp"
 

@@ -5,10 +5,10 @@
 #include <random>
 #include <set>
 
-#include "engine/cells.hpp"
-#include "engine/geometry.hpp"
-#include "engine/growth.hpp"
-#include "engine/neighbour_list.hpp"
+#include "engine/agents2d/growth.hpp"
+#include "engine/mechanics/cells.hpp"
+#include "engine/mechanics/geometry.hpp"
+#include "engine/mechanics/neighbour_list.hpp"
 
 namespace colony {
 namespace {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "engine/nutrient_field.hpp"
+#include "engine/nutrient/nutrient_field.hpp"
 
 #include <omp.h>
 

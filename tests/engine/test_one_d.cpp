@@ -8,10 +8,10 @@
 #include <memory>
 #include <vector>
 
-#include "engine/continuum1d.hpp"
-#include "engine/field1d.hpp"
-#include "engine/model.hpp"
-#include "engine/run.hpp"
+#include "engine/core/model.hpp"
+#include "engine/core/run.hpp"
+#include "engine/nutrient/field1d.hpp"
+#include "engine/oned/continuum1d.hpp"
 #include "tests/support/h5_compare.hpp"
 #include "tests/support/specs.hpp"
 

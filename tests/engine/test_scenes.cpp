@@ -10,9 +10,9 @@
 #include <map>
 
 #include "api/run_spec.hpp"
-#include "engine/parallel.hpp"
-#include "engine/run.hpp"
-#include "engine/simulation.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/core/parallel.hpp"
+#include "engine/core/run.hpp"
 #include "tests/support/h5_compare.hpp"
 #include "tests/support/specs.hpp"
 

@@ -11,8 +11,8 @@
 #include <memory>
 
 #include "api/run_spec.hpp"
-#include "engine/simulation.hpp"
-#include "engine/stiff.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/mechanics/stiff.hpp"
 #include "tests/support/specs.hpp"
 
 namespace colony {

@@ -5,11 +5,11 @@
 #include <cmath>
 #include <numbers>
 
-#include "engine/cells.hpp"
-#include "engine/contact_forces.hpp"
-#include "engine/neighbour_list.hpp"
-#include "engine/nutrient_field.hpp"
-#include "engine/simulation.hpp"
+#include "engine/agents2d/simulation.hpp"
+#include "engine/mechanics/cells.hpp"
+#include "engine/mechanics/contact_forces.hpp"
+#include "engine/mechanics/neighbour_list.hpp"
+#include "engine/nutrient/nutrient_field.hpp"
 #include "tests/support/specs.hpp"
 
 namespace colony {

@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/run_spec.hpp"
-#include "engine/config.hpp"
+#include "engine/core/config.hpp"
 
 namespace colony::test {
 

@@ -1,0 +1,97 @@
+#include "engine/output/state_archive.hpp"
+
+#include <zlib.h>
+
+#include <algorithm>
+
+namespace colony {
+
+namespace {
+
+constexpr char kMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'S', 'T'};
+
+template <class T>
+void append(std::string& s, T v) {
+  s.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+
+template <class T>
+T read(const std::string& s, std::size_t& at, std::size_t end) {
+  if (at + sizeof(T) > end) throw StateError("checkpoint state: truncated");
+  T v;
+  std::memcpy(&v, s.data() + at, sizeof v);
+  at += sizeof v;
+  return v;
+}
+
+}  // namespace
+
+std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc) {
+  uLong c = crc;
+  // crc32 takes at most a uInt at a time.
+  for (std::size_t at = 0; at < n;) {
+    const uInt k = static_cast<uInt>(std::min<std::size_t>(n - at, 1u << 30));
+    c = crc32(c, reinterpret_cast<const Bytef*>(data + at), k);
+    at += k;
+  }
+  return static_cast<std::uint32_t>(c);
+}
+
+StateWriter::StateWriter(std::size_t reserve) {
+  out_.reserve(reserve + 64);
+  out_.append(kMagic, sizeof kMagic);
+  append(out_, kVersion);
+}
+
+void StateWriter::section(const char* name, std::uint8_t kind, std::uint32_t size, std::uint64_t count, const void* data) {
+  const std::size_t n = std::strlen(name);
+  append(out_, static_cast<std::uint16_t>(n));
+  out_.append(name, n);
+  append(out_, kind);
+  append(out_, size);
+  append(out_, count);
+  if (count > 0) out_.append(static_cast<const char*>(data), size * count);
+}
+
+std::string StateWriter::finish() {
+  append(out_, crc32_of(out_.data(), out_.size()));
+  return std::move(out_);
+}
+
+StateReader::StateReader(std::string bytes) : in_(std::move(bytes)) {
+  if (in_.size() < sizeof kMagic + 8 || std::memcmp(in_.data(), kMagic, sizeof kMagic) != 0)
+    throw StateError("checkpoint state: not a colony state (bad magic)");
+  end_ = in_.size() - 4;
+  std::uint32_t stored;
+  std::memcpy(&stored, in_.data() + end_, 4);
+  if (crc32_of(in_.data(), end_) != stored) throw StateError("checkpoint state: checksum mismatch (the state is damaged)");
+  at_ = sizeof kMagic;
+  const auto version = read<std::uint32_t>(in_, at_, end_);
+  if (version != StateWriter::kVersion)
+    throw StateError("checkpoint state: version " + std::to_string(version) + ", this build reads version " +
+                     std::to_string(StateWriter::kVersion));
+}
+
+StateReader::Section StateReader::next(const char* name, std::uint8_t kind, std::uint32_t size) {
+  const auto n = read<std::uint16_t>(in_, at_, end_);
+  if (at_ + n > end_) throw StateError("checkpoint state: truncated");
+  const std::string got(in_.data() + at_, n);
+  at_ += n;
+  if (got != name) throw StateError("checkpoint state: expected section " + std::string(name) + ", found " + got);
+  const auto k = read<std::uint8_t>(in_, at_, end_);
+  const auto s = read<std::uint32_t>(in_, at_, end_);
+  const auto count = read<std::uint64_t>(in_, at_, end_);
+  if (k != kind || s != size)
+    throw StateError("checkpoint state: section " + got + " has another shape (kind " + std::to_string(k) + ", element size " +
+                     std::to_string(s) + ")");
+  if (count > (end_ - at_) / std::max<std::uint32_t>(size, 1)) throw StateError("checkpoint state: section " + got + " is truncated");
+  Section out{in_.data() + at_, count};
+  at_ += size * count;
+  return out;
+}
+
+void StateReader::done() const {
+  if (at_ != end_) throw StateError("checkpoint state: sections left unread (written by another kind of model?)");
+}
+
+}  // namespace colony

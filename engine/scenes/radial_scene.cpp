@@ -1,0 +1,141 @@
+// radial2d: a circular colony grown from one cell on an open plane. The nutrient grid is a
+// square with c = c0 on its faces, extended whenever the colony's edge comes within
+// nutrient_ahead of a face.
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include <omp.h>
+
+#include "engine/agents2d/growth.hpp"
+#include "engine/core/parallel.hpp"
+#include "engine/core/rng.hpp"
+#include "engine/scenes/front_outline.hpp"
+#include "engine/scenes/scene.hpp"
+
+namespace colony {
+
+namespace {
+
+class RadialScene final : public Scene {
+ public:
+  explicit RadialScene(const RunConfig& c) : cfg_(c), p_(c.physics), n_(c.numerics) {}
+
+  double period_x() const override { return 0.0; }
+  Wall wall() const override { return {false, 0.0}; }
+
+  void initial_cells(Cells& cells, std::int64_t& next_id) const override {
+    const double d = p_.diameter;
+    const std::int64_t id = next_id++;
+    const double ldiv = division_length(p_, cfg_.seed, id);
+    const double l = rod_length_from_area(0.5 * rod_area(ldiv, d), d);
+    const double theta = 2 * std::numbers::pi * random_uniform(cfg_.seed, RngStream::InitialState, 0);
+    cells.add(0.0, 0.0, std::cos(theta), std::sin(theta), l, rod_area(l, d), ldiv, id);
+  }
+
+  void initial_field(NutrientField& field, const Cells&) const override {
+    const double half = p_.l_max() + n_.nutrient_ahead;
+    const int n = 2 * static_cast<int>(std::ceil(half / n_.grid_spacing));
+    field.init_box(-0.5 * n * n_.grid_spacing, -0.5 * n * n_.grid_spacing, n, n, n_.grid_spacing,
+                   p_.c0, p_.D);
+  }
+
+  void follow_front(NutrientField& field, const FrontProfile& front) const override {
+    const double have = std::min(std::min(-field.x_lo(), field.x_hi()), std::min(-field.y_lo(), field.y_hi()));
+    field.extend_box_to(have, front.max + n_.nutrient_ahead);
+  }
+
+  std::size_t freeze_behind(Cells& c, const FrontProfile&, std::vector<std::uint8_t>& drop, std::size_t&) const override {
+    drop.assign(c.size(), 0);
+    return 0;
+  }
+
+  FrontProfile measure_front(const Cells& c) const override {
+    const double d = p_.diameter;
+    const std::size_t n = c.size();
+    // R(theta): the largest radius of any cell's outline per angular bin (FrontOutline).
+    // Measured at every nutrient update, over a colony whose interior cannot reach the front:
+    // a cheap first pass finds the outermost point, and only cells reaching past a cut inside
+    // it (kInner of its radius, or kDepth diameters, whichever is nearer) are binned. That is
+    // exact when every bin's maximum is past the cut (checked; otherwise all cells are
+    // binned). Both passes are threaded; the bins take maxima, so the result does not depend
+    // on the thread count.
+    constexpr double kInner = 0.8, kDepth = 25.0;
+    const double* __restrict x = c.x.data();
+    const double* __restrict y = c.y.data();
+    const double* __restrict ux = c.ux.data();
+    const double* __restrict uy = c.uy.data();
+    const double* __restrict len = c.length.data();
+    auto far_q = [=](std::size_t i) {  // the squared radius of the cell's farther axis end
+      const double a = 0.5 * (len[i] - d);
+      const double x1 = x[i] + a * ux[i], y1 = y[i] + a * uy[i], x2 = x[i] - a * ux[i], y2 = y[i] - a * uy[i];
+      return std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2);
+    };
+    double q_max = 0;
+#pragma omp parallel for simd schedule(static) reduction(max : q_max) if (n >= kParallelMinItems)
+    for (std::size_t i = 0; i < n; ++i) q_max = std::max(q_max, far_q(i));
+    const double outer = std::sqrt(q_max) + 0.5 * d;
+    const double cut = std::max(kInner * outer, outer - kDepth * d);
+    // Skip a cell only when its outline is clearly inside the cut (rounding of q against hypot).
+    const double skip_r = std::max(0.0, cut - 0.5 * d) * (1 - 1e-9);
+    const double skip_q = skip_r * skip_r;
+    const int nb = std::max(8, static_cast<int>(2 * std::numbers::pi * outer / d));
+    const int T = omp_get_max_threads();
+    const FrontOutline empty(FrontOutline::Frame::Polar, -std::numbers::pi, 2 * std::numbers::pi / nb, nb, true);
+    for (int pass = 0; pass < 2; ++pass) {
+      const bool all = pass == 1;
+      std::vector<FrontOutline> part(T, empty);
+#pragma omp parallel if (n >= kParallelMinItems)
+      {
+        FrontOutline& mine = part[omp_get_thread_num()];
+#pragma omp for schedule(static)
+        for (std::size_t i = 0; i < n; ++i) {
+          if (!all && far_q(i) < skip_q) continue;
+          mine.add_capsule(x[i], y[i], ux[i], uy[i], len[i], d);
+        }
+      }
+      for (int t = 1; t < T; ++t) part[0].merge(part[t]);
+      const std::vector<double>& h = part[0].heights();
+      // Every bin's maximum past the cut: no skipped cell could have changed one.
+      if (!all && !std::all_of(h.begin(), h.end(), [&](double v) { return v >= cut; })) continue;
+      FrontProfile f;
+      f.polar = true;
+      for (int k = 0; k < part[0].bins(); ++k)
+        if (h[k] != FrontOutline::kEmpty) {
+          f.height.push_back(h[k]);
+          f.coordinate.push_back(part[0].centre(k));
+        }
+      f.finish();
+      return f;
+    }
+    return {};  // not reached: the second pass bins every cell
+  }
+
+  double front_length(const FrontProfile& front) const override {
+    return 2 * std::numbers::pi * std::max(front.mean, p_.diameter);
+  }
+
+  double packing_fraction(const Cells& c, const FrontProfile& front) const override {
+    double m = 0;
+    if (front.mean < 3 * p_.l_max()) {
+      for (double v : c.mass) m += v;
+      return m / (std::numbers::pi * std::max(front.mean, p_.diameter) * std::max(front.mean, p_.diameter));
+    }
+    const double rc = 0.7 * front.mean;
+    for (std::size_t i = 0; i < c.size(); ++i)
+      if (c.x[i] * c.x[i] + c.y[i] * c.y[i] < rc * rc) m += c.mass[i];
+    return m / (std::numbers::pi * rc * rc);
+  }
+
+ private:
+  RunConfig cfg_;
+  PhysicsParams p_;
+  Numerics n_;
+};
+
+}  // namespace
+
+std::unique_ptr<Scene> make_radial_scene(const RunConfig& c) { return std::make_unique<RadialScene>(c); }
+
+}  // namespace colony
