@@ -544,6 +544,32 @@ bool require_process(const std::string& id, httplib::Response& res) {
 }
 }  // namespace
 
+namespace {
+// A store insertion, or the answer when it cannot be made: a full queue (429) or disk (507).
+template <class Insert>
+std::optional<JobRecord> accepted_or_refused(Response& res, const std::string& what, Insert&& insert) {
+  try {
+    return insert();
+  } catch (const QueueFull& e) {
+    res.set_header("Retry-After", "10");
+    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
+  } catch (const StoreFull& e) {
+    res.set_header("Retry-After", "60");
+    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
+                  "the " + what + " was not accepted: " + e.what());
+  }
+  return std::nullopt;
+}
+
+// A bad spec (run, sweep, continuation): 400 naming the field, or malformed JSON.
+void write_spec_error(Response& res, const api::SpecError& e, const std::string& title) {
+  if (e.rule() == api::kMalformedJson)
+    write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
+  else
+    write_problem(res, 400, kOgcExceptions + "invalid-parameter", title, e.what(), {{"field", e.path()}, {"reason", e.reason()}});
+}
+}  // namespace
+
 void Service::process(const Request& req, Response& res) {
   const std::string id = req.matches[1];
   if (require_process(id, res)) write_json(res, 200, api::process_description(id));
@@ -563,27 +589,12 @@ void Service::execute(const Request& req, Response& res) {
     const json body = api::parse_json(req.body);
     spec = api::resolve_execute_request(body, pid, opt_.limits);
   } catch (const api::SpecError& e) {
-    if (e.rule() == api::kMalformedJson)
-      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
-    else
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid run spec", e.what(),
-                    {{"field", e.path()}, {"reason", e.reason()}});
+    write_spec_error(res, e, "Invalid run spec");
     return;
   }
-  JobRecord r;
-  try {
-    r = store_.insert(pid, spec.given, spec.resolved, opt_.max_queued);
-  } catch (const QueueFull& e) {
-    res.set_header("Retry-After", "10");
-    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
-    return;
-  }
-  catch (const StoreFull& e) {
-    res.set_header("Retry-After", "60");
-    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
-                  std::string("the job was not accepted: ") + e.what());
-    return;
-  }
+  const auto inserted = accepted_or_refused(res, "job", [&] { return store_.insert(pid, spec.given, spec.resolved, opt_.max_queued); });
+  if (!inserted) return;
+  const JobRecord& r = *inserted;
   log_("job " + r.id + " " + pid + ": submitted -> accepted");
   // Every job runs asynchronously; a client that asks for that is told it was honoured.
   {
@@ -609,29 +620,16 @@ void Service::execute_sweep(const Request& req, Response& res) {
     sl.max_children = opt_.max_sweep_runs;
     sweep = api::resolve_sweep_request(body, opt_.limits, sl);
   } catch (const api::SpecError& e) {
-    if (e.rule() == api::kMalformedJson)
-      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
-    else
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid sweep spec", e.what(),
-                    {{"field", e.path()}, {"reason", e.reason()}});
+    write_spec_error(res, e, "Invalid sweep spec");
     return;
   }
   std::vector<NewChild> children;
   children.reserve(sweep.children.size());
   for (const auto& c : sweep.children) children.push_back({sweep.scene, c.spec.given, c.spec.resolved});
-  JobRecord r;
-  try {
-    r = store_.insert_sweep(sweep.given, sweep.resolved, children, opt_.max_queued);
-  } catch (const QueueFull& e) {
-    res.set_header("Retry-After", "10");
-    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
-    return;
-  } catch (const StoreFull& e) {
-    res.set_header("Retry-After", "60");
-    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
-                  std::string("the sweep was not accepted: ") + e.what());
-    return;
-  }
+  const auto inserted =
+      accepted_or_refused(res, "sweep", [&] { return store_.insert_sweep(sweep.given, sweep.resolved, children, opt_.max_queued); });
+  if (!inserted) return;
+  const JobRecord& r = *inserted;
   log_("job " + r.id + " sweep: submitted -> accepted (" + std::to_string(children.size()) + " runs of " + sweep.scene + ")");
   pool_.notify();
   res.set_header("Location", t_base_url + "/jobs/" + r.id);
@@ -663,30 +661,17 @@ void Service::continuation(const Request& req, Response& res) {
     stop = body["stop"];
     spec = api::continuation_spec(parent->result_file, stop, opt_.limits);
   } catch (const api::SpecError& e) {
-    if (e.rule() == api::kMalformedJson)
-      write_problem(res, 400, kProblems + "malformed-json", "Malformed JSON", "the body is not valid JSON: " + e.reason());
-    else
-      write_problem(res, 400, kOgcExceptions + "invalid-parameter", "Invalid continuation", e.what(),
-                    {{"field", e.path()}, {"reason", e.reason()}});
+    write_spec_error(res, e, "Invalid continuation");
     return;
   } catch (const std::exception& e) {
     // The parent's file holds no state to go on from (an unstable run, or an older file).
     write_problem(res, 409, kProblems + "no-final-state", "Conflict", std::string("cannot continue: ") + e.what());
     return;
   }
-  JobRecord r;
-  try {
-    r = store_.insert(parent->process, {{"stop", stop}}, spec.resolved, opt_.max_queued, parent->id);
-  } catch (const QueueFull& e) {
-    res.set_header("Retry-After", "10");
-    write_problem(res, 429, kProblems + "queue-full", "Too Many Requests", std::string("the queue is full: ") + e.what());
-    return;
-  } catch (const StoreFull& e) {
-    res.set_header("Retry-After", "60");
-    write_problem(res, 507, kProblems + "insufficient-storage", "Insufficient Storage",
-                  std::string("the job was not accepted: ") + e.what());
-    return;
-  }
+  const auto inserted = accepted_or_refused(
+      res, "job", [&] { return store_.insert(parent->process, {{"stop", stop}}, spec.resolved, opt_.max_queued, parent->id); });
+  if (!inserted) return;
+  const JobRecord& r = *inserted;
   log_("job " + r.id + " " + r.process + ": continuation of " + parent->id + " -> accepted");
   pool_.notify();
   res.set_header("Location", t_base_url + "/jobs/" + r.id);
