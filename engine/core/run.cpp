@@ -94,14 +94,19 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     p.eta_seconds = p.fraction > 1e-6 ? p.wall_seconds * (1 - p.fraction) / p.fraction : -1;
     obs.on_progress(p);
   };
-  // The state between two steps, as one archive: the loop's, then the model's.
-  std::size_t state_size = 0;  // the last one's: the next is about as large
+  // The state between two steps, as one archive: the loop's, then the model's. Counted first
+  // (no bytes copied), so that it is built in one allocation of its exact size: growing it by
+  // doubling held up to 1.5 times a 268 MB state at 1e6 cells (docs/BENCHMARKS.md).
   auto state = [&]() {
-    StateWriter w(state_size + state_size / 8);
+    StateWriter size = StateWriter::counting();
+    loop_state(size, L);
+    sim.save_state(size);
+    StateWriter w(size.size());
     loop_state(w, L);
     sim.save_state(w);
     std::string bytes = w.finish();
-    state_size = bytes.size();
+    if (bytes.size() != size.size())
+      throw std::logic_error("state archive: counted " + std::to_string(size.size()) + " bytes, wrote " + std::to_string(bytes.size()));
     return bytes;
   };
   // Checkpoints are written on the writer's own thread: reported here once durable.

@@ -41,10 +41,21 @@ StateWriter::StateWriter(std::size_t reserve) {
   out_.reserve(reserve + 64);
   out_.append(kMagic, sizeof kMagic);
   append(out_, kVersion);
+  counted_ = out_.size();
+}
+
+StateWriter StateWriter::counting() {
+  StateWriter w;
+  w.counting_ = true;
+  w.out_.clear();
+  w.out_.shrink_to_fit();
+  return w;
 }
 
 void StateWriter::section(const char* name, std::uint8_t kind, std::uint32_t size, std::uint64_t count, const void* data) {
   const std::size_t n = std::strlen(name);
+  counted_ += sizeof(std::uint16_t) + n + sizeof kind + sizeof size + sizeof count + static_cast<std::size_t>(size) * count;
+  if (counting_) return;
   append(out_, static_cast<std::uint16_t>(n));
   out_.append(name, n);
   append(out_, kind);
@@ -54,6 +65,7 @@ void StateWriter::section(const char* name, std::uint8_t kind, std::uint32_t siz
 }
 
 std::string StateWriter::finish() {
+  if (counting_) throw StateError("a counting state writer has no bytes to finish");
   append(out_, crc32_of(out_.data(), out_.size()));
   return std::move(out_);
 }

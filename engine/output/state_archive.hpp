@@ -31,9 +31,13 @@ std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc = 0);
 class StateWriter {
  public:
   static constexpr std::uint32_t kVersion = 1;
-  // reserve: the expected size in bytes (the last state's), so that a large state is not
-  // copied again and again as it grows.
+  // reserve: the size in bytes it will have (a counting writer's size()), so that a large
+  // state is built in one allocation, not copied again and again (and held twice) as it grows.
   explicit StateWriter(std::size_t reserve = 0);
+  // A writer that only counts: the same calls, no bytes kept; size() is then what finish() of a
+  // writer given the same calls returns.
+  static StateWriter counting();
+  std::size_t size() const { return counted_ + 4; }
   template <class T>
   void put(const char* name, const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
@@ -56,6 +60,8 @@ class StateWriter {
  private:
   void section(const char* name, std::uint8_t kind, std::uint32_t size, std::uint64_t count, const void* data);
   std::string out_;
+  bool counting_ = false;
+  std::size_t counted_ = 0;  // bytes so far (both kinds of writer), without the checksum
 };
 
 class StateReader {
