@@ -388,20 +388,6 @@ Window window_of(const results::H5File& f, const std::string& name, double a, do
   return w;
 }
 
-// Mean with the standard error from 4 block means (the samples of a time series are correlated;
-// neighbouring blocks much less so).
-std::pair<double, double> block_mean(const std::vector<double>& v) {
-  const double m = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-  const std::size_t nb = 4, per = std::max<std::size_t>(1, v.size() / nb);
-  std::vector<double> blocks;
-  for (std::size_t k = 0; k + per <= v.size() && blocks.size() < nb; k += per)
-    blocks.push_back(std::accumulate(v.begin() + static_cast<long>(k), v.begin() + static_cast<long>(k + per), 0.0) / static_cast<double>(per));
-  double s2 = 0;
-  for (double q : blocks) s2 += (q - m) * (q - m);
-  const double err = blocks.size() > 1 ? std::sqrt(s2 / static_cast<double>(blocks.size() - 1) / static_cast<double>(blocks.size())) : 0.0;
-  return {m, err};
-}
-
 json window_json(double a, double b, double T) { return {a * T, b * T}; }
 
 }  // namespace
@@ -427,8 +413,8 @@ json run_observables(const std::string& file, const std::vector<std::string>& na
         out[n] = {{"value", nullptr}, {"reason", "no samples in the window"}};
         continue;
       }
-      const auto [m, e] = block_mean(w.y);
-      out[n] = {{"value", m}, {"error", e}, {"unit", "um^2"}, {"method", "mean, standard error of 4 block means"},
+      const MeanError me = block_mean(w.y);
+      out[n] = {{"value", me.mean}, {"error", me.error}, {"unit", "um^2"}, {"method", "mean, standard error of 4 block means"},
                 {"window", window_json(a, b, T)}, {"samples", w.y.size()}};
     } else if (n == "final_cells") {
       const auto c = f.series("cells");

@@ -189,16 +189,8 @@ Speed mean_over(const H5File& h, const std::string& name, double a, double b) {
   std::vector<double> v;
   for (std::size_t i = 0; i < t.size(); ++i)
     if (t[i] >= a * T - 1e-12 && t[i] <= b * T + 1e-12) v.push_back(y[i]);
-  if (v.empty()) return {};
-  const double m = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
-  const std::size_t nb = 4, per = std::max<std::size_t>(1, v.size() / nb);
-  std::vector<double> blocks;
-  for (std::size_t k = 0; k + per <= v.size() && blocks.size() < nb; k += per)
-    blocks.push_back(std::accumulate(v.begin() + k, v.begin() + k + per, 0.0) / per);
-  double s2 = 0;
-  for (double q : blocks) s2 += (q - m) * (q - m);
-  const double err = blocks.size() > 1 ? std::sqrt(s2 / (blocks.size() - 1) / blocks.size()) : 0.0;
-  return {m, err};
+  const MeanError me = block_mean(v);
+  return {me.mean, me.error};
 }
 
 double last(const H5File& h, const std::string& name) { return h.series(name).back(); }

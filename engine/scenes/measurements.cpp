@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 namespace colony {
 
@@ -16,6 +17,20 @@ void FrontProfile::finish() {
   double q = 0;
   for (double h : height) q += (h - mean) * (h - mean);
   roughness = q / static_cast<double>(height.size());
+}
+
+MeanError block_mean(const std::vector<double>& v) {
+  if (v.empty()) return {};
+  const double m = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  const std::size_t nb = 4, per = std::max<std::size_t>(1, v.size() / nb);
+  std::vector<double> blocks;
+  for (std::size_t k = 0; k + per <= v.size() && blocks.size() < nb; k += per)
+    blocks.push_back(std::accumulate(v.begin() + static_cast<long>(k), v.begin() + static_cast<long>(k + per), 0.0) /
+                     static_cast<double>(per));
+  double s2 = 0;
+  for (double q : blocks) s2 += (q - m) * (q - m);
+  const double err = blocks.size() > 1 ? std::sqrt(s2 / static_cast<double>(blocks.size() - 1) / static_cast<double>(blocks.size())) : 0.0;
+  return {m, err};
 }
 
 LinearFit fit_line(const std::vector<double>& t, const std::vector<double>& y) {

@@ -47,6 +47,13 @@ struct LinearFit {
 };
 LinearFit fit_line(const std::vector<double>& t, const std::vector<double>& y);
 
+// Mean of a time series' samples with the standard error of 4 block means (the samples are
+// correlated; neighbouring blocks much less so). Empty: {0, 0}.
+struct MeanError {
+  double mean = 0, error = 0;
+};
+MeanError block_mean(const std::vector<double>& v);
+
 // The front speed every model reports: the slope of the front position over a trailing window.
 class TrailingSpeed {
  public:

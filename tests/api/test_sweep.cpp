@@ -25,14 +25,16 @@ json base() {
           {"output", {{"metrics_interval", 0.01}, {"snapshot_interval", 0.2}}}};
 }
 
-// The field path of the SpecError a spec raises ("" if it raises none).
+// The field path of the SpecError a spec raises (kNone if it raises none; "" is the path of
+// an error about the whole spec).
+const std::string kNone = "(no error)";
 std::string error_path(const json& spec, colony::api::SweepLimits sl = {}) {
   try {
     resolve_sweep(spec, colony::RunLimits{}, sl);
   } catch (const SpecError& e) {
     return e.path();
   }
-  return "";
+  return kNone;
 }
 
 TEST(Sweep, AGridIsEveryCombinationFirstAxisSlowestSeedsInnermost) {
@@ -77,7 +79,7 @@ TEST(Sweep, ZipPairsTheAxesAndRangesSpaceTheirValues) {
 
 TEST(Sweep, EveryBadFieldIsNamedBeforeAnythingRuns) {
   const json ok = {{"base", base()}, {"axes", {{{"field", "params.E"}, {"values", {1e6}}}}}};
-  EXPECT_EQ(error_path(ok), "");
+  EXPECT_EQ(error_path(ok), kNone);
   auto with = [&](const std::string& key, const json& v) {
     json s = ok;
     s[key] = v;
@@ -132,7 +134,7 @@ TEST(Sweep, TheNumberOfRunsIsBounded) {
   sl.max_children = 299;
   EXPECT_EQ(error_path(s, sl), "axes");
   sl.max_children = 300;
-  EXPECT_EQ(error_path(s, sl), "");
+  EXPECT_EQ(error_path(s, sl), kNone);
   // A grid whose size overflows is refused, not wrapped around.
   json big = {{"base", base()}, {"axes", json::array()}};
   for (const char* f : {"params.E", "params.phi", "params.beta", "params.D", "params.zeta", "params.c0"}) {
