@@ -305,6 +305,18 @@ std::vector<FieldDef> make_fields() {
   v.push_back(only(number("numerics", "freeze_growth", "", "A cell counts as starved when f(c) / f(c0) is below this.", 0.0, false, 1.0, 1e-3), kAgents));
   v.push_back(only(derived(number("numerics", "freeze_speed", "um/h", "A starved cell is frozen when its tips moved slower than this over the last nutrient_dt (agents1d: the last step).", 0.0, false, 1e9, json()),
                       "0.02 v_est", [](const json& r) { return 0.02 * speed_estimate(r); }), kAgents));
+  {
+    FieldDef f;
+    f.section = "numerics"; f.name = "frozen_archive"; f.type = FieldType::Boolean;
+    f.description = "Keep the frozen interior out of the step: frozen cells with no mobile cell within two tiles "
+                    "(a tile is twice the longest cell plus the skin) go to a compact archive (72 bytes a cell: no "
+                    "neighbour list, forces or per-step arrays) that snapshots, measurements and checkpoints still "
+                    "read, and come back when a mobile cell comes within one tile. The mechanics are the same, up "
+                    "to the order in which sums are taken (docs/ARCHITECTURE.md).";
+    f.fixed_default = true;
+    f.scenes = {"radial2d"};
+    v.push_back(f);
+  }
   v.push_back(only(number("numerics", "wake_overlap", "", "A frozen cell wakes when a contact's overlap h/d exceeds its overlap at freezing by this.", 0.0, true, 1.0, 0.05), kAgents2D));
   v.push_back(only(number("numerics", "domain_length", "um", "1D scenes: the domain [0, L]; c = c0 beyond x = L.", 10.0, false, 1e7, 2000), kOneD));
   v.push_back(only(number("numerics", "domain_margin", "um", "1D scenes: the run stops (successful, saying so) when the front comes this close to x = L.", 0.0, true, 1e6, 50), kOneD));
@@ -489,6 +501,7 @@ RunConfig to_config(const json& r) {
   get(n, "nutrient_ahead", nu.nutrient_ahead); get(n, "freeze_depth", nu.freeze_depth);
   get(n, "max_overlap", nu.max_overlap); get(n, "freeze", nu.freeze); get(n, "freeze_growth", nu.freeze_growth);
   get(n, "freeze_speed", nu.freeze_speed); get(n, "wake_overlap", nu.wake_overlap);
+  get(n, "frozen_archive", nu.frozen_archive);
   get(n, "domain_length", nu.domain_length); get(n, "domain_margin", nu.domain_margin);
   get(n, "initial_length", nu.initial_length); get(n, "newton_tolerance", nu.newton_tolerance);
   get(n, "tolerance", nu.tolerance); get(n, "max_stages", nu.max_stages);

@@ -18,7 +18,7 @@ colony_engine_room(mechanics mechanics/cells.cpp mechanics/neighbour_list.cpp me
 # The diffusing nutrient: the 2D grid and the 1D line.
 colony_engine_room(nutrient nutrient/nutrient_field.cpp nutrient/field1d.cpp)
 # The 2D agent model's step: growth and division, and Simulation::step.
-colony_engine_room(agents2d agents2d/simulation.cpp agents2d/growth.cpp)
+colony_engine_room(agents2d agents2d/simulation.cpp agents2d/growth.cpp agents2d/frozen_archive.cpp)
 # The 2D scenes (strip, radial, vertical): initial colony, nutrient window, freezing, the front.
 colony_engine_room(scenes scenes/scene.cpp scenes/strip_scene.cpp scenes/radial_scene.cpp scenes/vertical_scene.cpp
                    scenes/front_outline.cpp scenes/measurements.cpp)

@@ -16,7 +16,8 @@ add_executable(colony_engine_tests
   engine/test_freezing.cpp
   engine/test_stiff.cpp
   engine/test_h5_writer.cpp
-  engine/test_checkpoint.cpp)
+  engine/test_checkpoint.cpp
+  engine/test_frozen_archive.cpp)
 target_link_libraries(colony_engine_tests PRIVATE colony_test_support GTest::gtest_main)
 # Tests run two at a time, each with two OpenMP threads: passive waiting keeps the
 # oversubscribed threads from spinning against each other.

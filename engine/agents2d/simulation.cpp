@@ -39,11 +39,12 @@ double near_skin(const Numerics& n, const PhysicsParams& p) {
 }
 }  // namespace
 
-Simulation::Simulation(const RunConfig& config) : config_(config), scene_(make_scene(config)) {
+Simulation::Simulation(const RunConfig& config)
+    : config_(config), scene_(make_scene(config)), archive_(scene_->archive_tile()) {
   scene_->initial_cells(cells_, next_id_);
   scene_->initial_field(field_, cells_);
   for (double m : cells_.mass) biomass_initial_ += m;
-  front_ = scene_->measure_front(cells_);
+  front_ = scene_->measure_front(cells_, archive_.view());
   last_dt_ = config_.numerics.dt;
   contacts_.keep_jacobian = config_.numerics.integrator == IntegratorKind::Ros2;
   contacts_.near_skin = near_skin(config_.numerics, config_.physics);
@@ -70,7 +71,7 @@ Adhesion Simulation::adhesion() const {
 double Simulation::biomass_total() const {
   double m = dropped_biomass_;
   for (double v : cells_.mass) m += v;
-  return m;
+  return m + archive_.mass_sum();
 }
 
 void Simulation::rebuild_neighbours() {
@@ -90,7 +91,17 @@ void Simulation::rebuild_neighbours() {
   double longest = p.l_max() * (1 + p.division_noise);
   for (double l : cells_.length) longest = std::max(longest, l);
   // The build's own bin (it adds the adhesion range): the order must be the build's bin order.
-  const double bin = longest + config_.numerics.skin + adhesion().range;
+  double bin = longest + config_.numerics.skin + adhesion().range;
+  if (archive_.enabled()) {
+    // The frozen interior in and out of the archive, before the build (the list never holds
+    // an archived cell): the restored ones are appended, the archived ones left out here.
+    const std::size_t before = cells_.size();
+    const FrozenArchive::Update u = archive_.update(cells_, keep, p, config_.seed, bin);
+    profile_.archived += static_cast<std::int64_t>(u.archived);
+    profile_.restored += static_cast<std::int64_t>(u.restored);
+    for (std::size_t i = before; i < cells_.size(); ++i) longest = std::max(longest, cells_.length[i]);
+    bin = longest + config_.numerics.skin + adhesion().range;
+  }
   spatial_order(cells_, period, bin, keep, order_, order_key_, order_count_);
   cells_.reorder(order_, reorder_scratch_);
   if (period > 0) {
@@ -352,7 +363,7 @@ void Simulation::nutrient_update() {
     field_.diffuse(interval);
   }
   last_nutrient_time_ = time_;
-  front_ = scene_->measure_front(cells_);
+  front_ = scene_->measure_front(cells_, archive_.view());
   if (config_.numerics.quasi_static_nutrient)  // the frame of the next solve
     frame_speed_ = std::max(0.0, frame_fit_.add(time_, front_.mean, kFrameWindowGrowths / config_.physics.phi));
   scene_->follow_front(field_, front_);
@@ -460,11 +471,12 @@ Metrics Simulation::measure() {
   Metrics m;
   m.step = steps_;
   m.time = time_;
-  m.cells = static_cast<std::int64_t>(cells_.size());
+  m.cells = cell_count();
   for (auto f : cells_.frozen) m.frozen_cells += f;
+  m.frozen_cells += static_cast<std::int64_t>(archive_.size());
   m.biomass = biomass_total();
   m.nutrient_consumed = field_.consumed();
-  front_ = scene_->measure_front(cells_);
+  front_ = scene_->measure_front(cells_, archive_.view());
   m.front_position = front_.mean;
   m.roughness = front_.roughness;
   m.width = front_.width();
@@ -473,7 +485,7 @@ Metrics Simulation::measure() {
   const ContactStats full = contacts_.overlap_stats();
   m.max_overlap = stats_.max_overlap;
   m.mean_overlap = full.mean_overlap();
-  m.packing_fraction = scene_->packing_fraction(cells_, front_);
+  m.packing_fraction = scene_->packing_fraction(cells_, archive_.view(), front_);
   m.active_layer_width = growth_rate_sum_ / (p.monod(p.c0) * scene_->front_length(front_));
   m.dt = last_dt_;
   m.beta = p.beta();
@@ -487,17 +499,37 @@ namespace colony {
 void Simulation::write_metadata(ResultWriter& w) const { w.write_metadata(config_, scene_->period_x()); }
 
 void Simulation::write_snapshot(ResultWriter& w) const {
-  // The nutrient at each cell as the uptake samples it, and the growth rate it gives (0 for a
-  // frozen cell, which does not grow).
+  // The active cells, then the archived ones, block by block (a 1e7-cell colony is never
+  // copied whole). The nutrient at each cell as the uptake samples it, and the growth rate it
+  // gives (0 for a frozen cell, which does not grow).
   const PhysicsParams& p = config_.physics;
-  const std::size_t n = cells_.size();
-  std::vector<double> c(n), rate(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    c[i] = field_.sample(field_.cell_stencil(cells_.x[i], cells_.y[i], cells_.ux[i], cells_.uy[i], cells_.length[i]));
-    rate[i] = cells_.frozen[i] ? 0.0 : p.phi * p.monod(c[i]);
-  }
-  w.append_cells(steps_, time_, cells_, scene_->period_x(), 2, c, rate);
-  w.append_front_profile(steps_, time_, scene_->measure_front(cells_));
+  const std::size_t active = cells_.size();
+  const CellView arch = archive_.view();
+  w.append_cells(steps_, time_, active + arch.n, 2, scene_->period_x(),
+                 [&](std::size_t begin, std::size_t end, ResultWriter::CellBlock& b) {
+    const std::size_t k = end - begin;
+    for (auto* v : {&b.x, &b.y, &b.ux, &b.uy, &b.length, &b.nutrient, &b.growth_rate}) v->resize(k);
+    b.id.resize(k);
+    b.lineage.resize(k);
+    b.frozen.resize(k);
+#pragma omp parallel for schedule(static) if (k >= kParallelMinItems)
+    for (std::size_t j = 0; j < k; ++j) {
+      const std::size_t i = begin + j;
+      const bool live = i < active;
+      const std::size_t a = live ? i : i - active;
+      b.x[j] = live ? cells_.x[a] : arch.x[a];
+      b.y[j] = live ? cells_.y[a] : arch.y[a];
+      b.ux[j] = live ? cells_.ux[a] : arch.ux[a];
+      b.uy[j] = live ? cells_.uy[a] : arch.uy[a];
+      b.length[j] = live ? cells_.length[a] : arch.length[a];
+      b.id[j] = live ? cells_.id[a] : archive_.id()[a];
+      b.lineage[j] = live ? cells_.lineage[a] : archive_.lineage()[a];
+      b.frozen[j] = live ? cells_.frozen[a] : 1;
+      b.nutrient[j] = field_.sample(field_.cell_stencil(b.x[j], b.y[j], b.ux[j], b.uy[j], b.length[j]));
+      b.growth_rate[j] = b.frozen[j] ? 0.0 : p.phi * p.monod(b.nutrient[j]);
+    }
+  });
+  w.append_front_profile(steps_, time_, scene_->measure_front(cells_, archive_.view()));
   if (config_.output.nutrient_snapshots) w.append_nutrient(steps_, time_, field_);
 }
 
@@ -527,7 +559,10 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"power_iterations", static_cast<double>(pr.power_iterations)},
           {"steady_newton_iterations", static_cast<double>(pr.steady_newton)},
           {"steady_linear_iterations", static_cast<double>(pr.steady_linear)},
-          {"wakes", static_cast<double>(pr.wakes)}};
+          {"wakes", static_cast<double>(pr.wakes)},
+          {"archived_cells", static_cast<double>(archive_.size())},
+          {"archive_taken_cells", static_cast<double>(pr.archived)},
+          {"archive_restored_cells", static_cast<double>(pr.restored)}};
 }
 
 // The state a checkpoint holds (docs/ARCHITECTURE.md, "Checkpoints"): what the next step reads.
@@ -547,6 +582,7 @@ void Simulation::state(Archive& a) {
     else f.load(a, name);
   };
   part(cells_);
+  part(archive_);
   part(list_);
   part(field_);
   fit(speed_, "speed");
@@ -614,7 +650,7 @@ void Simulation::load_state(StateReader& r) {
   forces_current_ = false;
   end_light_ = false;
   horizon_ = std::numeric_limits<double>::infinity();
-  front_ = scene_->measure_front(cells_);
+  front_ = scene_->measure_front(cells_, archive_.view());
 }
 
 }  // namespace colony

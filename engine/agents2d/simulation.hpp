@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/agents2d/frozen_archive.hpp"
 #include "engine/agents2d/growth.hpp"
 #include "engine/core/config.hpp"
 #include "engine/core/model.hpp"
@@ -40,6 +41,7 @@ struct StepProfile {
   // adaptive_euler: steps whose dt was set by dt_max, by max_displacement, by the stability bound
   std::int64_t dt_by_max = 0, dt_by_displacement = 0, dt_by_stability = 0;
   std::int64_t wakes = 0;  // frozen cells woken by a harder push
+  std::int64_t archived = 0, restored = 0;  // cells taken into the frozen archive, and back out
   // rkc2, ros2
   std::int64_t force_evals = 0;   // contact force evaluations (every method: one per step)
   std::int64_t rejected = 0;      // attempts rejected by the error test
@@ -81,7 +83,9 @@ class Simulation final : public Model {
   // radius over it (0 until measured): the stages are sized for 1.2 x their product.
   double spectral_radius_estimate() const { return rho_; }
   double measured_radius_ratio() const { return rho_ratio_; }
-  std::int64_t cell_count() const override { return static_cast<std::int64_t>(cells_.size()); }
+  // Every cell alive: the active ones (cells()) and the archived frozen interior (archive()).
+  std::int64_t cell_count() const override { return static_cast<std::int64_t>(cells_.size() + archive_.size()); }
+  const FrozenArchive& archive() const { return archive_; }
   double cell_steps() const override { return profile_.cell_steps; }
   void write_metadata(ResultWriter& w) const override;
   void save_state(StateWriter& w) const override;
@@ -189,6 +193,7 @@ class Simulation final : public Model {
   RunConfig config_;
   std::shared_ptr<const Scene> scene_;  // immutable: copies of a Simulation share it
   Cells cells_;
+  FrozenArchive archive_;
   NutrientField field_;
   NeighbourList list_;
   HertzContacts contacts_;

@@ -94,6 +94,9 @@ struct Numerics {
   double freeze_growth = 1e-3;
   double freeze_speed = 5;        // um/h
   double wake_overlap = 0.05;
+  // radial2d: frozen cells far from every mobile one leave the step for a compact archive
+  // (engine/agents2d/frozen_archive.hpp); the same step, up to the order of sums.
+  bool frozen_archive = true;
   // 1D scenes: the domain [0, domain_length] (um); c = c0 at its far end. The run stops cleanly
   // ("reached the domain bound") when the front comes within domain_margin of that end.
   double domain_length = 2000;

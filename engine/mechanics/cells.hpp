@@ -20,6 +20,14 @@ inline double rod_length_from_area(double m, double d) {
   return d + (m - 0.25 * std::numbers::pi * d * d) / d;
 }
 
+// Some cells' poses and masses, read-only: what the measurements read of the cells kept out of
+// the step (agents2d/frozen_archive.hpp). n = 0: none.
+struct CellView {
+  const double *x = nullptr, *y = nullptr, *ux = nullptr, *uy = nullptr, *length = nullptr, *mass = nullptr;
+  std::size_t n = 0;
+  double outer = 0;  // no cell's outline reaches further than this from (0, 0), um
+};
+
 struct Cells {
   // Hot: read or written every step.
   std::vector<double> x, y;        // centre, um
@@ -36,6 +44,9 @@ struct Cells {
   std::vector<double> check_x, check_y, check_ux, check_uy, frozen_overlap;
 
   std::size_t size() const { return x.size(); }
+  CellView view() const {
+    return {x.data(), y.data(), ux.data(), uy.data(), length.data(), mass.data(), x.size(), HUGE_VAL};
+  }
 
   void add(double x_, double y_, double ux_, double uy_, double length_, double mass_,
            double div_length_, std::int64_t id_, std::int64_t lineage_ = -1) {

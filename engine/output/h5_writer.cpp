@@ -104,12 +104,16 @@ void write_1d(hid_t loc, const char* name, hid_t type, const std::vector<T>& v) 
 // An extendible dataset: current extent `cur`, unlimited in every dimension but those `fixed`
 // (bit k: dimension k stays at cur[k]), chunked, with a fill value.
 hid_t make_extendible(hid_t loc, const char* name, hid_t type, int rank, const hsize_t* cur,
-                      const hsize_t* chunk, const void* fill, unsigned fixed = 0) {
+                      const hsize_t* chunk, const void* fill, unsigned fixed = 0, bool deflate = false) {
   hsize_t maxd[3];
   for (int k = 0; k < rank; ++k) maxd[k] = (fixed >> k) & 1u ? cur[k] : H5S_UNLIMITED;
   hid_t s = H5Screate_simple(rank, cur, maxd);
   hid_t dcpl = untimed(H5P_DATASET_CREATE);
   check(H5Pset_chunk(dcpl, rank, chunk), "H5Pset_chunk");
+  if (deflate) {  // byte shuffle, then zlib at level 1: cheap to write, and what every HDF5 reader has
+    check(H5Pset_shuffle(dcpl), "H5Pset_shuffle");
+    check(H5Pset_deflate(dcpl, 1), "H5Pset_deflate");
+  }
   if (fill) check(H5Pset_fill_value(dcpl, type, fill), "H5Pset_fill_value");
   hid_t d = checked(H5Dcreate2(loc, name, type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
   H5Pclose(dcpl);
@@ -187,7 +191,9 @@ std::string read_whole(const std::string& path) {
   return s.str();
 }
 
-constexpr char kJournalMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'J', '1'};
+// J2: a frame may be one block of a larger one (offset, total); the chunking and filters of a
+// series are in its first frame. A journal of another version is refused (its checkpoint too).
+constexpr char kJournalMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'J', '2'};
 
 // The element types a series may hold, as the journal names them.
 hid_t h5_type(std::uint8_t t) {
@@ -258,7 +264,11 @@ struct ResultWriter::Frame {
   double spacing = std::numeric_limits<double>::quiet_NaN();  // finite: a "spacing" dataset (um) made with the series
   std::int64_t step = 0;
   double time = 0;
-  std::uint64_t dims[2] = {1, 1};  // the frame's own extent beyond the frame axis
+  std::uint64_t dims[2] = {1, 1};  // this record's extent beyond the frame axis
+  // A frame written in blocks: this record holds elements [offset, offset + dims[0]) of a frame
+  // of `total` along its first axis beyond the frame axis (one block: offset 0, total dims[0]).
+  std::uint64_t offset = 0, total = 1;
+  std::uint8_t deflate = 0;  // 1: the series is created with shuffle + deflate
   const char* data = nullptr;
   std::size_t bytes = 0;
   std::string owned;
@@ -291,6 +301,7 @@ Frame make_frame(const std::string& group, int rank, double fill, const std::str
     f.dims[1] = components;
     if (rank == 3) f.fixed = 4;
   }
+  f.total = f.dims[0];
   f.data = reinterpret_cast<const char*>(data);
   f.bytes = (rank == 1 ? 1 : n * (rank == 3 ? components : 1)) * sizeof(T);
   return f;
@@ -305,6 +316,7 @@ void encode_header(std::string& out, const Frame& f) {
   put_raw(out, f.spacing);
   put_raw(out, f.step); put_raw(out, f.time);
   for (auto d : f.dims) put_raw(out, d);
+  put_raw(out, f.offset); put_raw(out, f.total); put_raw(out, f.deflate);
   put_raw(out, static_cast<std::uint64_t>(f.bytes));
 }
 
@@ -318,11 +330,14 @@ Frame decode(Cursor& c) {
   f.spacing = c.get<double>();
   f.step = c.get<std::int64_t>(); f.time = c.get<double>();
   for (auto& d : f.dims) d = c.get<std::uint64_t>();
+  f.offset = c.get<std::uint64_t>(); f.total = c.get<std::uint64_t>(); f.deflate = c.get<std::uint8_t>();
   const auto n = c.get<std::uint64_t>();
   if (f.rank < 1 || f.rank > 3 || f.group.empty()) throw StateError("result journal: a frame of an impossible shape");
   for (int k = 0; k < f.rank; ++k)
     if (f.chunk[k] == 0 || f.chunk[k] > (1u << 24)) throw StateError("result journal: a frame of an impossible chunk shape");
-  if (f.dims[0] > (1ull << 40) || f.dims[1] > (1ull << 20)) throw StateError("result journal: a frame of an impossible shape");
+  if (f.dims[0] > (1ull << 40) || f.dims[1] > (1ull << 20) || f.total > (1ull << 40) || f.offset > f.total ||
+      f.dims[0] > f.total - f.offset || (f.rank == 1 && (f.offset != 0 || f.total != 1)) || f.deflate > 1)
+    throw StateError("result journal: a frame of an impossible shape");
   const std::uint64_t expect = (f.rank == 1 ? 1 : f.dims[0] * (f.rank == 3 ? f.dims[1] : 1)) * type_size(f.type);
   if (n != expect) throw StateError("result journal: a frame's size does not match its shape");
   f.owned.assign(c.take(n), n);
@@ -509,7 +524,7 @@ void ResultWriter::put_hdf5(const Frame& f) {
       case 2: fill.i32 = static_cast<std::int32_t>(f.fill); break;
       default: fill.u8 = static_cast<std::uint8_t>(f.fill); break;
     }
-    s->value = make_extendible(s->group, "value", s->type, f.rank, s->ext, chunk, &fill, f.fixed);
+    s->value = make_extendible(s->group, "value", s->type, f.rank, s->ext, chunk, &fill, f.fixed, f.deflate != 0);
     set_unit(s->value, f.unit);
     if (std::isfinite(f.spacing)) {
       hid_t sp = H5Screate(H5S_SCALAR);
@@ -523,15 +538,21 @@ void ResultWriter::put_hdf5(const Frame& f) {
   }
   Series& s = *it->second;
   if (s.rank != f.rank || s.type != h5_type(f.type)) throw StateError("result journal: a frame of another shape than its series " + f.group);
-  append_scalar(s.step, H5T_NATIVE_INT64, s.frames, &f.step);
-  append_scalar(s.time, H5T_NATIVE_DOUBLE, s.frames, &f.time);
+  // A frame's first block makes the frame (step, time, extent); its last one completes it.
+  if (f.offset == 0) {
+    append_scalar(s.step, H5T_NATIVE_INT64, s.frames, &f.step);
+    append_scalar(s.time, H5T_NATIVE_DOUBLE, s.frames, &f.time);
+  }
   if (s.rank == 1) {
     append_scalar(s.value, s.type, s.frames, f.data);
   } else {
-    s.ext[0] = s.frames + 1;
-    for (int k = 1; k < s.rank; ++k) s.ext[k] = std::max<hsize_t>(s.ext[k], f.dims[k - 1]);
-    check(H5Dset_extent(s.value, s.ext), "H5Dset_extent");
-    const hsize_t start[3] = {s.frames, 0, 0}, count[3] = {1, f.dims[0], f.dims[1]};
+    if (f.offset == 0) {
+      s.ext[0] = s.frames + 1;
+      s.ext[1] = std::max<hsize_t>(s.ext[1], f.total);
+      if (s.rank == 3) s.ext[2] = std::max<hsize_t>(s.ext[2], f.dims[1]);
+      check(H5Dset_extent(s.value, s.ext), "H5Dset_extent");
+    }
+    const hsize_t start[3] = {s.frames, f.offset, 0}, count[3] = {1, f.dims[0], f.dims[1]};
     if (f.bytes > 0) {
       hid_t fs = H5Dget_space(s.value);
       H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, nullptr, count, nullptr);
@@ -541,7 +562,7 @@ void ResultWriter::put_hdf5(const Frame& f) {
       H5Sclose(fs);
     }
   }
-  ++s.frames;
+  if (f.offset + (s.rank == 1 ? 1 : f.dims[0]) >= f.total) ++s.frames;
 }
 
 // A journal record: u64 payload length | payload | u32 CRC-32 of the payload; the payload is
@@ -789,38 +810,84 @@ void ResultWriter::append_observables(const Metrics& m) {
 
 void ResultWriter::append_cells(std::int64_t step, double time, const Cells& c, double period_x, int dim,
                                 const std::vector<double>& nutrient, const std::vector<double>& growth_rate) {
-  const std::size_t n = c.size();
+  append_cells(step, time, c.size(), dim, period_x, [&](std::size_t begin, std::size_t end, CellBlock& b) {
+    b.x.assign(c.x.begin() + begin, c.x.begin() + end);
+    b.y.assign(c.y.begin() + begin, c.y.begin() + end);
+    b.ux.assign(c.ux.begin() + begin, c.ux.begin() + end);
+    b.uy.assign(c.uy.begin() + begin, c.uy.begin() + end);
+    b.length.assign(c.length.begin() + begin, c.length.begin() + end);
+    b.id.assign(c.id.begin() + begin, c.id.begin() + end);
+    b.lineage.assign(c.lineage.begin() + begin, c.lineage.begin() + end);
+    b.frozen.assign(c.frozen.begin() + begin, c.frozen.begin() + end);
+    if (nutrient.size() == c.size()) b.nutrient.assign(nutrient.begin() + begin, nutrient.begin() + end);
+    if (growth_rate.size() == c.size()) b.growth_rate.assign(growth_rate.begin() + begin, growth_rate.begin() + end);
+  });
+}
+
+void ResultWriter::append_cells(std::int64_t step, double time, std::size_t n, int dim, double period_x,
+                                const std::function<void(std::size_t, std::size_t, CellBlock&)>& fill) {
   const std::size_t D = static_cast<std::size_t>(dim);
-  ensure_space((n / 4096 + 1) * (64 + 64 + 64 + 32 + 32 + 32 + 32 + 32 + 8) * 1024);  // the frame's chunks
-  std::vector<double> pos(D * n), ori(D * n);
+  // Every series at its full size uncompressed (deflate grows incompressible data by 0.1% at
+  // most; a chunk's unused part is fill values, which compress to nothing), plus 64 KiB each.
+  ensure_space(n * (D * (8 + 4 + 8) + 8 + 8 + 8 + 1 + 8 + 8) / 100 * 101 + 10 * (64u << 10));
+  CellBlock b;
+  std::vector<double> pos, ori;
   std::vector<std::int32_t> image;
-  if (period_x > 0) image.assign(D * n, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    double x = c.x[i];
-    if (period_x > 0) {
-      const double wraps = std::floor(x / period_x);
-      x -= period_x * wraps;
-      image[D * i] = static_cast<std::int32_t>(wraps);
+  bool with_nutrient = false, with_rate = false;
+  std::size_t begin = 0;
+  do {
+    const std::size_t end = std::min(n, begin + kCellBlock), k = end - begin;
+    b.nutrient.clear();
+    b.growth_rate.clear();
+    fill(begin, end, b);
+    if (begin == 0) {
+      with_nutrient = b.nutrient.size() == k;
+      with_rate = b.growth_rate.size() == k;
     }
-    pos[D * i] = x;
-    ori[D * i] = c.ux[i];
-    if (D == 2) {
-      pos[D * i + 1] = c.y[i];
-      ori[D * i + 1] = c.uy[i];
+    for (std::size_t s : {b.x.size(), b.ux.size(), b.length.size(), b.id.size(), b.lineage.size(), b.frozen.size()})
+      if (s != k) throw std::logic_error("append_cells: a block's arrays are not of its size");
+    if ((D == 2 && (b.y.size() != k || b.uy.size() != k)) || (with_nutrient && b.nutrient.size() != k) ||
+        (with_rate && b.growth_rate.size() != k))
+      throw std::logic_error("append_cells: a block's arrays are not of its size");
+    pos.resize(D * k);
+    ori.resize(D * k);
+    image.assign(period_x > 0 ? D * k : 0, 0);
+    for (std::size_t i = 0; i < k; ++i) {
+      double x = b.x[i];
+      if (period_x > 0) {
+        const double wraps = std::floor(x / period_x);
+        x -= period_x * wraps;
+        image[D * i] = static_cast<std::int32_t>(wraps);
+      }
+      pos[D * i] = x;
+      ori[D * i] = b.ux[i];
+      if (D == 2) {
+        pos[D * i + 1] = b.y[i];
+        ori[D * i + 1] = b.uy[i];
+      }
     }
-  }
-  std::vector<Frame> f;
-  f.push_back(make_frame("particles/cells/position", 3, 0.0, "um", step, time, pos.data(), n, D));
-  if (period_x > 0) f.push_back(make_frame("particles/cells/image", 3, 0.0, "", step, time, image.data(), n, D));
-  if (D == 2) f.push_back(make_frame("particles/cells/orientation", 3, 0.0, "", step, time, ori.data(), n, D));
-  f.push_back(make_frame("particles/cells/length", 2, 0.0, "um", step, time, c.length.data(), n));
-  f.push_back(make_frame("particles/cells/id", 2, -1.0, "", step, time, c.id.data(), n));
-  f.push_back(make_frame("particles/cells/lineage", 2, -1.0, "", step, time, c.lineage.data(), n));
-  f.push_back(make_frame("particles/cells/frozen", 2, 0.0, "", step, time, c.frozen.data(), n));
-  if (nutrient.size() == n) f.push_back(make_frame("particles/cells/nutrient", 2, 0.0, "", step, time, nutrient.data(), n));
-  if (growth_rate.size() == n)
-    f.push_back(make_frame("particles/cells/growth_rate", 2, 0.0, per_hour(""), step, time, growth_rate.data(), n));
-  put(f);
+    std::vector<Frame> f;
+    f.push_back(make_frame("particles/cells/position", 3, 0.0, "um", step, time, pos.data(), k, D));
+    if (period_x > 0) f.push_back(make_frame("particles/cells/image", 3, 0.0, "", step, time, image.data(), k, D));
+    if (D == 2) f.push_back(make_frame("particles/cells/orientation", 3, 0.0, "", step, time, ori.data(), k, D));
+    f.push_back(make_frame("particles/cells/length", 2, 0.0, "um", step, time, b.length.data(), k));
+    f.push_back(make_frame("particles/cells/id", 2, -1.0, "", step, time, b.id.data(), k));
+    f.push_back(make_frame("particles/cells/lineage", 2, -1.0, "", step, time, b.lineage.data(), k));
+    f.push_back(make_frame("particles/cells/frozen", 2, 0.0, "", step, time, b.frozen.data(), k));
+    if (with_nutrient) f.push_back(make_frame("particles/cells/nutrient", 2, 0.0, "", step, time, b.nutrient.data(), k));
+    if (with_rate)
+      f.push_back(make_frame("particles/cells/growth_rate", 2, 0.0, per_hour(""), step, time, b.growth_rate.data(), k));
+    // Chunks of one block's width: a block writes whole chunks (none is read back to be
+    // completed), and a 1e7-cell frame is 153 of them per series, compressed.
+    for (Frame& fr : f) {
+      fr.offset = begin;
+      fr.total = n;
+      fr.chunk[1] = kCellChunk;
+      fr.deflate = 1;
+    }
+    put(f);
+    begin = end;
+  } while (begin < n);
 }
 
 void ResultWriter::append_front_profile(std::int64_t step, double time, const FrontProfile& p) {
@@ -849,6 +916,7 @@ void ResultWriter::append_nutrient(std::int64_t step, double time, const Nutrien
   v.time = time;
   v.dims[0] = ny;
   v.dims[1] = nx;
+  v.total = ny;
   v.data = reinterpret_cast<const char*>(field.values().data());
   v.bytes = ny * nx * sizeof(double);
   const double origin[2] = {field.x_lo(), field.y_lo()};

@@ -40,6 +40,7 @@
 
 #include <cstdint>
 #include <exception>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -121,6 +122,21 @@ class ResultWriter {
   // One snapshot of the cells. nutrient, growth_rate: per cell (c at the cell, phi f(c) in 1/h).
   void append_cells(std::int64_t step, double time, const Cells& cells, double period_x, int dimension,
                     const std::vector<double>& nutrient, const std::vector<double>& growth_rate);
+  // Cells [begin, end) of a snapshot, as a CellSource fills them (x unwrapped; y, uy unused in
+  // 1D; nutrient and growth_rate left empty when the model has none).
+  struct CellBlock {
+    std::vector<double> x, y, ux, uy, length, nutrient, growth_rate;
+    std::vector<std::int64_t> id, lineage;
+    std::vector<std::uint8_t> frozen;
+  };
+  // The particle series are written kCellBlock cells at a time, in chunks of kCellChunk cells,
+  // shuffled and deflated: a snapshot of 1e7 cells is never whole in memory (one journal record
+  // per block), and a block writes whole chunks.
+  static constexpr std::size_t kCellBlock = 1u << 18, kCellChunk = 1u << 16;
+  // One snapshot of n cells, filled block by block: fill(begin, end, block) sets every array of
+  // block to end - begin entries.
+  void append_cells(std::int64_t step, double time, std::size_t n, int dimension, double period_x,
+                    const std::function<void(std::size_t, std::size_t, CellBlock&)>& fill);
   void append_nutrient(std::int64_t step, double time, const NutrientField& field);
   // h(x) (strip) or R(theta) (radial) per bin, um, with the bins' centres.
   void append_front_profile(std::int64_t step, double time, const FrontProfile& front);

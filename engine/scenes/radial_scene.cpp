@@ -51,31 +51,39 @@ class RadialScene final : public Scene {
     return 0;
   }
 
-  FrontProfile measure_front(const Cells& c) const override {
+  // A list bin (longest cell + skin) and a quarter: FrozenArchive restores a tile when a mobile
+  // centre comes within one tile, archives it beyond two, and looks further if a build's bin
+  // (a cell grown past its division length within a growth step) ever exceeds the tile.
+  double archive_tile() const override {
+    return n_.frozen_archive ? 1.25 * (p_.l_max() * (1 + p_.division_noise) + n_.skin) : 0.0;
+  }
+
+  FrontProfile measure_front(const Cells& c, const CellView& archived) const override {
     const double d = p_.diameter;
-    const std::size_t n = c.size();
     // R(theta): the largest radius of any cell's outline per angular bin (FrontOutline).
     // Measured at every nutrient update, over a colony whose interior cannot reach the front:
     // a cheap first pass finds the outermost point, and only cells reaching past a cut inside
     // it (kInner of its radius, or kDepth diameters, whichever is nearer) are binned. That is
     // exact when every bin's maximum is past the cut (checked; otherwise all cells are
-    // binned). Both passes are threaded; the bins take maxima, so the result does not depend
+    // binned). The archived cells are passed over whole while their outer bound is inside
+    // the cut. Both passes are threaded; the bins take maxima, so the result does not depend
     // on the thread count.
     constexpr double kInner = 0.8, kDepth = 25.0;
-    const double* __restrict x = c.x.data();
-    const double* __restrict y = c.y.data();
-    const double* __restrict ux = c.ux.data();
-    const double* __restrict uy = c.uy.data();
-    const double* __restrict len = c.length.data();
-    auto far_q = [=](std::size_t i) {  // the squared radius of the cell's farther axis end
-      const double a = 0.5 * (len[i] - d);
-      const double x1 = x[i] + a * ux[i], y1 = y[i] + a * uy[i], x2 = x[i] - a * ux[i], y2 = y[i] - a * uy[i];
+    const CellView parts[2] = {c.view(), archived};
+    auto far_q = [d](const CellView& v, std::size_t i) {  // the squared radius of the cell's farther axis end
+      const double a = 0.5 * (v.length[i] - d);
+      const double x1 = v.x[i] + a * v.ux[i], y1 = v.y[i] + a * v.uy[i], x2 = v.x[i] - a * v.ux[i], y2 = v.y[i] - a * v.uy[i];
       return std::max(x1 * x1 + y1 * y1, x2 * x2 + y2 * y2);
     };
-    double q_max = 0;
+    double outer = 0;
+    for (const CellView& v : parts) {
+      const std::size_t n = v.n;
+      if (n == 0 || v.outer <= outer) continue;  // no cell of v reaches past what is found
+      double q_max = 0;
 #pragma omp parallel for simd schedule(static) reduction(max : q_max) if (n >= kParallelMinItems)
-    for (std::size_t i = 0; i < n; ++i) q_max = std::max(q_max, far_q(i));
-    const double outer = std::sqrt(q_max) + 0.5 * d;
+      for (std::size_t i = 0; i < n; ++i) q_max = std::max(q_max, far_q(v, i));
+      outer = std::max(outer, std::sqrt(q_max) + 0.5 * d);
+    }
     const double cut = std::max(kInner * outer, outer - kDepth * d);
     // Skip a cell only when its outline is clearly inside the cut (rounding of q against hypot).
     const double skip_r = std::max(0.0, cut - 0.5 * d) * (1 - 1e-9);
@@ -86,13 +94,17 @@ class RadialScene final : public Scene {
     for (int pass = 0; pass < 2; ++pass) {
       const bool all = pass == 1;
       std::vector<FrontOutline> part(T, empty);
+      for (const CellView& v : parts) {
+        const std::size_t n = v.n;
+        if (!all && v.outer < skip_r) continue;
 #pragma omp parallel if (n >= kParallelMinItems)
-      {
-        FrontOutline& mine = part[omp_get_thread_num()];
+        {
+          FrontOutline& mine = part[omp_get_thread_num()];
 #pragma omp for schedule(static)
-        for (std::size_t i = 0; i < n; ++i) {
-          if (!all && far_q(i) < skip_q) continue;
-          mine.add_capsule(x[i], y[i], ux[i], uy[i], len[i], d);
+          for (std::size_t i = 0; i < n; ++i) {
+            if (!all && far_q(v, i) < skip_q) continue;
+            mine.add_capsule(v.x[i], v.y[i], v.ux[i], v.uy[i], v.length[i], d);
+          }
         }
       }
       for (int t = 1; t < T; ++t) part[0].merge(part[t]);
@@ -116,15 +128,18 @@ class RadialScene final : public Scene {
     return 2 * std::numbers::pi * std::max(front.mean, p_.diameter);
   }
 
-  double packing_fraction(const Cells& c, const FrontProfile& front) const override {
+  double packing_fraction(const Cells& c, const CellView& archived, const FrontProfile& front) const override {
     double m = 0;
+    const CellView parts[2] = {c.view(), archived};
     if (front.mean < 3 * p_.l_max()) {
-      for (double v : c.mass) m += v;
+      for (const CellView& v : parts)
+        for (std::size_t i = 0; i < v.n; ++i) m += v.mass[i];
       return m / (std::numbers::pi * std::max(front.mean, p_.diameter) * std::max(front.mean, p_.diameter));
     }
     const double rc = 0.7 * front.mean;
-    for (std::size_t i = 0; i < c.size(); ++i)
-      if (c.x[i] * c.x[i] + c.y[i] * c.y[i] < rc * rc) m += c.mass[i];
+    for (const CellView& v : parts)
+      for (std::size_t i = 0; i < v.n; ++i)
+        if (v.x[i] * v.x[i] + v.y[i] * v.y[i] < rc * rc) m += v.mass[i];
     return m / (std::numbers::pi * rc * rc);
   }
 

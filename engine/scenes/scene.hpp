@@ -29,11 +29,16 @@ class Scene {
   // those that can be removed. Returns how many cells may be dropped.
   virtual std::size_t freeze_behind(Cells& cells, const FrontProfile& front,
                                     std::vector<std::uint8_t>& drop, std::size_t& frozen) const = 0;
-  virtual FrontProfile measure_front(const Cells& cells) const = 0;
+  // Over the active cells and the archived ones (archived.n = 0 but in scenes with an
+  // archive_tile(): no other scene is given any).
+  virtual FrontProfile measure_front(const Cells& cells, const CellView& archived) const = 0;
   // Length of the front (strip width, or circumference), um.
   virtual double front_length(const FrontProfile& front) const = 0;
   // Biomass per unit area in the bulk behind the front.
-  virtual double packing_fraction(const Cells& cells, const FrontProfile& front) const = 0;
+  virtual double packing_fraction(const Cells& cells, const CellView& archived, const FrontProfile& front) const = 0;
+  // Scenes whose frozen interior stays frozen for good (radial2d) keep it out of the step in
+  // a FrozenArchive of this tile side (um); 0: no archive.
+  virtual double archive_tile() const { return 0; }
   // Friction per cell as a multiple of zeta, when not every cell feels the same (vertical2d:
   // the cells off the agar): fills `drag` and returns true; false leaves it alone (all 1).
   virtual bool free_drag(const Cells&, std::vector<double>&) const { return false; }

@@ -79,7 +79,7 @@ class StripScene final : public Scene {
     return n_drop;
   }
 
-  FrontProfile measure_front(const Cells& c) const override {
+  FrontProfile measure_front(const Cells& c, const CellView&) const override {
     // h(x): the highest point of any cell's outline in each bin of width ~d across the strip.
     const double W = p_.width, d = p_.diameter;
     const int nb = std::max(1, static_cast<int>(W / d));
@@ -97,7 +97,7 @@ class StripScene final : public Scene {
 
   double front_length(const FrontProfile&) const override { return p_.width; }
 
-  double packing_fraction(const Cells& c, const FrontProfile& front) const override {
+  double packing_fraction(const Cells& c, const CellView&, const FrontProfile& front) const override {
     double ymin = 1e300;
     for (std::size_t i = 0; i < c.size(); ++i) ymin = std::min(ymin, c.y[i]);
     const double lo = std::max(front.mean - n_.freeze_depth + 2 * p_.l_max(), ymin);

@@ -69,7 +69,7 @@ class VerticalScene final : public Scene {
     return 0;
   }
 
-  FrontProfile measure_front(const Cells& c) const override {
+  FrontProfile measure_front(const Cells& c, const CellView&) const override {
     const double d = p_.diameter;
     double lo = 1e300, hi = -1e300;
     for (std::size_t i = 0; i < c.size(); ++i) {
@@ -93,7 +93,7 @@ class VerticalScene final : public Scene {
 
   double front_length(const FrontProfile&) const override { return 2.0; }  // two edges
 
-  double packing_fraction(const Cells& c, const FrontProfile& front) const override {
+  double packing_fraction(const Cells& c, const CellView&, const FrontProfile& front) const override {
     double m = 0, area = 0;
     for (double v : c.mass) m += v;
     for (double h : front.height) area += h * p_.diameter;

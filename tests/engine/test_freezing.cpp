@@ -142,11 +142,31 @@ TEST(RadialFront, OuterCellsGiveTheFrontOfAllCells) {
   one.add(0.3, -0.2, 0.6, 0.8, 3, rod_area(3, d), 4, 0);
   const Cells none;
   for (const Cells* c : std::initializer_list<const Cells*>{&disc, &fjord, &one, &none}) {
-    const FrontProfile want = radial_front_of_all(*c, d), got = scene->measure_front(*c);
+    const FrontProfile want = radial_front_of_all(*c, d), got = scene->measure_front(*c, CellView{});
     EXPECT_EQ(got.height, want.height) << c->size() << " cells";
     EXPECT_EQ(got.mean, want.mean);
     EXPECT_EQ(got.max, want.max);
     EXPECT_EQ(got.roughness, want.roughness);
+    // The same cells split between the active ones and an archive (the inner ones, as the
+    // frozen interior is; and every other one, so that archived cells reach the front too):
+    // the same front, exactly.
+    for (int split = 0; split < 2; ++split) {
+      Cells live, kept;
+      double outer = 0;
+      for (std::size_t i = 0; i < c->size(); ++i) {
+        const double r = std::hypot(c->x[i], c->y[i]);
+        const bool archived = split == 0 ? r < 15 : i % 2 == 1;
+        Cells& to = archived ? kept : live;
+        to.add(c->x[i], c->y[i], c->ux[i], c->uy[i], c->length[i], c->mass[i], 4, c->id[i]);
+        if (archived) outer = std::max(outer, r + 0.5 * c->length[i]);
+      }
+      CellView v = kept.view();
+      v.outer = outer;
+      const FrontProfile parts = scene->measure_front(live, v);
+      EXPECT_EQ(parts.height, want.height) << c->size() << " cells, split " << split;
+      EXPECT_EQ(parts.mean, want.mean);
+      EXPECT_EQ(parts.roughness, want.roughness);
+    }
   }
   EXPECT_GT(radial_front_of_all(disc, d).height.size(), 300u);  // bins all round
 }

@@ -76,7 +76,7 @@ TEST(FrontOutline, ARowOfFlatRodsIsAFlatFrontInTheStripScene) {
   ASSERT_EQ(d, 1.0);
   Cells c;
   for (int i = 0; i < 5; ++i) c.add(2.0 + 4 * i, 30.0, 1.0, 0.0, 4.0, rod_area(4.0, d), 4.0, i);
-  const FrontProfile p = scene->measure_front(c);
+  const FrontProfile p = scene->measure_front(c, CellView{});
   ASSERT_EQ(p.height.size(), 20u);
   for (double h : p.height) EXPECT_DOUBLE_EQ(h, 30.5);
   EXPECT_DOUBLE_EQ(p.mean, 30.5);
@@ -84,7 +84,7 @@ TEST(FrontOutline, ARowOfFlatRodsIsAFlatFrontInTheStripScene) {
   // One rod standing up in the middle of the row (x from 10 to 11, top at 33.5) raises its
   // own bin only.
   c.add(10.5, 32.0, 0.0, 1.0, 3.0, rod_area(3.0, d), 4.0, 5);
-  const FrontProfile q = scene->measure_front(c);
+  const FrontProfile q = scene->measure_front(c, CellView{});
   ASSERT_EQ(q.height.size(), 20u);
   for (int k = 0; k < 20; ++k) EXPECT_DOUBLE_EQ(q.height[k], k == 10 ? 33.5 : 30.5) << "bin " << k;
 }
