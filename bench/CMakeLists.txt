@@ -13,3 +13,7 @@ target_link_libraries(bench_contacts PRIVATE colony_api)
 # The neighbour-list rebuild on a run's last snapshot (reads it with validation/'s HDF5 reader).
 add_executable(bench_snapshot bench_snapshot.cpp)
 target_link_libraries(bench_snapshot PRIVATE colony_api colony_results)
+
+# A snapshot of 1e7 cells written, read back and drawn (no growth run).
+add_executable(bench_large_snapshot bench_large_snapshot.cpp)
+target_link_libraries(bench_large_snapshot PRIVATE colony_api colony_results)

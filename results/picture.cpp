@@ -214,6 +214,9 @@ void draw_key(cairo_t* cr, const Colouring& k, double x, double y) {
 
 // ---- 2D scenes ---------------------------------------------------------------------------------
 
+// Cells thinner than this many pixels are drawn as a raster of their coverage (render_2d).
+constexpr double kRasterBelowPixels = 1.0;
+
 std::string render_2d(const RunInfo& info, const Snapshot& s, const PictureOptions& opt, ImageFormat f) {
   const View v = opt.view ? *opt.view : fit_view(info, s);
   const int W = std::clamp(opt.width, 200, 4000);
@@ -282,13 +285,57 @@ std::string render_2d(const RunInfo& info, const Snapshot& s, const PictureOptio
     cairo_stroke(cr);
   }
 
-  // The cells: capsules (a round-capped segment between the axis ends, as wide as d).
+  // The cells: capsules (a round-capped segment between the axis ends, as wide as d); or, where
+  // a cell is thinner than a pixel (a colony of millions in one picture), each pixel gets the
+  // mean colour of the cells over it, weighted by their area there, opaque where they cover half
+  // of it or more (a packed colony, ~0.85, is solid colour, as its capsules would be) and fading
+  // where they cover less: the same picture at that scale, in one pass (cairo took ~2 us a
+  // capsule).
   const Colouring key = colouring(info, s, opt.color);
   const double d = info.diameter, dpx = d * scale;
   const bool outline = dpx >= 5;
   cairo_set_line_cap(cr, CAIRO_LINE_CAP_ROUND);
   const double periods[3] = {-info.width, 0.0, info.width};
-  for (std::size_t i = 0; i < s.cells(); ++i) {
+  if (dpx < kRasterBelowPixels) {
+    std::vector<float> acc(static_cast<std::size_t>(plot_w) * plot_h * 4, 0.0f);  // r, g, b (area-weighted), area
+    for (std::size_t i = 0; i < s.cells(); ++i) {
+      const double a = 0.5 * (s.length[i] - d);
+      const Rgb col = cell_colour(key, info, s, i);
+      // Points along the axis at most half a pixel apart, each with its share of the area.
+      const int n = 1 + static_cast<int>(std::ceil(4 * a * scale));
+      const double area = (d * (s.length[i] - d) + 0.25 * std::numbers::pi * d * d) * scale * scale / n;
+      for (int k = info.width > 0 ? 0 : 1; k < (info.width > 0 ? 3 : 2); ++k)
+        for (int j = 0; j < n; ++j) {
+          const double t = n == 1 ? 0.0 : -a + 2 * a * j / (n - 1);
+          const double qx = px(s.x[i] + periods[k] + t * s.ux[i]) - kSide, qy = py(s.y[i] + t * s.uy[i]) - kTop;
+          if (!(qx >= 0 && qx < plot_w && qy >= 0 && qy < plot_h)) continue;
+          float* q = &acc[4 * (static_cast<std::size_t>(qy) * plot_w + static_cast<std::size_t>(qx))];
+          q[0] += static_cast<float>(area * col.r);
+          q[1] += static_cast<float>(area * col.g);
+          q[2] += static_cast<float>(area * col.b);
+          q[3] += static_cast<float>(area);
+        }
+    }
+    cairo_surface_t* img = cairo_image_surface_create(CAIRO_FORMAT_ARGB32, plot_w, plot_h);
+    cairo_surface_flush(img);
+    unsigned char* data = cairo_image_surface_get_data(img);
+    const int stride = cairo_image_surface_get_stride(img);
+    for (int y = 0; y < plot_h; ++y) {
+      auto* row = reinterpret_cast<std::uint32_t*>(data + static_cast<std::ptrdiff_t>(y) * stride);
+      for (int x = 0; x < plot_w; ++x) {
+        const float* q = &acc[4 * (static_cast<std::size_t>(y) * plot_w + x)];
+        if (q[3] <= 0) { row[x] = 0; continue; }
+        const double alpha = std::min(1.0, 2.0 * static_cast<double>(q[3]));
+        auto ch = [&](float v) { return static_cast<std::uint32_t>(std::lround(255 * alpha * std::clamp(v / q[3], 0.0f, 1.0f))); };
+        row[x] = (static_cast<std::uint32_t>(std::lround(255 * alpha)) << 24) | (ch(q[0]) << 16) | (ch(q[1]) << 8) | ch(q[2]);
+      }
+    }
+    cairo_surface_mark_dirty(img);
+    cairo_set_source_surface(cr, img, kSide, kTop);
+    cairo_paint(cr);
+    cairo_surface_destroy(img);
+  }
+  for (std::size_t i = 0; dpx >= kRasterBelowPixels && i < s.cells(); ++i) {
     const double a = 0.5 * (s.length[i] - d);
     const double cx = s.x[i], cy = s.y[i];
     if (cy + a + d < v.y_lo || cy - a - d > v.y_hi) continue;

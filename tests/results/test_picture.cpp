@@ -133,6 +133,45 @@ TEST(Picture, ARodOverThePeriodicEdgeIsDrawnOnBothSides) {
   EXPECT_EQ(d.at(mx, my), 0xffffffu);  // nothing in the middle
 }
 
+// A radial colony far larger than the picture (cells a fifth of a pixel wide) is drawn as
+// each pixel's cover: inside the disc (85% covered) the cells' colour, opaque; outside it the
+// background;
+// half of it coloured by each of two growth rates gives the two colours, side by side.
+TEST(Picture, AColonyOfCellsThinnerThanAPixelIsDrawnAsTheirCover) {
+  RunInfo info;
+  info.scene = "radial2d";
+  info.dimension = 2;
+  info.diameter = 1;
+  info.c0 = 1;
+  info.max_growth = 8;
+  Snapshot s;
+  const double R = 400;  // 400 um: about 200,000 rods of 3 x 1 um at spacing (3, 1.1)
+  for (double x = -R; x <= R; x += 3.0)
+    for (double y = -R; y <= R; y += 1.1)
+      if (std::hypot(x, y) < R) {
+        s.x.push_back(x); s.y.push_back(y); s.ux.push_back(1); s.uy.push_back(0); s.length.push_back(3);
+        s.id.push_back(static_cast<std::int64_t>(s.id.size())); s.lineage.push_back(0);
+        s.frozen.push_back(0); s.nutrient.push_back(1);
+        s.growth_rate.push_back(x < 0 ? 0.0 : 8.0);
+      }
+  PictureOptions opt;
+  opt.width = 224;  // 200 px across ~ 880 um: d = 0.23 px
+  opt.field = false;
+  const Decoded d(render(info, s, opt, ImageFormat::Png));
+  const View v = fit_view(info, s);
+  const double scale = (224 - 24.0) / v.width();
+  ASSERT_LT(scale, 0.5) << "the cells must be thinner than a pixel";
+  auto at = [&](double x, double y) {
+    return d.at(static_cast<int>(12 + (x - v.x_lo) * scale), static_cast<int>(30 + (v.y_hi - y) * scale));
+  };
+  const int low[3] = {68, 1, 84}, high[3] = {253, 231, 37};  // viridis at 0 and at the top
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(channel(at(-200, 20), k), low[k], 3) << "channel " << k;
+    EXPECT_NEAR(channel(at(200, -20), k), high[k], 3) << "channel " << k;
+  }
+  EXPECT_EQ(at(-0.95 * v.width() / 2 + v.x_lo + v.width() / 2, 0.97 * v.y_hi), 0xffffffu);  // a corner: nothing
+}
+
 TEST(Picture, EveryColourModeAndBothFormatsRender) {
   const RunInfo info = strip_info();
   const Snapshot s = one_rod(4, false);
