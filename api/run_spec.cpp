@@ -309,7 +309,7 @@ std::vector<FieldDef> make_fields() {
     FieldDef f;
     f.section = "numerics"; f.name = "frozen_archive"; f.type = FieldType::Boolean;
     f.description = "Keep the frozen interior out of the step: frozen cells with no mobile cell within two tiles "
-                    "(a tile is twice the longest cell plus the skin) go to a compact archive (72 bytes a cell: no "
+                    "(a tile is 1.25 x (l_max (1 + division_noise) + skin)) go to a compact archive (72 bytes a cell: no "
                     "neighbour list, forces or per-step arrays) that snapshots, measurements and checkpoints still "
                     "read, and come back when a mobile cell comes within one tile. The mechanics are the same, up "
                     "to the order in which sums are taken (docs/ARCHITECTURE.md).";

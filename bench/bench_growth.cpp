@@ -137,6 +137,9 @@ int main(int argc, char** argv) {
   bool no_freeze = false;
   for (int i = 1; i < argc; ++i) no_freeze |= std::string(argv[i]) == "--no-freeze";
   if (no_freeze) spec["numerics"] = {{"freeze", false}};
+  // It times the grown colony with every cell made mobile, and counts cells through cells():
+  // the frozen interior must stay in it (no FrozenArchive).
+  if (scene == "radial2d") spec["numerics"]["frozen_archive"] = false;
   if (!spec_file.empty()) {
     std::ifstream in(spec_file);
     spec = nlohmann::json::parse(in);

@@ -6,11 +6,15 @@ cell to the last (radial2d passes through every size on its way to 1e7).
   bench/scaling_run.py run COLONY SPEC.json OUTDIR [--threads 2]
       runs `COLONY run SPEC -o OUTDIR/run.h5 --report OUTDIR/report.jsonl --threads N --quiet`,
       sampling the process's VmRSS (/proc/PID/status) every 0.5 s into OUTDIR/rss.csv;
-      then writes OUTDIR/scaling.csv (below) and prints a summary line.
+      then writes OUTDIR/scaling.csv (below) and prints a summary line. --resume: the run
+      resumes from its checkpoint (stopped by SIGTERM, say), the report and samples go on.
+  bench/scaling_run.py tabulate OUTDIR
+      writes OUTDIR/scaling.csv again from its report.jsonl and rss.csv.
   bench/scaling_run.py chart OUTDIR [OUTDIR2 ...] --out FIGURE.svg [--label A --label B]
       the two charts side by side (log-log), one curve per run folder.
 
-scaling.csv, one row per stretch of 20 progress reports (about 20 s of wall time; fewer in a short run):
+scaling.csv, one row per stretch of 20 progress reports (about 20 s of wall time; 4 below 2e5
+cells, fewer in a short run):
   wall_s, sim_h, cells, frozen, mobile, cell_steps, wall_per_colony_hour_s,
   seconds_per_mobile_cell_hour, rss_mib (the largest VmRSS sampled in the stretch)
 frozen comes from the metrics samples (every output.metrics_interval), interpolated in
@@ -36,17 +40,24 @@ def rss_kb(pid):
     return None
 
 
-def run(colony, spec, outdir, threads):
+def run(colony, spec, outdir, threads, resume=False):
     os.makedirs(outdir, exist_ok=True)
     report = os.path.join(outdir, "report.jsonl")
-    if os.path.exists(report):
+    rss_path = os.path.join(outdir, "rss.csv")
+    offset = 0.0
+    if resume:  # the run's own resume: its report goes on, and the memory samples after the last
+        with open(rss_path) as f:
+            last = f.read().strip().splitlines()[-1]
+        offset = float(last.split(",")[0]) if not last.startswith("wall") else 0.0
+    elif os.path.exists(report):
         os.remove(report)
     cmd = [colony, "run", spec, "-o", os.path.join(outdir, "run.h5"), "--report", report,
-           "--threads", str(threads), "--quiet", "--fresh"]
-    t0 = time.time()
+           "--threads", str(threads), "--quiet"] + ([] if resume else ["--fresh"])
+    t0 = time.time() - offset
     p = subprocess.Popen(cmd)
-    with open(os.path.join(outdir, "rss.csv"), "w") as f:
-        f.write("wall_s,rss_kb\n")
+    with open(rss_path, "a" if resume else "w") as f:
+        if not resume:
+            f.write("wall_s,rss_kb\n")
         while p.poll() is None:
             r = rss_kb(p.pid)
             if r is not None:
@@ -89,9 +100,13 @@ def tabulate(outdir):
         return sf[k - 1] + a * (sf[k] - sf[k - 1])
 
     rows = []
-    stride = max(1, min(20, len(progress) // 10))  # 20 reports (~20 s) a row in long runs
-    for k in range(stride, len(progress), stride):
-        a, b = progress[k - stride], progress[k]
+    # 20 reports (~20 s) a row in long runs, 4 while the colony is small (it grows 10x in the
+    # first 20 s); fewer in a short run.
+    stride = max(1, min(20, len(progress) // 10))
+    k0, k = 0, min(stride, 4)
+    while k < len(progress):
+        a, b = progress[k0], progress[k]
+        k0, k = k, k + (min(stride, 4) if b["cells"] < 2e5 else stride)
         dt = b["time"] - a["time"]
         dw = b["wall_seconds"] - a["wall_seconds"]
         if dt <= 0 or dw <= 0:
@@ -126,6 +141,14 @@ def chart(dirs, out, labels):
         ax1.loglog([float(r["mobile"]) for r in rows], [float(r["wall_per_colony_hour_s"]) for r in rows], ".-", ms=3, label=lab)
         mem = [r for r in rows if r["rss_mib"]]
         ax2.loglog([float(r["cells"]) for r in mem], [float(r["rss_mib"]) for r in mem], ".-", ms=3, label=lab)
+    # Guides of slope 1 through the last run's last point: cost in proportion to the mobile
+    # cells, memory in proportion to every cell.
+    if rows:
+        xm, ym = float(rows[-1]["mobile"]), float(rows[-1]["wall_per_colony_hour_s"])
+        ax1.loglog([xm / 30, xm * 3], [ym / 30, ym * 3], "k--", lw=0.8, alpha=0.5, label="slope 1")
+        if mem:
+            xc, yc = float(mem[-1]["cells"]), float(mem[-1]["rss_mib"])
+            ax2.loglog([xc / 300, xc * 3], [yc / 300, yc * 3], "k--", lw=0.8, alpha=0.5, label="slope 1")
     ax1.set_xlabel("mobile cells")
     ax1.set_ylabel("wall seconds per colony-hour (2 threads)")
     ax1.set_title("cost of a colony-hour")
@@ -144,7 +167,7 @@ def main(argv):
         threads = 2
         if "--threads" in argv:
             threads = int(argv[argv.index("--threads") + 1])
-        return run(argv[1], argv[2], argv[3], threads)
+        return run(argv[1], argv[2], argv[3], threads, "--resume" in argv)
     if len(argv) >= 2 and argv[0] == "tabulate":
         tabulate(argv[1])
         return 0

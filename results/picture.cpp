@@ -289,8 +289,8 @@ std::string render_2d(const RunInfo& info, const Snapshot& s, const PictureOptio
   // a cell is thinner than a pixel (a colony of millions in one picture), each pixel gets the
   // mean colour of the cells over it, weighted by their area there, opaque where they cover half
   // of it or more (a packed colony, ~0.85, is solid colour, as its capsules would be) and fading
-  // where they cover less: the same picture at that scale, in one pass (cairo took ~2 us a
-  // capsule).
+  // to 0.6 where they cover less: the same picture at that scale, in one pass (cairo took ~2 us
+  // a capsule). 16 bytes of accumulator per pixel (256 MB at the largest, 4000 x 4000).
   const Colouring key = colouring(info, s, opt.color);
   const double d = info.diameter, dpx = d * scale;
   const bool outline = dpx >= 5;
@@ -325,7 +325,9 @@ std::string render_2d(const RunInfo& info, const Snapshot& s, const PictureOptio
       for (int x = 0; x < plot_w; ++x) {
         const float* q = &acc[4 * (static_cast<std::size_t>(y) * plot_w + x)];
         if (q[3] <= 0) { row[x] = 0; continue; }
-        const double alpha = std::min(1.0, 2.0 * static_cast<double>(q[3]));
+        // At least 0.6: a lone cell a fraction of a pixel wide stays visible, as its capsule's
+        // minimum line width kept it.
+        const double alpha = std::min(1.0, std::max(0.6, 2.0 * static_cast<double>(q[3])));
         auto ch = [&](float v) { return static_cast<std::uint32_t>(std::lround(255 * alpha * std::clamp(v / q[3], 0.0f, 1.0f))); };
         row[x] = (static_cast<std::uint32_t>(std::lround(255 * alpha)) << 24) | (ch(q[0]) << 16) | (ch(q[1]) << 8) | ch(q[2]);
       }

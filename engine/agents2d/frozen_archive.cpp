@@ -40,7 +40,7 @@ FrozenArchive::Update FrozenArchive::update(Cells& c, std::vector<std::uint8_t>&
   const double T = tile_;
   // A mobile centre at Chebyshev tile distance >= reach + 1 from an archived tile is at least
   // reach tiles (>= bin) from every archived centre: restore within reach, archive beyond it.
-  const int reach = bin > T ? static_cast<int>(std::ceil(bin / T)) : 1;
+  const int reach = this->reach(bin);
   const int far = reach + 1;
   const std::size_t n = c.size();
 
@@ -173,6 +173,7 @@ void FrozenArchive::load(StateReader& r) {
   r.get("archive.ranges", ranges_);
   r.get("archive.outer", outer_);
   const std::size_t n = x_.size();
+  if (n > 0 && !enabled()) throw StateError("checkpoint state: it holds archived cells, and this run's frozen archive is off");
   for (std::size_t s : {y_.size(), ux_.size(), uy_.size(), length_.size(), mass_.size(), frozen_overlap_.size(), id_.size(),
                         lineage_.size()})
     if (s != n) throw StateError("checkpoint state: the archived cell arrays differ in length");

@@ -20,6 +20,7 @@
 // same as with every cell active, up to the order in which cells are summed.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -48,6 +49,9 @@ class FrozenArchive {
   // return. `bin`: the list build's bin; restoring looks further when it exceeds the tile.
   Update update(Cells& cells, std::vector<std::uint8_t>& keep, const PhysicsParams& p, std::uint64_t seed, double bin);
 
+  // How many tiles around a mobile centre update() restores, for a build of this bin: every
+  // archived centre is then at least reach x tile from every mobile one.
+  int reach(double bin) const { return bin > tile_ ? static_cast<int>(std::ceil(bin / tile_)) : 1; }
   CellView view() const;
   // Sum of the archived masses, in archive order.
   double mass_sum() const;

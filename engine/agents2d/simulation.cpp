@@ -101,7 +101,9 @@ void Simulation::rebuild_neighbours() {
     profile_.restored += static_cast<std::int64_t>(u.restored);
     for (std::size_t i = before; i < cells_.size(); ++i) longest = std::max(longest, cells_.length[i]);
     bin = longest + config_.numerics.skin + adhesion().range;
+    archive_slack_ = archive_.reach(bin) * archive_.tile() - longest;
   }
+  refreshes_since_build_ = 0;
   spatial_order(cells_, period, bin, keep, order_, order_key_, order_count_);
   cells_.reorder(order_, reorder_scratch_);
   if (period > 0) {
@@ -127,8 +129,10 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
   // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
   if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
+  if (archive_.size() > 0 && static_cast<double>(refreshes_since_build_ + 2) * half_skin > archive_slack_) return false;
   double left = 0;
   const std::size_t pairs = list_.pairs();
+  ++refreshes_since_build_;
   if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also)) return false;
   max_drift_ = left;
   if (list_.pairs() != pairs) {
@@ -598,6 +602,8 @@ void Simulation::state(Archive& a) {
   a.io("nutrient_taken", nutrient_taken_);
   a.io("growth_rate_sum", growth_rate_sum_);
   a.io("max_drift", max_drift_);
+  a.io("refreshes_since_build", refreshes_since_build_);
+  a.io("archive_slack", archive_slack_);
   a.io("force_rebuild", force_rebuild_);
   a.io("frozen_since_build", frozen_since_build_);
   a.io("pending_drops", pending_drops_);

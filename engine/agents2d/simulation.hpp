@@ -114,6 +114,13 @@ class Simulation final : public Model {
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
   // `also`: cells to re-reference in any case (NeighbourList::refresh).
   bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
+  // With an archive: a refresh moves a cell's list reference by up to skin / 2, so after k of
+  // them since the build a cell's axis may be (k + 1) skin / 2 from where it was at the build;
+  // the archive kept every mobile centre archive_slack_ (reach tiles - the longest cell) from
+  // every archived one then, so a refresh that would pass it is a build instead (which restores
+  // the tiles a cell came near).
+  std::int64_t refreshes_since_build_ = 0;
+  double archive_slack_ = 0;
   std::vector<std::uint32_t> ran_far_;  // rkc2: the cells that ran past half the skin in a failed attempt
   Adhesion adhesion() const;
   void nutrient_update();

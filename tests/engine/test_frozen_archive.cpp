@@ -127,10 +127,10 @@ TEST(FrozenArchive, NoMobileCellComesNearAnArchivedOneInAGrowingColony) {
   ASSERT_GT(T, 0);
   std::int64_t checks = 0;
   std::size_t closest_checked = 0;
-  double closest = HUGE_VAL;
+  double closest = HUGE_VAL, reach_left = HUGE_VAL;
   while (sim.time() < 1.6) {
     ASSERT_TRUE(sim.step()) << sim.message();
-    if (sim.steps() % 40 != 0 || sim.archive().size() == 0) continue;
+    if (sim.steps() % 4 != 0 || sim.archive().size() == 0) continue;
     // Brute force, over the archived cells on a hash of tiles.
     const FrozenArchive& a = sim.archive();
     std::map<std::pair<std::int64_t, std::int64_t>, std::vector<std::size_t>> at;
@@ -142,7 +142,12 @@ TEST(FrozenArchive, NoMobileCellComesNearAnArchivedOneInAGrowingColony) {
         for (std::int64_t dy = -2; dy <= 2; ++dy) {
           auto it = at.find({tile_of(c.x[i], T) + dx, tile_of(c.y[i], T) + dy});
           if (it == at.end()) continue;
-          for (std::size_t k : it->second) closest = std::min(closest, std::hypot(c.x[i] - a.x()[k], c.y[i] - a.y()[k]));
+          for (std::size_t k : it->second) {
+            const double r = std::hypot(c.x[i] - a.x()[k], c.y[i] - a.y()[k]);
+            closest = std::min(closest, r);
+            // Two rods whose centres are (l_i + l_j) / 2 apart cannot touch.
+            reach_left = std::min(reach_left, r - 0.5 * (c.length[i] + a.length()[k]));
+          }
         }
     }
     ++checks;
@@ -156,9 +161,11 @@ TEST(FrozenArchive, NoMobileCellComesNearAnArchivedOneInAGrowingColony) {
   EXPECT_GT(3 * static_cast<std::int64_t>(sim.archive().size()), frozen) << all << " cells, " << frozen << " frozen";
   EXPECT_GT(checks, 5);
   EXPECT_GT(closest_checked, 0u);
-  // A mobile centre stays a tile from every archived one, less what it drifts before the next
-  // build (skin / 2): far out of reach of any contact (the longest cell + skin is 0.8 of a tile).
-  EXPECT_GE(closest, T - 0.5 * sim.config().numerics.skin) << "tile " << T;
+  // Every 4 steps: no mobile cell came within reach of an archived one. At a build a mobile
+  // centre is a tile (>= longest cell + skin) from every archived centre; list refreshes move
+  // cells on between builds, and are allowed only while they cannot close that gap
+  // (Simulation::refresh_neighbours).
+  EXPECT_GT(reach_left, 0.0) << "closest centres " << closest << " um, tile " << T;
   // Every cell once: the ids of the active and the archived cells together.
   std::set<std::int64_t> ids(sim.cells().id.begin(), sim.cells().id.end());
   ids.insert(sim.archive().id().begin(), sim.archive().id().end());
@@ -175,6 +182,17 @@ void expect_same(const Simulation& a, const Simulation& b, const std::string& wh
   EXPECT_EQ(a.archive().id(), b.archive().id()) << what;
   EXPECT_EQ(a.nutrient().values(), b.nutrient().values()) << what;
   EXPECT_EQ(a.biomass_total(), b.biomass_total()) << what;
+  // And everything else the state holds (the archive's every array, its tile ranges and
+  // bound), as bytes, without the counts of work done (a resumed run re-evaluates forces).
+  auto bytes = [](const Simulation& s) {
+    Simulation& m = const_cast<Simulation&>(s);
+    m.set_state_without_work_counts(true);
+    StateWriter w;
+    m.save_state(w);
+    m.set_state_without_work_counts(false);
+    return w.finish();
+  };
+  EXPECT_TRUE(bytes(a) == bytes(b)) << what << ": the states differ";
 }
 
 TEST(FrozenArchive, AColonyWithAnArchiveResumesBitForBitAndDoesNotDependOnTheThreadCount) {
