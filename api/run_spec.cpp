@@ -83,6 +83,15 @@ FieldDef number(std::string section, std::string name, std::string unit, std::st
   return f;
 }
 
+// A true/false field (def: its default; json() for one derived() gives).
+FieldDef boolean(std::string section, std::string name, std::string desc, json def) {
+  FieldDef f;
+  f.section = std::move(section); f.name = std::move(name); f.type = FieldType::Boolean;
+  f.description = std::move(desc);
+  f.fixed_default = std::move(def);
+  return f;
+}
+
 // A string field that takes one of `choices`.
 FieldDef choice(std::string section, std::string name, std::vector<std::string> choices, std::string desc) {
   FieldDef f;
@@ -289,34 +298,26 @@ std::vector<FieldDef> make_fields() {
     v.push_back(f);
   }
   v.push_back(only(number("numerics", "max_overlap", "", "Overlap h/d above which the run stops as unstable (agents1d: h / ((l_i + l_j) / 2), since a squeezed chain overlaps by more than d).", 0.0, true, 2.0, 0.9), kAgents));
-  {
-    FieldDef f;
-    f.section = "numerics"; f.name = "freeze"; f.type = FieldType::Boolean;
-    f.description = "Freeze cells that no longer grow or move: they stay as immobile obstacles, are not "
-                    "integrated, and wake when pushed harder (freeze_growth, freeze_speed, wake_overlap). "
-                    "agents1d: the starved, still cells behind the active layer form a frozen prefix of the chain "
-                    "(off by default there: the chain solve is O(N) anyway, and the frozen prefix acts as a rigid "
-                    "wall, moving the front by ~1-2% in 2 h: docs/MODEL_NOTES.md).";
-    f.default_rule = "false for agents1d, true otherwise";
-    f.derived_default = [](const json& r) { return json(r.at("scene") != "agents1d"); };
-    f.scenes = kAgents;
-    v.push_back(f);
-  }
+  v.push_back(only(derived(boolean("numerics", "freeze",
+                                    "Freeze cells that no longer grow or move: they stay as immobile obstacles, are not "
+                                    "integrated, and wake when pushed harder (freeze_growth, freeze_speed, wake_overlap). "
+                                    "agents1d: the starved, still cells behind the active layer form a frozen prefix of the chain "
+                                    "(off by default there: the chain solve is O(N) anyway, and the frozen prefix acts as a rigid "
+                                    "wall, moving the front by ~1-2% in 2 h: docs/MODEL_NOTES.md).",
+                                    json()),
+                            "false for agents1d, true otherwise", [](const json& r) { return json(r.at("scene") != "agents1d"); }),
+                    kAgents));
   v.push_back(only(number("numerics", "freeze_growth", "", "A cell counts as starved when f(c) / f(c0) is below this.", 0.0, false, 1.0, 1e-3), kAgents));
   v.push_back(only(derived(number("numerics", "freeze_speed", "um/h", "A starved cell is frozen when its tips moved slower than this over the last nutrient_dt (agents1d: the last step).", 0.0, false, 1e9, json()),
                       "0.02 v_est", [](const json& r) { return 0.02 * speed_estimate(r); }), kAgents));
-  {
-    FieldDef f;
-    f.section = "numerics"; f.name = "frozen_archive"; f.type = FieldType::Boolean;
-    f.description = "Keep the frozen interior out of the step: frozen cells with no mobile cell within two tiles "
-                    "(a tile is 1.25 x (l_max (1 + division_noise) + skin)) go to a compact archive (72 bytes a cell: no "
-                    "neighbour list, forces or per-step arrays) that snapshots, measurements and checkpoints still "
-                    "read, and come back when a mobile cell comes within one tile. The mechanics are the same, up "
-                    "to the order in which sums are taken (docs/ARCHITECTURE.md).";
-    f.fixed_default = true;
-    f.scenes = {"radial2d"};
-    v.push_back(f);
-  }
+  v.push_back(only(boolean("numerics", "frozen_archive",
+                           "Keep the frozen interior out of the step: frozen cells with no mobile cell within two tiles "
+                           "(a tile is 1.25 x (l_max (1 + division_noise) + skin)) go to a compact archive (72 bytes a cell: no "
+                           "neighbour list, forces or per-step arrays) that snapshots, measurements and checkpoints still "
+                           "read, and come back when a mobile cell comes within one tile. The mechanics are the same, up "
+                           "to the order in which sums are taken (docs/ARCHITECTURE.md).",
+                           true),
+                   {"radial2d"}));
   v.push_back(only(number("numerics", "wake_overlap", "", "A frozen cell wakes when a contact's overlap h/d exceeds its overlap at freezing by this.", 0.0, true, 1.0, 0.05), kAgents2D));
   v.push_back(only(number("numerics", "domain_length", "um", "1D scenes: the domain [0, L]; c = c0 beyond x = L.", 10.0, false, 1e7, 2000), kOneD));
   v.push_back(only(number("numerics", "domain_margin", "um", "1D scenes: the run stops (successful, saying so) when the front comes this close to x = L.", 0.0, true, 1e6, 50), kOneD));
@@ -354,13 +355,7 @@ std::vector<FieldDef> make_fields() {
                      "per step. stop.time / metrics_interval may not exceed the runner's limit (1e6 samples).", kMinInterval, false, 1e6, 0.01));
   v.push_back(number("output", "snapshot_interval", "h", "Simulated time between snapshots of the cells and the nutrient field; at most one per "
                      "step. stop.time / snapshot_interval may not exceed the runner's limit (1e4 snapshots).", kMinInterval, false, 1e6, 0.1));
-  {
-    FieldDef f;
-    f.section = "output"; f.name = "nutrient_snapshots"; f.type = FieldType::Boolean;
-    f.description = "Write the nutrient field with each snapshot.";
-    f.fixed_default = true;
-    v.push_back(f);
-  }
+  v.push_back(boolean("output", "nutrient_snapshots", "Write the nutrient field with each snapshot.", true));
   {
     FieldDef f;
     f.section = "output"; f.name = "author"; f.type = FieldType::String;

@@ -289,8 +289,9 @@ std::string render_2d(const RunInfo& info, const Snapshot& s, const PictureOptio
   // a cell is thinner than a pixel (a colony of millions in one picture), each pixel gets the
   // mean colour of the cells over it, weighted by their area there, opaque where they cover half
   // of it or more (a packed colony, ~0.85, is solid colour, as its capsules would be) and fading
-  // to 0.6 where they cover less: the same picture at that scale, in one pass (cairo took ~2 us
-  // a capsule). 16 bytes of accumulator per pixel (256 MB at the largest, 4000 x 4000).
+  // to 0.6 where they cover less: the same picture at that scale, in one pass (cairo's capsules
+  // took ~7 us each: 1e5 cells in 0.71 s, bench_large_snapshot). 16 bytes of accumulator per
+  // pixel (256 MB at the largest, 4000 x 4000).
   const Colouring key = colouring(info, s, opt.color);
   const double d = info.diameter, dpx = d * scale;
   const bool outline = dpx >= 5;

@@ -62,16 +62,19 @@ Snapshot one_rod(double rate, bool frozen) {
   return s;
 }
 
-RunInfo strip_info() {
+// A 2D scene's run info: d = 1 um, c0 = 1, growth rates up to 8 / h; width: a strip's.
+RunInfo info_for(const char* scene, double width) {
   RunInfo i;
-  i.scene = "strip2d";
+  i.scene = scene;
   i.dimension = 2;
-  i.width = 40;
+  i.width = width;
   i.diameter = 1;
   i.c0 = 1;
   i.max_growth = 8;
   return i;
 }
+
+RunInfo strip_info() { return info_for("strip2d", 40); }
 
 // The pixel at world point (x, y) for the fitted view (the point must be in view).
 std::pair<int, int> pixel_of(const RunInfo& info, const Snapshot& s, int width, double x, double y) {
@@ -135,15 +138,10 @@ TEST(Picture, ARodOverThePeriodicEdgeIsDrawnOnBothSides) {
 
 // A radial colony far larger than the picture (cells a fifth of a pixel wide) is drawn as
 // each pixel's cover: inside the disc (85% covered) the cells' colour, opaque; outside it the
-// background;
-// half of it coloured by each of two growth rates gives the two colours, side by side.
+// background; half of it coloured by each of two growth rates gives the two colours, side by
+// side.
 TEST(Picture, AColonyOfCellsThinnerThanAPixelIsDrawnAsTheirCover) {
-  RunInfo info;
-  info.scene = "radial2d";
-  info.dimension = 2;
-  info.diameter = 1;
-  info.c0 = 1;
-  info.max_growth = 8;
+  const RunInfo info = info_for("radial2d", 0);
   Snapshot s;
   const double R = 400;  // 400 um: about 200,000 rods of 3 x 1 um at spacing (3, 1.1)
   for (double x = -R; x <= R; x += 3.0)
