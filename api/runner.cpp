@@ -61,9 +61,9 @@ bool try_resume(const ResolvedSpec& spec, const std::string& output_path, RunObs
     if (fo.note) fo.note(s);
   };
   std::vector<std::string> refused;
-  const std::vector<Checkpoint> found = ResultWriter::checkpoints(output_path, &refused);
+  std::vector<Checkpoint> found = ResultWriter::checkpoints(output_path, &refused);
   for (const auto& r : refused) note("refused a damaged checkpoint: " + r);
-  for (const Checkpoint& c : found) {
+  for (Checkpoint& c : found) {
     if (c.spec != ro.spec) {
       std::string diff;
       try {
@@ -81,6 +81,9 @@ bool try_resume(const ResolvedSpec& spec, const std::string& output_path, RunObs
       const std::unique_ptr<Model> model = make_model(spec.config);
       ResultWriter writer(output_path, true);
       ro.resume = &c;
+      ro.loaded = [&found] {
+        for (Checkpoint& k : found) std::string().swap(k.state);
+      };
       note("resuming " + output_path + " from its checkpoint at t = " + number(c.time) + " h (step " +
            std::to_string(c.step) + ", taken " + utc_rfc3339(c.taken_at) + " by attempt " + std::to_string(c.attempt) + ")");
       o = run_simulation(*model, &writer, observer, ro);

@@ -153,9 +153,10 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     // the model as they were: the next step is the one the interrupted run would have taken.
     sim.write_metadata(*writer);
     writer->resume(*opt.resume);
-    StateReader r(opt.resume->state);
+    StateReader r(std::move(opt.resume->state));
     loop_state(r, L);
     sim.load_state(r);
+    if (opt.loaded) opt.loaded();
     writer->resumed();
     if (opt.parent) writer->write_parent(opt.parent->file, opt.parent->job, opt.parent->step, opt.parent->time);
     wall_before = opt.resume->wall_seconds;

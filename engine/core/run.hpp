@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <functional>
 #include <string>
 
 #include "engine/core/model.hpp"
@@ -60,8 +61,12 @@ struct RunOptions {
   // takes). Checkpoints need a writer: without one there are none.
   double checkpoint_seconds = 60;
   std::string spec;                   // the resolved spec, recorded in every checkpoint
-  // Resume: the checkpoint the writer (made with resuming = true) and the model go on from.
-  const Checkpoint* resume = nullptr;
+  // Resume: the checkpoint the writer (made with resuming = true) and the model go on from. Its
+  // state is moved into the model's load (a 1e7-cell state is ~1 GB: the run keeps no copy).
+  Checkpoint* resume = nullptr;
+  // Called once the model has loaded it: a caller holding other checkpoints to fall back on
+  // lets them go (they held the whole run's memory twice over after a resume).
+  std::function<void()> loaded;
   // Continue: a finished run's final state (/checkpoint/state) the model starts from, in a new
   // file (its first frame is that state).
   const std::string* start_state = nullptr;

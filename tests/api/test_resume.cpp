@@ -181,6 +181,34 @@ TEST(Checkpoints, TakingThemChangesNothing) {
   }
 }
 
+// A resumed run keeps no copy of the checkpoint it goes on from: the state moves into the
+// model's load, and the caller is told when it may let the others go (a 1e7-cell state is ~1 GB,
+// and colony run held both checkpoints of the folder for the whole resumed run).
+TEST(Resume, TheCheckpointStateMovesIntoTheLoad) {
+  const api::ResolvedSpec spec = spec_for("strip2d", "");
+  const std::string out = test::temp_path("moved.h5");
+  SuspendAt stop(20);
+  ASSERT_EQ(api::run_to_file(spec, out, &stop).status, RunStatus::Suspended);
+  std::vector<Checkpoint> found = ResultWriter::checkpoints(out);
+  ASSERT_FALSE(found.empty());
+  ASSERT_FALSE(found[0].state.empty());
+  {
+    const auto m = make_model(spec.config);
+    ResultWriter w(out, true);
+    RunOptions o;
+    o.spec = api::resume_key(spec.resolved);
+    o.resume = &found[0];
+    bool loaded = false;
+    o.loaded = [&] {
+      loaded = true;
+      EXPECT_TRUE(found[0].state.empty()) << "the run still holds a copy of the state it loaded";
+    };
+    EXPECT_EQ(run_simulation(*m, &w, nullptr, o).status, RunStatus::Successful);
+    EXPECT_TRUE(loaded);
+  }
+  remove_result(out);
+}
+
 // Suspends strip2d twice (two checkpoints in the folder: the newest and the one before it).
 std::string two_checkpoints(const api::ResolvedSpec& spec, const std::string& out, long steps) {
   SuspendAt s1(steps / 3);

@@ -82,7 +82,11 @@ for k, (kind, when) in enumerate(moments):
         rc, err = run(out, env={"COLONY_TEST_KILL": when})
     killed = rc == -signal.SIGKILL
     if killed and os.path.exists(out):
-        failures.append(f"{k} ({kind} {when}): a file under the final name after a kill")
+        # Killed between the commit (the rename) and the process's exit (it writes the XDMF
+        # sidecar after): the file under the final name must then be the whole result.
+        whole, diff = same(ref, out)
+        if not whole:
+            failures.append(f"{k} ({kind} {when}): a file under the final name after a kill, not the whole result: {diff}")
     if not killed:
         failures.append(f"{k} ({kind} {when}): never killed (rc {rc}): {err[-300:]}")
     second = None
