@@ -95,19 +95,16 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     obs.on_progress(p);
   };
   // The state between two steps, as one archive: the loop's, then the model's. Counted first
-  // (no bytes copied), so that it is built in one allocation of its exact size: growing it by
-  // doubling held up to 1.5 times a 268 MB state at 1e6 cells (docs/BENCHMARKS.md).
-  auto state = [&]() {
-    StateWriter size = StateWriter::counting();
-    loop_state(size, L);
-    sim.save_state(size);
-    StateWriter w(size.size());
+  // (no bytes copied), then handed to the writer's sink straight from the model's arrays, so
+  // that it is never held whole (a 1e6-cell state was 268 MB before the archive).
+  auto write_state = [&](StateWriter& w) {
     loop_state(w, L);
     sim.save_state(w);
-    std::string bytes = w.finish();
-    if (bytes.size() != size.size())
-      throw std::logic_error("state archive: counted " + std::to_string(size.size()) + " bytes, wrote " + std::to_string(bytes.size()));
-    return bytes;
+  };
+  auto state_size = [&]() {
+    StateWriter size = StateWriter::counting();
+    write_state(size);
+    return size.size();
   };
   // Checkpoints are written on the writer's own thread: reported here once durable.
   // A checkpoint that could not be written (a full disk) does not stop the run: the one before
@@ -129,14 +126,13 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     const double c0 = wall_seconds();
     Checkpoint c;
     c.spec = opt.spec;
-    c.state = state();
     c.step = sim.steps();
     c.time = sim.time();
     c.wall_seconds = elapsed();
     c.attempt = attempt;
     c.taken_at = unix_seconds();
     try {
-      writer->checkpoint(c);  // throws the previous one's failure, or this one's lack of space
+      writer->checkpoint(c, state_size(), write_state);  // throws the previous one's failure, or this one's lack of space
       ++checkpoints;
     } catch (const std::exception& e) {
       ++failed_checkpoints;
@@ -289,7 +285,7 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     // which a resumed run's re-evaluations change and the file must not show.
     if (writer) {
       sim.set_state_without_work_counts(true);
-      writer->write_final_state(state());
+      writer->write_final_state(state_size(), write_state);
       sim.set_state_without_work_counts(false);
     }
   }

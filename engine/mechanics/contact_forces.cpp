@@ -22,6 +22,15 @@ constexpr std::size_t kStatBlock = 4096;  // fixed blocks: sums independent of t
 inline double moved_bound(double dx, double dy, double du, double dv, double l, double l_ref) {
   return std::sqrt(dx * dx + dy * dy) + 0.5 * l * std::sqrt(du * du + dv * dv) + 0.5 * std::fabs(l - l_ref);
 }
+
+// resize(n), but a vector that must grow gets an eighth more than n, not twice its capacity:
+// the per-pair buffers grow a little at most list builds, and doubling left up to half of each
+// unused (seven of them at ~38 MB each at 1e6 cells, docs/BENCHMARKS.md).
+template <class V>
+void resize_snug(V& v, std::size_t n) {
+  if (v.capacity() < n) v.reserve(n + n / 8);
+  v.resize(n);
+}
 }  // namespace
 
 ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, double period_x,
@@ -438,8 +447,8 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const std::size_t np = list.np;
   // Grown, never shrunk: the near-pair passes use a prefix, and resizing back up for every full
   // pass zero-filled the rest (1 ms per full pass on a W = 500 um strip, the other thread idle).
-  if (pfx_.size() < np) { pfx_.resize(np); pfy_.resize(np); pt_.resize(2 * np); }
-  if constexpr (kFull) { pk_.resize(np); pr_.resize(np); ph_.resize(np); }  // a forces-only pass keeps them
+  if (pfx_.size() < np) { resize_snug(pfx_, np); resize_snug(pfy_, np); resize_snug(pt_, 2 * np); }
+  if constexpr (kFull) { resize_snug(pk_, np); resize_snug(pr_, np); resize_snug(ph_, np); }  // a forces-only pass keeps them
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
   rotational_stiffness.resize(n);
   const bool keep = kFull && keep_jacobian;
@@ -448,8 +457,8 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
   }
   const bool mark = kFull && near_skin > 0;
-  if (mark) pnear_.resize(np);
-  if constexpr (kOverlap) light_h->resize(np);
+  if (mark) resize_snug(pnear_, np);
+  if constexpr (kOverlap) resize_snug(*light_h, np);
   PairKernel K = pair_kernel(c, list.pi, list.pj, period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = pfx_.data(); K.ofy = pfy_.data(); K.ot = pt_.data(); K.ok = pk_.data();
   K.oh = kOverlap ? light_h->data() : ph_.data();

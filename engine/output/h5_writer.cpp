@@ -679,34 +679,52 @@ void checkpoint_fields(Archive& a, Checkpoint& c) {
   a.io("taken_at", c.taken_at);
 }
 
-void ResultWriter::checkpoint(Checkpoint& c) {
+void ResultWriter::checkpoint(Checkpoint& c, std::size_t state_size, const std::function<void(StateWriter&)>& write_state) {
   wait_checkpoint();
   c.journal_bytes = journal_bytes_;
   StateWriter w;
   checkpoint_fields(w, c);
-  std::string meta = w.finish();
-  ensure_space((meta.size() + c.state.size()) / 2 + 1);  // ensure_space counts every byte twice
-  std::string state = std::move(c.state);
-  c.state.clear();
-  Checkpoint done = c;  // without its state: what the run reports once it is durable
-  auto job = [this, meta = std::move(meta), state = std::move(state), done = std::move(done)]() {
+  const std::string meta = w.finish();
+  ensure_space((meta.size() + state_size) / 2 + 1);  // ensure_space counts every byte twice
+  // The bytes go to the temporary file here, from the model's own arrays through a 1 MiB
+  // buffer (into the page cache: ~0.3 s for a 1e7-cell state); the syncs and the rename, the
+  // slow part, on a thread of their own while the run goes on.
+  const std::string tmp = dir_ + "/checkpoint.tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot create " + tmp + " (" + std::strerror(errno) + ")");
+  try {
+    const std::uint64_t n = meta.size();
+    write_all(fd, kCheckpointMagic, sizeof kCheckpointMagic, tmp);
+    write_all(fd, reinterpret_cast<const char*>(&n), sizeof n, tmp);
+    write_all(fd, meta.data(), meta.size(), tmp);
+    const bool kill = kill_due("checkpoint");  // half the state on the disk, then the kill
+    std::size_t written = 0;
+    StateWriter out([&](const char* data, std::size_t k) {
+      if (kill && written + k >= state_size / 2) {
+        write_all(fd, data, state_size / 2 - written, tmp);
+        kill_now();
+      }
+      write_all(fd, data, k, tmp);
+      written += k;
+    });
+    write_state(out);
+    out.finish();
+    if (written != state_size)
+      throw std::logic_error("checkpoint state: counted " + std::to_string(state_size) + " bytes, wrote " + std::to_string(written));
+  } catch (...) {
+    ::close(fd);
+    std::remove(tmp.c_str());
+    throw;
+  }
+  Checkpoint done = c;  // what the run reports once it is durable
+  done.state.clear();
+  auto job = [this, fd, tmp, done = std::move(done)]() {
     const double t0 = wall_clock();
     try {
       // The journal first: a checkpoint must never point past what is on the disk.
-      if (::fdatasync(journal_) != 0) throw std::runtime_error("cannot sync " + dir_ + "/journal (" + std::strerror(errno) + ")");
-      const std::string tmp = dir_ + "/checkpoint.tmp", final = dir_ + "/checkpoint";
-      const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-      if (fd < 0) throw std::runtime_error("cannot create " + tmp + " (" + std::strerror(errno) + ")");
+      const std::string final = dir_ + "/checkpoint";
       try {
-        const std::uint64_t n = meta.size();
-        write_all(fd, kCheckpointMagic, sizeof kCheckpointMagic, tmp);
-        write_all(fd, reinterpret_cast<const char*>(&n), sizeof n, tmp);
-        write_all(fd, meta.data(), meta.size(), tmp);
-        if (kill_due("checkpoint")) {
-          write_all(fd, state.data(), state.size() / 2, tmp);
-          kill_now();
-        }
-        write_all(fd, state.data(), state.size(), tmp);
+        if (::fdatasync(journal_) != 0) throw std::runtime_error("cannot sync " + dir_ + "/journal (" + std::strerror(errno) + ")");
         if (::fsync(fd) != 0) throw std::runtime_error("cannot sync " + tmp + " (" + std::strerror(errno) + ")");
       } catch (...) {
         ::close(fd);
@@ -934,19 +952,42 @@ void ResultWriter::append_field_1d(const std::string& name, std::int64_t step, d
   put({f});
 }
 
-void ResultWriter::write_final_state(const std::string& state) {
-  ensure_space(state.size() + 64 * 1024);
+void ResultWriter::write_final_state(std::size_t state_size, const std::function<void(StateWriter&)>& write_state) {
+  ensure_space(state_size + 64 * 1024);
   hid_t g = make_group(static_cast<hid_t>(file_), "checkpoint");
-  const hsize_t n = state.size(), chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1u << 20));
-  hid_t s = H5Screate_simple(1, &n, nullptr);
+  // Extended as the state's pieces arrive (StateWriter's sink): never held whole in memory.
+  const hsize_t zero = 0, unlimited = H5S_UNLIMITED;
+  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(state_size, 1u << 20));
+  hid_t s = H5Screate_simple(1, &zero, &unlimited);
   hid_t dcpl = untimed(H5P_DATASET_CREATE);
   check(H5Pset_chunk(dcpl, 1, &chunk), "H5Pset_chunk");
   check(H5Pset_deflate(dcpl, 1), "H5Pset_deflate");
   hid_t d = checked(H5Dcreate2(g, "state", H5T_NATIVE_UINT8, s, H5P_DEFAULT, dcpl, H5P_DEFAULT), "H5Dcreate2");
-  if (n > 0) check(H5Dwrite(d, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, state.data()), "H5Dwrite");
+  H5Pclose(dcpl); H5Sclose(s);
+  hsize_t at = 0;
+  try {
+    StateWriter out([&](const char* data, std::size_t k) {
+      const hsize_t end = at + k, count = k;
+      check(H5Dset_extent(d, &end), "H5Dset_extent");
+      hid_t fs = checked(H5Dget_space(d), "H5Dget_space");
+      check(H5Sselect_hyperslab(fs, H5S_SELECT_SET, &at, nullptr, &count, nullptr), "H5Sselect_hyperslab");
+      hid_t ms = checked(H5Screate_simple(1, &count, nullptr), "H5Screate_simple");
+      const herr_t e = H5Dwrite(d, H5T_NATIVE_UINT8, ms, fs, H5P_DEFAULT, data);
+      H5Sclose(ms); H5Sclose(fs);
+      check(e, "H5Dwrite");
+      at = end;
+    });
+    write_state(out);
+    out.finish();
+    if (at != state_size)
+      throw std::logic_error("final state: counted " + std::to_string(state_size) + " bytes, wrote " + std::to_string(at));
+  } catch (...) {
+    H5Dclose(d); H5Gclose(g);
+    throw;
+  }
   write_array_attr(d, "version", H5T_NATIVE_INT, std::vector<int>{static_cast<int>(StateWriter::kVersion)});
   write_string_attr(d, "format", "COLONYST");
-  H5Dclose(d); H5Pclose(dcpl); H5Sclose(s); H5Gclose(g);
+  H5Dclose(d); H5Gclose(g);
 }
 
 void ResultWriter::write_parent(const std::string& file, const std::string& job, std::int64_t step, double time) {

@@ -60,7 +60,7 @@ namespace colony {
 // Its file (work folder/checkpoint) is a StateWriter archive of these fields, in this order.
 struct Checkpoint {
   std::string spec;                 // the resolved spec the run was started with (JSON text)
-  std::string state;                // the run's state: run loop and model (a StateWriter archive)
+  std::string state;                // as read: the run's state, run loop and model (a StateWriter archive)
   std::uint64_t journal_bytes = 0;  // the result's journal up to this checkpoint
   std::int64_t step = 0;
   double time = 0;                  // simulated, h
@@ -107,11 +107,12 @@ class ResultWriter {
   // folder like any run's (until then the checkpoints are kept, for the one before to be tried).
   void resumed();
   // Writes c to the work folder: the journal made durable first, then c atomically (temporary
-  // name, fsync, rename; the previous one kept as a fallback). c.journal_bytes is set here, and
-  // c.state is moved from. The disk work runs on a thread of its own while the run goes on (at
-  // 1e6 cells a state is ~270 MB); the next checkpoint, wait_checkpoint(), commit() and the
-  // destructor wait for it. Throws a failure of the previous checkpoint's write.
-  void checkpoint(Checkpoint& c);
+  // name, fsync, rename; the previous one kept as a fallback). c.journal_bytes is set here; the
+  // state is what write_state gives a sinking StateWriter (state_size bytes, as counted): it is
+  // streamed to the temporary file here, never held whole. The syncs and the rename run on a
+  // thread of their own while the run goes on; the next checkpoint, wait_checkpoint(), commit()
+  // and the destructor wait for them. Throws a failure of the previous checkpoint's write.
+  void checkpoint(Checkpoint& c, std::size_t state_size, const std::function<void(StateWriter&)>& write_state);
   // Waits for the checkpoint being written; throws if it failed.
   void wait_checkpoint();
   // The checkpoint whose write has completed since the last call (its state empty), if any.
@@ -146,7 +147,8 @@ class ResultWriter {
   void append_field_1d(const std::string& name, std::int64_t step, double time,
                        const std::vector<double>& values, double spacing, const char* unit);
   // /checkpoint/state: the state the run ended in.
-  void write_final_state(const std::string& state);
+  // Streamed as checkpoint() streams its state.
+  void write_final_state(std::size_t state_size, const std::function<void(StateWriter&)>& write_state);
   // The parent of a continued run: /parameters/parent, with its file, job and where it ended.
   void write_parent(const std::string& file, const std::string& job, std::int64_t step, double time);
   void write_timing(const std::vector<std::pair<std::string, double>>& figures);

@@ -9,6 +9,7 @@ namespace colony {
 namespace {
 
 constexpr char kMagic[8] = {'C', 'O', 'L', 'O', 'N', 'Y', 'S', 'T'};
+constexpr std::size_t kSinkPiece = std::size_t{1} << 20;  // a sinking writer's buffer
 
 template <class T>
 void append(std::string& s, T v) {
@@ -44,6 +45,20 @@ StateWriter::StateWriter(std::size_t reserve) {
   counted_ = out_.size();
 }
 
+StateWriter::StateWriter(Sink sink) : sink_(std::move(sink)) {
+  out_.reserve(kSinkPiece + 64);
+  out_.append(kMagic, sizeof kMagic);
+  append(out_, kVersion);
+  counted_ = out_.size();
+}
+
+void StateWriter::flush() {
+  if (out_.empty()) return;
+  crc_ = crc32_of(out_.data(), out_.size(), crc_);
+  sink_(out_.data(), out_.size());
+  out_.clear();
+}
+
 StateWriter StateWriter::counting() {
   StateWriter w;
   w.counting_ = true;
@@ -61,11 +76,29 @@ void StateWriter::section(const char* name, std::uint8_t kind, std::uint32_t siz
   append(out_, kind);
   append(out_, size);
   append(out_, count);
-  if (count > 0) out_.append(static_cast<const char*>(data), size * count);
+  const std::size_t bytes = static_cast<std::size_t>(size) * count;
+  if (!sink_) {
+    if (count > 0) out_.append(static_cast<const char*>(data), bytes);
+    return;
+  }
+  if (bytes >= kSinkPiece / 2) {  // straight from the caller's memory
+    flush();
+    crc_ = crc32_of(static_cast<const char*>(data), bytes, crc_);
+    sink_(static_cast<const char*>(data), bytes);
+    return;
+  }
+  if (count > 0) out_.append(static_cast<const char*>(data), bytes);
+  if (out_.size() >= kSinkPiece) flush();
 }
 
 std::string StateWriter::finish() {
   if (counting_) throw StateError("a counting state writer has no bytes to finish");
+  if (sink_) {
+    flush();
+    const std::uint32_t crc = crc_;
+    sink_(reinterpret_cast<const char*>(&crc), sizeof crc);
+    return {};
+  }
   append(out_, crc32_of(out_.data(), out_.size()));
   return std::move(out_);
 }

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -34,6 +35,12 @@ class StateWriter {
   // reserve: the size in bytes it will have (a counting writer's size()), so that a large
   // state is built in one allocation, not copied again and again (and held twice) as it grows.
   explicit StateWriter(std::size_t reserve = 0);
+  // A writer that hands its bytes, in order, to sink and keeps none: pieces of about 1 MiB, a
+  // large section's data in one piece straight from where it lies. A state of any size is then
+  // written to a file without being held in memory (a 1e7-cell state is ~1 GB). finish() hands
+  // over the checksum last and returns "". An exception from sink leaves the writer spent.
+  using Sink = std::function<void(const char* data, std::size_t n)>;
+  explicit StateWriter(Sink sink);
   // A writer that only counts: the same calls, no bytes kept; size() is then what finish() of a
   // writer given the same calls returns.
   static StateWriter counting();
@@ -54,12 +61,16 @@ class StateWriter {
   void bytes(const char* name, const std::string& v) { section(name, 1, 1, v.size(), v.data()); }
   template <class T>
   void io(const char* name, const T& v) { put(name, v); }
-  // The bytes with their checksum; the writer is spent.
+  // The bytes with their checksum (a sinking writer: "", the bytes went to its sink); the writer
+  // is spent.
   std::string finish();
 
  private:
   void section(const char* name, std::uint8_t kind, std::uint32_t size, std::uint64_t count, const void* data);
+  void flush();  // a sinking writer: out_ to the sink
   std::string out_;
+  Sink sink_;
+  std::uint32_t crc_ = 0;  // a sinking writer: of the bytes handed over so far
   bool counting_ = false;
   std::size_t counted_ = 0;  // bytes so far (both kinds of writer), without the checksum
 };

@@ -103,6 +103,44 @@ TEST(Resume, TheOneDimensionalModelsContinueBitForBit) {
   }
 }
 
+// A writer that streams to a sink gives the same bytes as one that keeps them, in pieces none
+// larger than a section's data or the 1 MiB buffer, and a counting writer counts them exactly.
+TEST(State, AStreamedStateIsTheSameBytesInBoundedPieces) {
+  const std::vector<double> big(300000, 0.25);         // 2.4 MB: handed over straight
+  std::vector<std::uint32_t> mid(100000);              // 400 kB: through the buffer
+  for (std::size_t i = 0; i < mid.size(); ++i) mid[i] = static_cast<std::uint32_t>(i * 2654435761u);
+  auto fill = [&](StateWriter& w) {
+    w.put("a", 7);
+    w.put("mid", mid);
+    for (int k = 0; k < 5; ++k) w.put("mid", mid);  // 2 MB of small sections: the buffer flushes
+    w.put("big", big);
+    w.put("empty", std::vector<double>{});
+    w.put("z", 2.5);
+  };
+  StateWriter kept;
+  fill(kept);
+  const std::string want = kept.finish();
+  StateWriter count = StateWriter::counting();
+  fill(count);
+  EXPECT_EQ(count.size(), want.size());
+  std::string got;
+  std::size_t pieces = 0, largest = 0;
+  StateWriter streamed([&](const char* d, std::size_t n) {
+    got.append(d, n);
+    ++pieces;
+    largest = std::max(largest, n);
+  });
+  fill(streamed);
+  EXPECT_EQ(streamed.finish(), "");
+  EXPECT_TRUE(got == want) << "streamed " << got.size() << " bytes, kept " << want.size();
+  EXPECT_GE(pieces, 4u);
+  EXPECT_LE(largest, big.size() * sizeof(double));
+  StateReader r(got);  // checks the checksum
+  int a = 0;
+  r.get("a", a);
+  EXPECT_EQ(a, 7);
+}
+
 TEST(State, ADamagedOrForeignStateIsRefusedWithTheReason) {
   const RunConfig cfg = test::config_for("strip2d", {{"params", {{"width", 20}}}});
   Simulation a(cfg);
