@@ -134,6 +134,8 @@ RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observe
     try {
       writer->checkpoint(c, state_size(), write_state);  // throws the previous one's failure, or this one's lack of space
       ++checkpoints;
+    } catch (const std::logic_error&) {
+      throw;  // a state that is not the size it was counted at: a bug, not a full disk
     } catch (const std::exception& e) {
       ++failed_checkpoints;
       checkpoint_failure = e.what();

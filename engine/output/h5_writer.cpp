@@ -689,6 +689,8 @@ void ResultWriter::checkpoint(Checkpoint& c, std::size_t state_size, const std::
   // The bytes go to the temporary file here, from the model's own arrays through a 1 MiB
   // buffer (into the page cache: ~0.3 s for a 1e7-cell state); the syncs and the rename, the
   // slow part, on a thread of their own while the run goes on.
+  Checkpoint done = c;  // what the run reports once it is durable
+  done.state.clear();
   const std::string tmp = dir_ + "/checkpoint.tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error("cannot create " + tmp + " (" + std::strerror(errno) + ")");
@@ -716,8 +718,6 @@ void ResultWriter::checkpoint(Checkpoint& c, std::size_t state_size, const std::
     std::remove(tmp.c_str());
     throw;
   }
-  Checkpoint done = c;  // what the run reports once it is durable
-  done.state.clear();
   auto job = [this, fd, tmp, done = std::move(done)]() {
     const double t0 = wall_clock();
     try {
@@ -745,7 +745,13 @@ void ResultWriter::checkpoint(Checkpoint& c, std::size_t state_size, const std::
       checkpoint_error_ = std::current_exception();
     }
   };
-  checkpointing_ = std::thread(std::move(job));
+  try {
+    checkpointing_ = std::thread(std::move(job));
+  } catch (...) {  // no thread to hand the file to
+    ::close(fd);
+    std::remove(tmp.c_str());
+    throw;
+  }
 }
 
 void ResultWriter::wait_checkpoint() {
@@ -970,10 +976,11 @@ void ResultWriter::write_final_state(std::size_t state_size, const std::function
       const hsize_t end = at + k, count = k;
       check(H5Dset_extent(d, &end), "H5Dset_extent");
       hid_t fs = checked(H5Dget_space(d), "H5Dget_space");
-      check(H5Sselect_hyperslab(fs, H5S_SELECT_SET, &at, nullptr, &count, nullptr), "H5Sselect_hyperslab");
-      hid_t ms = checked(H5Screate_simple(1, &count, nullptr), "H5Screate_simple");
-      const herr_t e = H5Dwrite(d, H5T_NATIVE_UINT8, ms, fs, H5P_DEFAULT, data);
-      H5Sclose(ms); H5Sclose(fs);
+      hid_t ms = H5Screate_simple(1, &count, nullptr);
+      herr_t e = ms < 0 ? -1 : H5Sselect_hyperslab(fs, H5S_SELECT_SET, &at, nullptr, &count, nullptr);
+      if (e >= 0) e = H5Dwrite(d, H5T_NATIVE_UINT8, ms, fs, H5P_DEFAULT, data);
+      if (ms >= 0) H5Sclose(ms);
+      H5Sclose(fs);
       check(e, "H5Dwrite");
       at = end;
     });
@@ -981,12 +988,12 @@ void ResultWriter::write_final_state(std::size_t state_size, const std::function
     out.finish();
     if (at != state_size)
       throw std::logic_error("final state: counted " + std::to_string(state_size) + " bytes, wrote " + std::to_string(at));
+    write_array_attr(d, "version", H5T_NATIVE_INT, std::vector<int>{static_cast<int>(StateWriter::kVersion)});
+    write_string_attr(d, "format", "COLONYST");
   } catch (...) {
     H5Dclose(d); H5Gclose(g);
     throw;
   }
-  write_array_attr(d, "version", H5T_NATIVE_INT, std::vector<int>{static_cast<int>(StateWriter::kVersion)});
-  write_string_attr(d, "format", "COLONYST");
   H5Dclose(d); H5Gclose(g);
 }
 

@@ -35,7 +35,7 @@ class StateWriter {
   // reserve: the size in bytes it will have (a counting writer's size()), so that a large
   // state is built in one allocation, not copied again and again (and held twice) as it grows.
   explicit StateWriter(std::size_t reserve = 0);
-  // A writer that hands its bytes, in order, to sink and keeps none: pieces of about 1 MiB, a
+  // A writer that hands its bytes, in order, to sink and keeps none: pieces of 1-1.5 MiB, a
   // large section's data in one piece straight from where it lies. A state of any size is then
   // written to a file without being held in memory (a 1e7-cell state is ~1 GB). finish() hands
   // over the checksum last and returns "". An exception from sink leaves the writer spent.
