@@ -117,7 +117,8 @@ class ResultWriter {
   void wait_checkpoint();
   // The checkpoint whose write has completed since the last call (its state empty), if any.
   std::optional<Checkpoint> completed_checkpoint();
-  // Seconds the checkpoint thread spent writing (syncs included), over every checkpoint so far.
+  // Seconds the checkpoint thread spent making them durable (the journal's and the file's syncs,
+  // the renames), over every checkpoint so far; the writes themselves are on the run's thread.
   double checkpoint_write_seconds();
   void append_observables(const Metrics& m);
   // One snapshot of the cells. nutrient, growth_rate: per cell (c at the cell, phi f(c) in 1/h).
