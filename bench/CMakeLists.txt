@@ -17,3 +17,7 @@ target_link_libraries(bench_snapshot PRIVATE colony_api colony_results)
 # A snapshot of 1e7 cells written, read back and drawn (no growth run).
 add_executable(bench_large_snapshot bench_large_snapshot.cpp)
 target_link_libraries(bench_large_snapshot PRIVATE colony_api colony_results)
+
+# One state continued under several numerics (a large run's reference, without regrowing it).
+add_executable(bench_from_state bench_from_state.cpp)
+target_link_libraries(bench_from_state PRIVATE colony_api)

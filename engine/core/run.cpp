@@ -40,12 +40,16 @@ double unix_seconds() {
 
 }  // namespace
 
-StateSummary summarize_state(const RunConfig& config, const std::string& state) {
-  const std::unique_ptr<Model> m = make_model(config);
-  StateReader r(state);
+void load_model_state(Model& model, std::string state) {
+  StateReader r(std::move(state));
   LoopState L;
   loop_state(r, L);
-  m->load_state(r);
+  model.load_state(r);
+}
+
+StateSummary summarize_state(const RunConfig& config, const std::string& state) {
+  const std::unique_ptr<Model> m = make_model(config);
+  load_model_state(*m, state);
   StateSummary s;
   s.steps = m->steps();
   s.cells = m->cell_count();

@@ -90,6 +90,10 @@ struct StateSummary {
   double time = 0;
 };
 StateSummary summarize_state(const RunConfig& config, const std::string& state);
+// Loads a run's state (as above) into `model`, made from the config it was saved with, leaving
+// out the run loop's part: the model goes on from there under whatever drives it (benchmarks:
+// the same colony under other numerics). Throws StateError as load_state does.
+void load_model_state(Model& model, std::string state);
 
 inline RunOutcome run_simulation(Model& sim, ResultWriter* writer, RunObserver* observer,
                                  double progress_seconds = 1.0) {
