@@ -74,8 +74,15 @@ double Simulation::biomass_total() const {
   return m + archive_.mass_sum();
 }
 
-void Simulation::rebuild_neighbours() {
+void Simulation::rebuild_neighbours(BuildCause cause) {
   StageTimer timer{profile_.neighbours};
+  switch (cause) {
+    case BuildCause::Bookkeeping: ++build_causes_.bookkeeping; break;
+    case BuildCause::Wake: ++build_causes_.wake; break;
+    case BuildCause::Ahead: ++build_causes_.ahead; break;
+    case BuildCause::Declined: ++build_causes_.declined; break;
+    case BuildCause::Stage: ++build_causes_.stage; break;
+  }
   const PhysicsParams& p = config_.physics;
   const double period = scene_->period_x();
   std::vector<std::uint8_t>& keep = keep_;
@@ -115,6 +122,7 @@ void Simulation::rebuild_neighbours() {
   frozen_since_build_ = 0;
   ++profile_.list_builds;
   force_rebuild_ = false;
+  force_cause_ = BuildCause::Bookkeeping;
   mobile_stale_ = true;  // reordered
 }
 
@@ -128,7 +136,9 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   // When a few cells moved most of that far, re-reference only them (their missing pairs are
   // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
   // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
+  refresh_failure_ = BuildCause::Ahead;
   if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
+  refresh_failure_ = BuildCause::Declined;
   if (archive_.size() > 0 && static_cast<double>(refreshes_since_build_ + 2) * half_skin > archive_slack_) return false;
   double left = 0;
   const std::size_t pairs = list_.pairs();
@@ -259,9 +269,12 @@ bool Simulation::mechanics_step(double& dt) {
   // The cells past half their allowance, or past what leaves room for the next step if that is
   // less, are re-referenced; a build when even that would leave under a fifth.
   if (!force_rebuild_ && max_drift_ + ahead > half_skin &&
-      !refresh_neighbours(std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - ahead)), ahead))
+      !refresh_neighbours(std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - ahead)), ahead)) {
     force_rebuild_ = true;
-  if (force_rebuild_ || list_.needs_rebuild(max_drift_)) rebuild_neighbours();
+    force_cause_ = refresh_failure_;
+  }
+  if (force_rebuild_) rebuild_neighbours(force_cause_);
+  else if (list_.needs_rebuild(max_drift_)) rebuild_neighbours(BuildCause::Ahead);
 
   if (!forces_current_) {
     StageTimer timer{profile_.contacts};
@@ -346,6 +359,7 @@ bool Simulation::mechanics_step(double& dt) {
     max_drift_ = dmax;  // a fresh bound for every mobile cell
     if (woke > 0) {
       force_rebuild_ = true;  // its pairs with other frozen cells are not in the list
+      force_cause_ = BuildCause::Wake;
       mobile_stale_ = true;
       profile_.wakes += woke;
     }
@@ -545,6 +559,11 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"growth_seconds", pr.growth},
           {"nutrient_seconds", pr.nutrient},
           {"list_builds", static_cast<double>(pr.list_builds)},
+          {"list_builds_bookkeeping", static_cast<double>(build_causes_.bookkeeping)},
+          {"list_builds_wake", static_cast<double>(build_causes_.wake)},
+          {"list_builds_ahead", static_cast<double>(build_causes_.ahead)},
+          {"list_builds_declined", static_cast<double>(build_causes_.declined)},
+          {"list_builds_stage", static_cast<double>(build_causes_.stage)},
           {"list_refreshes", static_cast<double>(list_.refreshes())},
           {"list_refreshed_cells", static_cast<double>(list_.refreshed_cells())},
           {"force_evaluations", static_cast<double>(pr.force_evals)},

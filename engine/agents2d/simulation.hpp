@@ -53,6 +53,17 @@ struct StepProfile {
   std::int64_t steady_newton = 0, steady_linear = 0;
 };
 
+// Why each list build was made, in this attempt (like StepProfile's seconds, not part of a
+// state, so that checkpoints keep their layout; without a resume they sum to list_builds): the
+// first build and bookkeeping (cells dropped or frozen since the build, new numerics, edited
+// cells), frozen cells woken, a step that would pass half the skin with no refresh to prevent
+// it (the drift ahead leaves too little room: ahead; or the refresh was declined, by the list's
+// limits on cells and pairs or a cell too long, or by the archive's slack: declined), and a
+// stage that ran past half the skin with no refresh possible.
+struct BuildCauses {
+  std::int64_t bookkeeping = 0, wake = 0, ahead = 0, declined = 0, stage = 0;
+};
+
 class Simulation final : public Model {
  public:
   explicit Simulation(const RunConfig& config);
@@ -101,6 +112,7 @@ class Simulation final : public Model {
   double nutrient_taken() const { return nutrient_taken_; }
   const ContactStats& contact_stats() const { return stats_; }
   const StepProfile& profile() const { return profile_; }
+  const BuildCauses& build_causes() const { return build_causes_; }
   // The mobile cells as the loops see them, and the frozen cells checked for waking (tests).
   const std::vector<std::uint32_t>& mobile_cells() { return mobile(); }
   const std::vector<std::uint32_t>& wake_candidates() { mobile(); return watch_; }
@@ -109,11 +121,15 @@ class Simulation final : public Model {
   // Every field a state holds, in order, for a StateWriter or a StateReader.
   template <class Archive>
   void state(Archive& a);
-  void rebuild_neighbours();
+  enum class BuildCause { Bookkeeping, Wake, Ahead, Declined, Stage };
+  void rebuild_neighbours(BuildCause cause);
   // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
   // `also`: cells to re-reference in any case (NeighbourList::refresh).
   bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
+  // Why refresh_neighbours last returned false: Ahead (the cells left would not hold a step
+  // either) or Declined (by the list or the archive's slack).
+  BuildCause refresh_failure_ = BuildCause::Ahead;
   // With an archive: a refresh moves a cell's list reference by up to skin / 2, so after k of
   // them since the build a cell's axis may be (k + 1) skin / 2 from where it was at the build;
   // the archive kept every mobile centre archive_slack_ (reach tiles - the longest cell) from
@@ -230,6 +246,8 @@ class Simulation final : public Model {
   double growth_rate_sum_ = 0;
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um
   bool force_rebuild_ = true;
+  BuildCause force_cause_ = BuildCause::Bookkeeping;  // why force_rebuild_ was set
+  BuildCauses build_causes_;
   TrailingSpeed speed_;
   // quasi-static nutrient: the front's speed over the last frame_window h sets its frame
   TrailingSpeed frame_fit_;

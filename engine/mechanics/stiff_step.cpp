@@ -443,7 +443,7 @@ bool Simulation::stiff_step(double& dt_out) {
   if (woke > 0) {
     mobile_stale_ = true;
     profile_.wakes += woke;
-    rebuild_neighbours();
+    rebuild_neighbours(BuildCause::Wake);
     start_forces();
     rho_calibrated_at_ = -1;  // new mobile cells: measure the radius again
   }
@@ -456,7 +456,7 @@ bool Simulation::stiff_step(double& dt_out) {
   // than an attempt thrown away.
   bool fresh = woke > 0;
   if (!fresh && max_drift_ + 1.2 * drift_rate_ * dt > 0.5 * nu.skin) {
-    rebuild_neighbours();
+    rebuild_neighbours(BuildCause::Ahead);
     start_forces();
     fresh = true;
   }
@@ -507,7 +507,7 @@ bool Simulation::stiff_step(double& dt_out) {
       // Re-reference, at the start pose, the cells that ran far and those that had drifted most,
       // or rebuild (which may reorder and drop cells): start again either way.
       const double half_skin = 0.5 * nu.skin;
-      if (!refresh_neighbours(0.5 * half_skin, 0.5 * half_skin, &ran_far_)) rebuild_neighbours();
+      if (!refresh_neighbours(0.5 * half_skin, 0.5 * half_skin, &ran_far_)) rebuild_neighbours(BuildCause::Stage);
       fresh = true;
       start_forces();
       save_start();

@@ -82,6 +82,21 @@ std::uint8_t frozen_flag(const Simulation& sim, std::int64_t id) {
   return it == c.id.end() ? 2 : c.frozen[static_cast<std::size_t>(it - c.id.begin())];
 }
 
+// Every list build is counted under one cause (/timing's list_builds_*), a wake's as "wake".
+TEST(Waking, AWakeIsCountedAsTheCauseOfTheListBuildItForces) {
+  for (const char* integrator : {"explicit_euler", "rkc2", "rkc1"}) {
+    for (const double gap : {0.8, 0.97}) {  // wakes, stays frozen
+      Simulation sim = pushed_row(integrator, gap);
+      for (int k = 0; k < 3; ++k) ASSERT_TRUE(sim.step()) << sim.message();
+      const BuildCauses& b = sim.build_causes();
+      EXPECT_EQ(b.wake, gap < 0.9 ? 1 : 0) << integrator << " " << gap;
+      EXPECT_GE(b.bookkeeping, 1) << integrator << " " << gap;  // the first build
+      EXPECT_EQ(b.bookkeeping + b.wake + b.ahead + b.declined + b.stage, sim.profile().list_builds)
+          << integrator << " " << gap;
+    }
+  }
+}
+
 TEST(Waking, AFrozenCellPushedPastWakeOverlapMovesAgain) {
   for (const char* integrator : {"explicit_euler", "rkc2", "rkc1"}) {
     Simulation sim = pushed_row(integrator, 0.8);  // overlap 0.2 d > wake_overlap 0.05
