@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include <omp.h>
+
 #include "engine/mechanics/geometry.hpp"
 
 namespace colony {
@@ -103,7 +105,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
     ref_x1_[k] = c.x[k] + a * c.ux[k]; ref_y1_[k] = c.y[k] + a * c.uy[k];
     rebase(c, k, 0.0);
   }
-  i_.clear(); j_.clear();
+  i_.clear(); j_.clear();  // the capacity stays: the next list is about as long
   built_ = 0;
   csr_start_.assign(n + 1, 0);
   csr_entry_.clear();
@@ -167,12 +169,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
 
   // Half stencil: own bin (later members), east, and the three bins of the next row.
   static constexpr int kStencil[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
-  row_i_.resize(g.ny); row_j_.resize(g.ny);
-#pragma omp parallel for schedule(dynamic, 4) if (n >= kParallelMinItems)
-  for (int ry = 0; ry < g.ny; ++ry) {
-    auto& oi = row_i_[ry];
-    auto& oj = row_j_[ry];
-    oi.clear(); oj.clear();
+  auto scan_row = [&](int ry, std::vector<std::uint32_t>& oi, std::vector<std::uint32_t>& oj) {
     for (int rx = 0; rx < g.nx; ++rx) {
       const std::size_t b0 = static_cast<std::size_t>(ry) * g.nx + rx;
       if (start[b0] == start[b0 + 1]) continue;
@@ -212,15 +209,49 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
         }
       }
     }
+  };
+  // Each thread scans one run of rows, in order, the runs cut at equal work (the mobile
+  // members of a row and of the next, which its stencil reaches): the first thread's pairs go
+  // straight into the list, the others' to a buffer each, appended in order after. The list is
+  // the rows' pairs in row order whatever the thread count. (One buffer per row, kept between
+  // builds, held a second copy of the whole list: 73 MB of the 1e6 run's heap peak.)
+  const int T = n >= kParallelMinItems ? std::max(1, std::min(omp_get_max_threads(), g.ny)) : 1;
+  std::vector<std::size_t>& row_cut = scratch_row_cut_;
+  row_cut.assign(static_cast<std::size_t>(T) + 1, static_cast<std::size_t>(g.ny));
+  row_cut[0] = 0;
+  if (T > 1) {
+    std::vector<double> work(static_cast<std::size_t>(g.ny) + 1, 0.0);
+    auto row_mobile = [&](int ry) {
+      const std::size_t b = static_cast<std::size_t>(ry) * g.nx;
+      return static_cast<double>(mstart[b + g.nx] - mstart[b]);
+    };
+    for (int ry = 0; ry < g.ny; ++ry)
+      work[ry + 1] = work[ry] + row_mobile(ry) + (ry + 1 < g.ny ? row_mobile(ry + 1) : 0.0) + 1e-3;
+    for (int t = 1; t < T; ++t) {
+      const double want = work[g.ny] * t / T;
+      row_cut[t] = static_cast<std::size_t>(std::lower_bound(work.begin(), work.end(), want) - work.begin());
+      row_cut[t] = std::clamp(row_cut[t], row_cut[t - 1], static_cast<std::size_t>(g.ny));
+    }
   }
-  // Concatenate in row order: the list (and so every force sum) is the same for any thread count.
-  std::size_t total = 0;
-  for (int ry = 0; ry < g.ny; ++ry) total += row_i_[ry].size();
-  i_.reserve(total + total / 8);  // room for the daughters' pairs until the next build
-  j_.reserve(total + total / 8);
-  for (int ry = 0; ry < g.ny; ++ry) {
-    i_.insert(i_.end(), row_i_[ry].begin(), row_i_[ry].end());
-    j_.insert(j_.end(), row_j_[ry].begin(), row_j_[ry].end());
+  part_i_.resize(static_cast<std::size_t>(T)); part_j_.resize(static_cast<std::size_t>(T));
+#pragma omp parallel for schedule(static, 1) num_threads(T) if (T > 1)
+  for (int t = 0; t < T; ++t) {
+    std::vector<std::uint32_t>& oi = t == 0 ? i_ : part_i_[t];
+    std::vector<std::uint32_t>& oj = t == 0 ? j_ : part_j_[t];
+    oi.clear(); oj.clear();
+    for (std::size_t ry = row_cut[t]; ry < row_cut[t + 1]; ++ry) scan_row(static_cast<int>(ry), oi, oj);
+  }
+  std::size_t total = i_.size();
+  for (int t = 1; t < T; ++t) total += part_i_[t].size();
+  // Room for the daughters' pairs until the next build (~1% of the list at 1e6 cells), grown
+  // by an eighth at a time so that a list a little longer than the last is not copied again.
+  if (i_.capacity() < total + total / 32) {
+    i_.reserve(total + total / 8);
+    j_.reserve(total + total / 8);
+  }
+  for (int t = 1; t < T; ++t) {
+    i_.insert(i_.end(), part_i_[t].begin(), part_i_[t].end());
+    j_.insert(j_.end(), part_j_[t].begin(), part_j_[t].end());
   }
   // The force pass splits the built pairs between threads by their first cell, so first() must
   // ascend. It does when the cells are in this grid's bin order (spatial_order with the same

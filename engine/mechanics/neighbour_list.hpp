@@ -154,7 +154,8 @@ class NeighbourList {
   std::vector<std::uint8_t> also_flag_;         // scratch for refresh (0 between calls)
   std::vector<std::uint64_t> moved_by_bin_;     // scratch: (bin << 32 | cell) of the moved cells, sorted
   std::vector<std::uint64_t> partners_;         // scratch: (slot << 32 | partner) of the batch's listed pairs
-  std::vector<std::vector<std::uint32_t>> row_i_, row_j_;  // per bin row scratch
+  std::vector<std::vector<std::uint32_t>> part_i_, part_j_;  // build(): the pairs of thread t > 0's rows
+  std::vector<std::size_t> scratch_row_cut_;                // build(): where each thread's rows begin
   // build()'s bins: per bin the first member and first mobile member, the members by bin, the
   // mobile ones' positions among them, each cell's bin, and a fill cursor per bin (scratch).
   std::vector<std::uint32_t> scratch_start_, scratch_mstart_, scratch_members_, scratch_mpos_, scratch_key_,
