@@ -81,6 +81,7 @@ void Simulation::rebuild_neighbours(BuildCause cause) {
     case BuildCause::Wake: ++build_causes_.wake; break;
     case BuildCause::Ahead: ++build_causes_.ahead; break;
     case BuildCause::Declined: ++build_causes_.declined; break;
+    case BuildCause::Archive: ++build_causes_.archive; break;
     case BuildCause::Stage: ++build_causes_.stage; break;
   }
   const PhysicsParams& p = config_.physics;
@@ -138,8 +139,9 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
   refresh_failure_ = BuildCause::Ahead;
   if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
-  refresh_failure_ = BuildCause::Declined;
+  refresh_failure_ = BuildCause::Archive;
   if (archive_.size() > 0 && static_cast<double>(refreshes_since_build_ + 2) * half_skin > archive_slack_) return false;
+  refresh_failure_ = BuildCause::Declined;
   double left = 0;
   const std::size_t pairs = list_.pairs();
   ++refreshes_since_build_;
@@ -563,6 +565,7 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"list_builds_wake", static_cast<double>(build_causes_.wake)},
           {"list_builds_ahead", static_cast<double>(build_causes_.ahead)},
           {"list_builds_declined", static_cast<double>(build_causes_.declined)},
+          {"list_builds_archive", static_cast<double>(build_causes_.archive)},
           {"list_builds_stage", static_cast<double>(build_causes_.stage)},
           {"list_refreshes", static_cast<double>(list_.refreshes())},
           {"list_refreshed_cells", static_cast<double>(list_.refreshed_cells())},

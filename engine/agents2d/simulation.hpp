@@ -57,11 +57,11 @@ struct StepProfile {
 // state, so that checkpoints keep their layout; without a resume they sum to list_builds): the
 // first build and bookkeeping (cells dropped or frozen since the build, new numerics, edited
 // cells), frozen cells woken, a step that would pass half the skin with no refresh to prevent
-// it (the drift ahead leaves too little room: ahead; or the refresh was declined, by the list's
-// limits on cells and pairs or a cell too long, or by the archive's slack: declined), and a
-// stage that ran past half the skin with no refresh possible.
+// it (the drift ahead leaves too little room: ahead; the list declined the refresh, for its
+// limits on cells and pairs or a cell too long: declined; the archive's slack would not hold
+// another: archive), and a stage that ran past half the skin with no refresh possible.
 struct BuildCauses {
-  std::int64_t bookkeeping = 0, wake = 0, ahead = 0, declined = 0, stage = 0;
+  std::int64_t bookkeeping = 0, wake = 0, ahead = 0, declined = 0, archive = 0, stage = 0;
 };
 
 class Simulation final : public Model {
@@ -121,14 +121,14 @@ class Simulation final : public Model {
   // Every field a state holds, in order, for a StateWriter or a StateReader.
   template <class Archive>
   void state(Archive& a);
-  enum class BuildCause { Bookkeeping, Wake, Ahead, Declined, Stage };
+  enum class BuildCause { Bookkeeping, Wake, Ahead, Declined, Archive, Stage };
   void rebuild_neighbours(BuildCause cause);
   // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
   // `also`: cells to re-reference in any case (NeighbourList::refresh).
   bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
   // Why refresh_neighbours last returned false: Ahead (the cells left would not hold a step
-  // either) or Declined (by the list or the archive's slack).
+  // either), Archive (its slack) or Declined (by the list).
   BuildCause refresh_failure_ = BuildCause::Ahead;
   // With an archive: a refresh moves a cell's list reference by up to skin / 2, so after k of
   // them since the build a cell's axis may be (k + 1) skin / 2 from where it was at the build;

@@ -91,7 +91,7 @@ TEST(Waking, AWakeIsCountedAsTheCauseOfTheListBuildItForces) {
       const BuildCauses& b = sim.build_causes();
       EXPECT_EQ(b.wake, gap < 0.9 ? 1 : 0) << integrator << " " << gap;
       EXPECT_GE(b.bookkeeping, 1) << integrator << " " << gap;  // the first build
-      EXPECT_EQ(b.bookkeeping + b.wake + b.ahead + b.declined + b.stage, sim.profile().list_builds)
+      EXPECT_EQ(b.bookkeeping + b.wake + b.ahead + b.declined + b.archive + b.stage, sim.profile().list_builds)
           << integrator << " " << gap;
     }
   }
