@@ -70,25 +70,32 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
+      if (i + 1 >= argc) throw std::invalid_argument("no value given");
       return argv[++i];
     };
     try {
       if (a == "--cells") cells = std::stod(value());
-      else if (a == "--numerics") variants.push_back(value());
+      else if (a == "--numerics") {
+        variants.push_back(value());
+        const json n = json::parse(variants.back(), nullptr, false);
+        if (!n.is_object()) return usage("--numerics: needs a JSON object, e.g. '{\"tolerance\": 0.05}'");
+      }
       else if (a == "--sample") sample = std::stod(value());
       else if (a == "--threads") threads = std::stoi(value());
       else if (a == "--out") out = value();
       else if (!a.empty() && a[0] != '-' && path.empty()) path = a;
       else return usage(("unknown argument " + a).c_str());
-    } catch (const std::exception& e) {
-      return usage(e.what());
+    } catch (const std::invalid_argument& e) {  // std::stod/stoi's, or a missing value
+      return usage((a + ": needs a number (" + e.what() + ")").c_str());
+    } catch (const std::out_of_range&) {
+      return usage((a + ": out of range").c_str());
     }
   }
   if (path.empty()) return usage("needs a result file");
   if (!(cells > 0)) return usage("--cells must be a positive number");
   if (!(sample > 0)) return usage("--sample must be positive (colony-hours)");
   omp_set_num_threads(threads);
+  try {
 
   const Source src = read_source(path);
   json spec = json::parse(src.spec);
@@ -141,5 +148,9 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (csv) std::fclose(csv);
+  } catch (const std::exception& e) {  // an unreadable file, a spec or numerics that do not resolve
+    std::fprintf(stderr, "bench_from_state: %s\n", e.what());
+    return 1;
+  }
   return 0;
 }
