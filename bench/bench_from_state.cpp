@@ -16,9 +16,8 @@
 #include <omp.h>
 
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -50,14 +49,71 @@ Source read_source(const std::string& path) {
   return {cs.front().spec, std::move(cs.front().state), cs.front().file};
 }
 
-struct Sample {
-  double time, front, cells;
-};
-
 int usage(const char* why) {
   std::fprintf(stderr, "bench_from_state: %s\nusage: bench_from_state RESULT.h5 --cells N [--numerics JSON]... "
                "[--sample 0.01] [--threads 2] [--out FILE.csv]\n", why);
   return 2;
+}
+
+// Each variant's run from the state at `path`, reported as a markdown table (and to `out`).
+int continue_runs(const std::string& path, const std::vector<std::string>& variants, double cells, double sample,
+                  const std::string& out) {
+  const Source src = read_source(path);
+  json spec = json::parse(src.spec);
+  spec.erase("derived");  // what resolving says of the spec, not part of it
+  // Every variant's numerics resolved before any run: a bad one fails now, not after an hour.
+  std::vector<colony::Numerics> numerics(variants.size());
+  for (std::size_t v = 1; v < variants.size(); ++v) {
+    json changed = spec;
+    changed["numerics"].merge_patch(json::parse(variants[v]));
+    numerics[v] = colony::api::resolve_spec(changed).config.numerics;
+  }
+  const std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(out.empty() ? nullptr : std::fopen(out.c_str(), "w"),
+                                                           &std::fclose);
+  std::FILE* csv = file.get();  // closed whichever way this returns
+  if (!out.empty() && !csv) { std::perror(out.c_str()); return 1; }
+  if (csv) std::fprintf(csv, "run,numerics,time,front_position,cells\n");
+  std::printf("state: %s\n", src.what.c_str());
+  std::printf("| run | numerics | from t (h) | to t (h) | cells | wall (s) | steps | force evaluations | front speed (um/h) | peak RSS so far (MiB) |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+  for (std::size_t v = 0; v < variants.size(); ++v) {
+    const colony::RunConfig base = colony::api::resolve_spec(spec).config;
+    colony::Simulation sim(base);
+    colony::load_model_state(sim, src.state);
+    if (v > 0) sim.set_numerics(numerics[v]);
+    const double t0 = sim.time();
+    const std::int64_t s0 = sim.steps(), e0 = sim.profile().force_evals;
+    const double w0 = colony::wall_seconds();
+    std::vector<double> ts, fs;
+    // The numerics as a CSV field: quoted, its quotes doubled (RFC 4180).
+    std::string field = variants[v].empty() ? "spec" : variants[v];
+    for (std::size_t q = field.find('"'); q != std::string::npos; q = field.find('"', q + 2)) field.insert(q, 1, '"');
+    auto record = [&]() {
+      const colony::Metrics m = sim.measure();
+      ts.push_back(m.time);
+      fs.push_back(m.front_position);
+      if (csv) std::fprintf(csv, "%zu,\"%s\",%.9g,%.9g,%lld\n", v, field.c_str(),
+                            m.time, m.front_position, static_cast<long long>(m.cells));
+      return m;
+    };
+    colony::Metrics m = record();
+    const double t_stop = base.stop.time;
+    while (static_cast<double>(m.cells) < cells && sim.time() < t_stop) {
+      if (!sim.advance_to(std::min(t_stop, sim.time() + sample))) {
+        std::fprintf(stderr, "run %zu stopped: %s\n", v, sim.message().c_str());
+        break;
+      }
+      m = record();
+    }
+    const colony::LinearFit fit = colony::fit_line(ts, fs);
+    std::printf("| %zu | %s | %.4f | %.4f | %lld | %.1f | %lld | %lld | %.3f +- %.3f | %.0f |\n", v,
+                variants[v].empty() ? "the spec's" : variants[v].c_str(), t0, sim.time(),
+                static_cast<long long>(m.cells), colony::wall_seconds() - w0,
+                static_cast<long long>(sim.steps() - s0), static_cast<long long>(sim.profile().force_evals - e0),
+                fit.slope, fit.slope_error, colony::bench::peak_rss_mib());
+    std::fflush(stdout);
+  }
+  return 0;
 }
 
 }  // namespace
@@ -96,61 +152,9 @@ int main(int argc, char** argv) {
   if (!(sample > 0)) return usage("--sample must be positive (colony-hours)");
   omp_set_num_threads(threads);
   try {
-
-  const Source src = read_source(path);
-  json spec = json::parse(src.spec);
-  spec.erase("derived");  // what resolving says of the spec, not part of it
-  std::FILE* csv = out.empty() ? nullptr : std::fopen(out.c_str(), "w");
-  if (!out.empty() && !csv) { std::perror(out.c_str()); return 1; }
-  if (csv) std::fprintf(csv, "run,numerics,time,front_position,cells\n");
-  std::printf("state: %s\n", src.what.c_str());
-  std::printf("| run | numerics | from t (h) | to t (h) | cells | wall (s) | steps | force evaluations | front speed (um/h) | peak RSS so far (MiB) |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
-  for (std::size_t v = 0; v < variants.size(); ++v) {
-    const colony::RunConfig base = colony::api::resolve_spec(spec).config;
-    colony::Simulation sim(base);
-    colony::load_model_state(sim, src.state);
-    if (!variants[v].empty()) {
-      json changed = spec;
-      changed["numerics"].merge_patch(json::parse(variants[v]));
-      sim.set_numerics(colony::api::resolve_spec(changed).config.numerics);
-    }
-    const double t0 = sim.time();
-    const std::int64_t s0 = sim.steps(), e0 = sim.profile().force_evals;
-    const double w0 = colony::wall_seconds();
-    std::vector<double> ts, fs;
-    // The numerics as a CSV field: quoted, its quotes doubled (RFC 4180).
-    std::string field = variants[v].empty() ? "spec" : variants[v];
-    for (std::size_t q = field.find('"'); q != std::string::npos; q = field.find('"', q + 2)) field.insert(q, 1, '"');
-    auto record = [&]() {
-      const colony::Metrics m = sim.measure();
-      ts.push_back(m.time);
-      fs.push_back(m.front_position);
-      if (csv) std::fprintf(csv, "%zu,\"%s\",%.9g,%.9g,%lld\n", v, field.c_str(),
-                            m.time, m.front_position, static_cast<long long>(m.cells));
-      return m;
-    };
-    colony::Metrics m = record();
-    const double t_stop = base.stop.time;
-    while (static_cast<double>(m.cells) < cells && sim.time() < t_stop) {
-      if (!sim.advance_to(std::min(t_stop, sim.time() + sample))) {
-        std::fprintf(stderr, "run %zu stopped: %s\n", v, sim.message().c_str());
-        break;
-      }
-      m = record();
-    }
-    const colony::LinearFit fit = colony::fit_line(ts, fs);
-    std::printf("| %zu | %s | %.4f | %.4f | %lld | %.1f | %lld | %lld | %.3f +- %.3f | %.0f |\n", v,
-                variants[v].empty() ? "the spec's" : variants[v].c_str(), t0, sim.time(),
-                static_cast<long long>(m.cells), colony::wall_seconds() - w0,
-                static_cast<long long>(sim.steps() - s0), static_cast<long long>(sim.profile().force_evals - e0),
-                fit.slope, fit.slope_error, colony::bench::peak_rss_mib());
-    std::fflush(stdout);
-  }
-  if (csv) std::fclose(csv);
+    return continue_runs(path, variants, cells, sample, out);
   } catch (const std::exception& e) {  // an unreadable file, a spec or numerics that do not resolve
     std::fprintf(stderr, "bench_from_state: %s\n", e.what());
     return 1;
   }
-  return 0;
 }
