@@ -5,6 +5,7 @@
 #include "engine/output/h5_writer.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <type_traits>
 
@@ -80,7 +81,16 @@ void Simulation::rebuild_neighbours(BuildCause cause) {
     case BuildCause::Bookkeeping: ++build_causes_.bookkeeping; break;
     case BuildCause::Wake: ++build_causes_.wake; break;
     case BuildCause::Ahead: ++build_causes_.ahead; break;
-    case BuildCause::Declined: ++build_causes_.declined; break;
+    case BuildCause::Declined:
+      ++build_causes_.declined;
+      switch (refresh_decline_) {
+        case NeighbourList::Decline::Batch: ++build_causes_.declined_batch; break;
+        case NeighbourList::Decline::Moved: ++build_causes_.declined_moved; break;
+        case NeighbourList::Decline::Pairs: ++build_causes_.declined_pairs; break;
+        case NeighbourList::Decline::Length: ++build_causes_.declined_length; break;
+        default: break;
+      }
+      break;
     case BuildCause::Archive: ++build_causes_.archive; break;
     case BuildCause::Stage: ++build_causes_.stage; break;
   }
@@ -111,7 +121,6 @@ void Simulation::rebuild_neighbours(BuildCause cause) {
     bin = longest + config_.numerics.skin + adhesion().range;
     archive_slack_ = archive_.reach(bin) * archive_.tile() - longest;
   }
-  refreshes_since_build_ = 0;
   spatial_order(cells_, period, bin, keep, order_, order_key_, order_count_);
   cells_.reorder(order_, reorder_scratch_);
   if (period > 0) {
@@ -139,13 +148,14 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
   refresh_failure_ = BuildCause::Ahead;
   if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
-  refresh_failure_ = BuildCause::Archive;
-  if (archive_.size() > 0 && static_cast<double>(refreshes_since_build_ + 2) * half_skin > archive_slack_) return false;
-  refresh_failure_ = BuildCause::Declined;
   double left = 0;
   const std::size_t pairs = list_.pairs();
-  ++refreshes_since_build_;
-  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also)) return false;
+  const double reach_limit = archive_.size() > 0 ? archive_slack_ - half_skin : std::numeric_limits<double>::infinity();
+  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also, reach_limit)) {
+    refresh_decline_ = list_.declined();
+    refresh_failure_ = refresh_decline_ == NeighbourList::Decline::Reach ? BuildCause::Archive : BuildCause::Declined;
+    return false;
+  }
   max_drift_ = left;
   if (list_.pairs() != pairs) {
     forces_current_ = false;
@@ -565,6 +575,10 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"list_builds_wake", static_cast<double>(build_causes_.wake)},
           {"list_builds_ahead", static_cast<double>(build_causes_.ahead)},
           {"list_builds_declined", static_cast<double>(build_causes_.declined)},
+          {"list_builds_declined_batch", static_cast<double>(build_causes_.declined_batch)},
+          {"list_builds_declined_moved", static_cast<double>(build_causes_.declined_moved)},
+          {"list_builds_declined_pairs", static_cast<double>(build_causes_.declined_pairs)},
+          {"list_builds_declined_length", static_cast<double>(build_causes_.declined_length)},
           {"list_builds_archive", static_cast<double>(build_causes_.archive)},
           {"list_builds_stage", static_cast<double>(build_causes_.stage)},
           {"list_refreshes", static_cast<double>(list_.refreshes())},
@@ -573,6 +587,7 @@ std::vector<std::pair<std::string, double>> Simulation::timing() const {
           {"near_pair_evaluations", static_cast<double>(contacts_.near_passes)},
           {"all_pair_light_evaluations", static_cast<double>(contacts_.far_passes)},
           {"near_pairs_joined", static_cast<double>(contacts_.near_joined)},
+          {"near_gathers", static_cast<double>(contacts_.near_gathers)},
           {"full_pass_seconds", contacts_.full_seconds},
           {"near_pass_seconds", contacts_.near_seconds},
           {"near_gather_seconds", contacts_.near_gather_seconds},
@@ -624,7 +639,6 @@ void Simulation::state(Archive& a) {
   a.io("nutrient_taken", nutrient_taken_);
   a.io("growth_rate_sum", growth_rate_sum_);
   a.io("max_drift", max_drift_);
-  a.io("refreshes_since_build", refreshes_since_build_);
   a.io("archive_slack", archive_slack_);
   a.io("force_rebuild", force_rebuild_);
   a.io("frozen_since_build", frozen_since_build_);
@@ -654,6 +668,7 @@ void Simulation::state(Archive& a) {
   count("near_passes", contacts_.near_passes);
   count("far_passes", contacts_.far_passes);
   count("near_joined", contacts_.near_joined);
+  count("near_gathers", contacts_.near_gathers);
 }
 
 void Simulation::save_state(StateWriter& w) const {

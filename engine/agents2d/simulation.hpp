@@ -62,6 +62,9 @@ struct StepProfile {
 // another: archive), and a stage that ran past half the skin with no refresh possible.
 struct BuildCauses {
   std::int64_t bookkeeping = 0, wake = 0, ahead = 0, declined = 0, archive = 0, stage = 0;
+  // The declined ones by the list's reason (NeighbourList::Decline): too many cells past the
+  // threshold, too many re-referenced or pairs appended since the build, a cell too long.
+  std::int64_t declined_batch = 0, declined_moved = 0, declined_pairs = 0, declined_length = 0;
 };
 
 class Simulation final : public Model {
@@ -128,14 +131,14 @@ class Simulation final : public Model {
   // `also`: cells to re-reference in any case (NeighbourList::refresh).
   bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
   // Why refresh_neighbours last returned false: Ahead (the cells left would not hold a step
-  // either), Archive (its slack) or Declined (by the list).
+  // either), Archive (its slack) or Declined (by the list, for refresh_decline_).
   BuildCause refresh_failure_ = BuildCause::Ahead;
-  // With an archive: a refresh moves a cell's list reference by up to skin / 2, so after k of
-  // them since the build a cell's axis may be (k + 1) skin / 2 from where it was at the build;
-  // the archive kept every mobile centre archive_slack_ (reach tiles - the longest cell) from
-  // every archived one then, so a refresh that would pass it is a build instead (which restores
-  // the tiles a cell came near).
-  std::int64_t refreshes_since_build_ = 0;
+  NeighbourList::Decline refresh_decline_ = NeighbourList::Decline::None;
+  // With an archive: the archive kept every mobile centre archive_slack_ (reach tiles - the
+  // longest cell) from every archived one at the build, so no cell may come further than that
+  // from its place then: a refresh that would let one (NeighbourList::refresh's reach_limit,
+  // the cells' own moves since the build) is a build instead, which restores the tiles a cell
+  // came near.
   double archive_slack_ = 0;
   std::vector<std::uint32_t> ran_far_;  // rkc2: the cells that ran past half the skin in a failed attempt
   Adhesion adhesion() const;

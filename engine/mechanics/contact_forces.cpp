@@ -49,9 +49,10 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     // The marks hold for the reach they were made with, and for the cells that were mobile then
     // (a cell woken since was not in the pose copy, so its movement is unknown). The 1e-9 keeps
     // rounding in the distances from mattering.
+    patch_ok_ = !wall.enabled && !with_overlaps;
     if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
         c.frozen == near_frozen_ && moved_cells_apart(c, all, period_x, E, diameter, adhesion)) {
-      if (near_stale_) {
+      if (near_stale_ || (!patch_ok_ && !joined_p_.empty())) {
         gather_near(all);
         near_gather_seconds += wall_seconds() - t0;
       }
@@ -59,8 +60,10 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
       // The cells mobile at the full pass are the mobile ones now (the flags are the same).
-      const ContactStats st =
+      ContactStats st =
           light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near, &ref_cell_);
+      if (!joined_p_.empty())
+        st.max_overlap = std::max(st.max_overlap, apply_joined<false>(c, all, period_x, E, diameter, adhesion));
       if (with_overlaps) stats_near_ = true;
       near_seconds += wall_seconds() - t0;
       return st;
@@ -236,7 +239,10 @@ void HertzContacts::gather_near(const PairView& v) {
   }
   near_i_.resize(total); near_j_.resize(total); near_entry_.resize(near_start_[nb]);
   near_stale_ = false;
+  ++near_gathers;
+  joined_p_.clear();  // gathered with the others (their marks are set)
 }
+
 
 namespace {
 // What the pair loop reads and writes, so that its body is one function over a range of pairs.
@@ -424,17 +430,98 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   // daughter nearly always reaches a pair it was not near, and taking the whole list for the
   // rest of the step (~10 ms a pass against ~3 ms) was 7% of the run.
   std::size_t joined = 0;
+  const std::size_t before = joined_p_.size();
   for (std::size_t k = 0; k < ne; ++k)
     if (efx_[k] != 0 || efy_[k] != 0 || eh_[k] != 0) {
       pnear_[extra_p_[k]] = 1;
+      joined_p_.push_back(extra_p_[k]);
       ++joined;
     }
   if (joined > 0) {
-    near_stale_ = true;
     near_joined += static_cast<std::int64_t>(joined);
+    if (near_stale_ || !patch_ok_ || joined_p_.size() > kMaxJoined) {
+      near_stale_ = true;  // gathered again, with them
+    } else {
+      std::sort(joined_p_.begin() + static_cast<std::ptrdiff_t>(before), joined_p_.end());
+      std::inplace_merge(joined_p_.begin(), joined_p_.begin() + static_cast<std::ptrdiff_t>(before), joined_p_.end());
+    }
   }
   ++moved_cell_checks;
   return true;
+}
+
+template <bool kOverlap>
+double HertzContacts::apply_joined(const Cells& c, const PairView& all, double period_x, double E, double diameter,
+                                   const Adhesion& adhesion) {
+  const std::size_t nj = joined_p_.size();
+  joined_i_.resize(nj); joined_j_.resize(nj);
+  for (std::size_t r = 0; r < nj; ++r) { joined_i_[r] = all.pi[joined_p_[r]]; joined_j_[r] = all.pj[joined_p_[r]]; }
+  jfx_.resize(nj); jfy_.resize(nj); jt_.resize(2 * nj); jh_.resize(nj);
+  PairKernel K = pair_kernel(c, joined_i_.data(), joined_j_.data(), period_x, E, diameter, adhesion, parallel_blend_sin2);
+  K.ofx = jfx_.data(); K.ofy = jfy_.data(); K.ot = jt_.data(); K.oh = jh_.data();
+  const double hmax = K.run<false, false, true>(0, nj, false);
+  // The mobile cells of the joined pairs (a frozen cell's sums are not a forces-only pass's).
+  const std::size_t n = c.size();
+  joined_flag_.resize(n, 0);
+  joined_cells_.clear();
+  for (std::size_t r = 0; r < nj; ++r)
+    for (const std::uint32_t k : {joined_i_[r], joined_j_[r]})
+      if (!c.frozen[k] && !joined_flag_[k]) { joined_flag_[k] = 1; joined_cells_.push_back(k); }
+  std::sort(joined_cells_.begin(), joined_cells_.end());
+  // Each cell's terms in the order a pass on the near pairs gathered with the joined ones sums
+  // them: its built pairs (near entries, joined ones), then its appended ones, each ascending in
+  // pair index. Near slot s holds the pair p with slot_[p] = s; a joined pair p (not near at the
+  // gather) comes just before slot slot_[p]: key 2 s + 1 for the one, 2 slot_[p] for the other.
+  const std::uint32_t* slot = slot_.data();
+  const std::size_t near_total = near_i_.size();
+  terms_.clear();
+  auto add = [&](std::uint32_t k, bool appended, std::uint32_t key, bool joined, bool second, std::uint32_t at) {
+    terms_.push_back({(static_cast<std::uint64_t>(k) << 33) | (static_cast<std::uint64_t>(appended) << 32) | key,
+                      at, static_cast<std::uint8_t>(joined), static_cast<std::uint8_t>(second)});
+  };
+  for (const std::uint32_t k : joined_cells_)
+    if (k + 1 < near_start_.size())
+      for (std::uint32_t e = near_start_[k]; e < near_start_[k + 1]; ++e) {
+        const std::uint32_t q = near_entry_[e];
+        add(k, false, 2 * (q >> 1) + 1, false, (q & 1u) != 0, q >> 1);
+      }
+  for (std::size_t q = near_built_; q < near_total; ++q) {
+    const std::uint32_t key = 2 * static_cast<std::uint32_t>(q) + 1;
+    if (joined_flag_[near_i_[q]]) add(near_i_[q], true, key, false, false, static_cast<std::uint32_t>(q));
+    if (joined_flag_[near_j_[q]]) add(near_j_[q], true, key, false, true, static_cast<std::uint32_t>(q));
+  }
+  for (std::size_t r = 0; r < nj; ++r) {
+    const std::uint32_t p = joined_p_[r];
+    const bool appended = p >= all.built;
+    if (joined_flag_[joined_i_[r]]) add(joined_i_[r], appended, 2 * slot[p], true, false, static_cast<std::uint32_t>(r));
+    if (joined_flag_[joined_j_[r]]) add(joined_j_[r], appended, 2 * slot[p], true, true, static_cast<std::uint32_t>(r));
+  }
+  std::sort(terms_.begin(), terms_.end(), [](const JoinTerm& x, const JoinTerm& y) { return x.order < y.order; });
+  const double* nfx = pfx_.data();
+  const double* nfy = pfy_.data();
+  const double* nt = pt_.data();
+  for (std::size_t a = 0; a < terms_.size();) {
+    const std::uint32_t k = static_cast<std::uint32_t>(terms_[a].order >> 33);
+    double sx = 0, sy = 0, st = 0, sh = 0;
+    for (; a < terms_.size() && (terms_[a].order >> 33) == k; ++a) {
+      const JoinTerm& t = terms_[a];
+      const double fxp = t.joined ? jfx_[t.at] : nfx[t.at], fyp = t.joined ? jfy_[t.at] : nfy[t.at];
+      if ((t.order >> 32) & 1u) {  // as evaluate adds an appended pair
+        if (t.second) { sx -= fxp; sy -= fyp; }
+        else { sx += fxp; sy += fyp; }
+      } else {  // as evaluate's gather sums a built entry
+        const double sign = 1.0 - 2.0 * static_cast<double>(t.second);
+        sx += sign * fxp;
+        sy += sign * fyp;
+      }
+      st += t.joined ? jt_[2 * t.at + t.second] : nt[2 * t.at + t.second];
+      if constexpr (kOverlap) sh = std::max(sh, t.joined ? jh_[t.at] : near_h_[t.at]);
+    }
+    fx[k] = sx; fy[k] = sy; torque[k] = st;
+    if constexpr (kOverlap) max_overlap[k] = sh;
+  }
+  for (const std::uint32_t k : joined_cells_) joined_flag_[k] = 0;
+  return hmax;
 }
 
 template <bool kFull, bool kOverlap>

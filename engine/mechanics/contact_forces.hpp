@@ -73,8 +73,13 @@ class HertzContacts {
   // outside the near ones were evaluated and found apart).
   std::int64_t moved_cell_checks = 0;
   // Pairs outside the near ones found touching (or pulling) in those checks: they joined the
-  // near pairs, which are gathered again (rather than the pass taking the whole list).
+  // near pairs (rather than the pass taking the whole list). The near passes after add them as
+  // a patch (apply_joined): their terms, and their cells' sums again in pair order, so that
+  // the near pairs need not be gathered again for a few pairs (at 1e7 cells ~4 joins a step
+  // had made the gathers 15% of the run); past kMaxJoined, or for a pass with_overlaps (whose
+  // per-pair overlaps overlap_stats() sums), or with a wall, they are gathered again.
   std::int64_t near_joined = 0;
+  std::int64_t near_gathers = 0;  // times the near pairs were gathered (after a full pass or past a patch)
   // Wall time of compute() by kind of pass (s): full passes (with marking the near pairs),
   // forces-only passes on the near pairs (with gathering them, also counted apart in
   // near_gather_seconds), forces-only passes on the whole list.
@@ -132,6 +137,13 @@ class HertzContacts {
                           AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
+  // After a forces-only pass on the near pairs: the joined pairs' terms, and the sums of their
+  // mobile cells again, near and joined terms together in pair order (built pairs, then those
+  // appended since the build), as a pass on the near pairs gathered with them gives; returns
+  // the joined pairs' largest overlap h/d.
+  template <bool kOverlap>
+  double apply_joined(const Cells& cells, const PairView& all, double period_x, double E, double diameter,
+                      const Adhesion& adhesion);
   // The largest drift bound of a mobile cell since the last full pass; flags in ref_fast_ the
   // cells past `limit`, and counts them in `past`.
   double moved_since_full(const Cells& cells, double limit, std::size_t& past);
@@ -167,6 +179,19 @@ class HertzContacts {
   std::vector<std::uint8_t> ref_fast_;        // per ref_cell_: moved past the limit (moved_since_full)
   std::vector<std::uint32_t> extra_i_, extra_j_, extra_p_;  // their pairs outside the near ones
   std::vector<double> efx_, efy_, et_, eh_;       // and what those pairs give
+  // Pairs joined since the near pairs were gathered (indices into the whole list, ascending),
+  // their cells, and what the pairs give in a pass.
+  static constexpr std::size_t kMaxJoined = 4096;
+  std::vector<std::uint32_t> joined_p_, joined_i_, joined_j_, joined_cells_;
+  std::vector<std::uint8_t> joined_flag_;  // per cell: in joined_cells_ (0 between calls)
+  std::vector<double> jfx_, jfy_, jt_, jh_;
+  struct JoinTerm {
+    std::uint64_t order;  // cell << 33 | appended << 32 | place among the cell's terms
+    std::uint32_t at;     // near slot, or index among the joined pairs
+    std::uint8_t joined, second;
+  };
+  std::vector<JoinTerm> terms_;  // scratch for apply_joined
+  bool patch_ok_ = false;  // this pass may patch (no wall)
 };
 
 }  // namespace colony

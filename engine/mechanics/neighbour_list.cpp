@@ -98,6 +98,7 @@ void NeighbourList::build(const Cells& c, double period_x, double diameter, doub
   const std::size_t n = c.size();
   ref_x0_.resize(n); ref_y0_.resize(n); ref_x1_.resize(n); ref_y1_.resize(n);
   base_.resize(n); bx_.resize(n); by_.resize(n); bux_.resize(n); buy_.resize(n); ba_.resize(n);
+  ref_drift_.assign(n, 0.0);
 #pragma omp parallel for schedule(static) if (n >= kParallelMinItems)
   for (std::size_t k = 0; k < n; ++k) {
     const double a = 0.5 * (c.length[k] - diameter);
@@ -331,6 +332,7 @@ void NeighbourList::add_daughters(
   ref_x0_.resize(n_new); ref_y0_.resize(n_new); ref_x1_.resize(n_new); ref_y1_.resize(n_new);
   base_.resize(n_new); bx_.resize(n_new); by_.resize(n_new); bux_.resize(n_new); buy_.resize(n_new);
   ba_.resize(n_new);
+  ref_drift_.resize(n_new, 0.0);
   moved_flag_.resize(n_new, 0);
   ref_bin_.resize(n_new);
   for (std::size_t k = 0; k < divisions.size(); ++k) {
@@ -344,6 +346,7 @@ void NeighbourList::add_daughters(
     rebase(cells, d, mother_bound[k] + turn_bound);
     ref_x0_[d] = ref_x0_[m]; ref_y0_[d] = ref_y0_[m];
     ref_x1_[d] = ref_x1_[m]; ref_y1_[d] = ref_y1_[m];
+    ref_drift_[d] = ref_drift_[m];
   }
   // The mothers' pairs, in pair order: the built ones from each mother's entries (a scan of the
   // whole list cost ~10 ms per growth step at 1e6 cells), the appended ones by a scan.
@@ -382,16 +385,18 @@ NeighbourList::Ref NeighbourList::ref(std::size_t k) const {
 }
 
 bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest,
-                            const std::vector<std::uint32_t>* also) {
+                            const std::vector<std::uint32_t>* also, double reach_limit) {
   const std::size_t n = c.size();
-  if (!bins_ready_ || ref_x0_.size() != n || moved_flag_.size() != n || base_.size() != n) return false;
+  decline_ = Decline::NotBuilt;
+  if (!bins_ready_ || ref_x0_.size() != n || moved_flag_.size() != n || base_.size() != n || ref_drift_.size() != n)
+    return false;
   // The bins find every pair within reach only for references no longer than the build's bins
   // allow (cells grow): a_i + a_j + reach <= one bin.
   const double reach = diameter_ + skin_ + range_;
   const double bin_min = std::min(bins_.bin_x, bins_.bin_y);
   const double a_max = 0.5 * (bin_min - reach);
   std::vector<std::uint32_t> batch;
-  double rest = 0;
+  double rest = 0, farthest = 0;  // farthest: the largest reference_drift after this refresh
   also_flag_.resize(n, 0);
   if (also)
     for (const std::uint32_t k : *also)
@@ -399,24 +404,34 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
   for (std::size_t k = 0; k < n; ++k) {
     if (c.frozen[k]) continue;
     const double b = drift_bound(c, k);
-    if (!(b <= threshold) || also_flag_[k]) batch.push_back(static_cast<std::uint32_t>(k));
-    else rest = std::max(rest, b);
+    if (!(b <= threshold) || also_flag_[k]) {
+      batch.push_back(static_cast<std::uint32_t>(k));
+      farthest = std::max(farthest, ref_drift_[k] + b);
+    } else {
+      rest = std::max(rest, b);
+      farthest = std::max(farthest, ref_drift_[k]);
+    }
   }
   if (also)
     for (const std::uint32_t k : *also)
       if (k < n) also_flag_[k] = 0;
+  decline_ = Decline::None;
   if (batch.empty()) { largest = rest; return true; }
   // Pairs appended since the build are summed by one thread: keep them a small share.
-  if (batch.size() > max_cells || moved_.size() + batch.size() > std::max<std::size_t>(4096, built_cells_ / 8) ||
-      i_.size() - built_ > std::max<std::size_t>(4096, built_ / 8))
-    return false;
-  for (const std::uint32_t i : batch) {
+  if (batch.size() > max_cells) decline_ = Decline::Batch;
+  else if (moved_.size() + batch.size() > std::max<std::size_t>(4096, built_cells_ / 8)) decline_ = Decline::Moved;
+  else if (i_.size() - built_ > std::max<std::size_t>(4096, built_ / 8)) decline_ = Decline::Pairs;
+  for (std::size_t s = 0; s < batch.size() && decline_ == Decline::None; ++s) {
+    const std::uint32_t i = batch[s];
     if (!(0.5 * (c.length[i] - diameter_) <= a_max) || !std::isfinite(c.x[i]) || !std::isfinite(c.y[i]) ||
         !std::isfinite(c.ux[i]) || !std::isfinite(c.uy[i]))
-      return false;
+      decline_ = Decline::Length;
   }
+  if (decline_ == Decline::None && !(farthest <= reach_limit)) decline_ = Decline::Reach;
+  if (decline_ != Decline::None) return false;
   // New references at the current poses, and their bins.
   for (const std::uint32_t i : batch) {
+    ref_drift_[i] += drift_bound(c, i);
     const double a = 0.5 * (c.length[i] - diameter_);
     ref_x0_[i] = c.x[i] - a * c.ux[i]; ref_y0_[i] = c.y[i] - a * c.uy[i];
     ref_x1_[i] = c.x[i] + a * c.ux[i]; ref_y1_[i] = c.y[i] + a * c.uy[i];
@@ -500,6 +515,7 @@ void NeighbourList::state(Archive& a) {
   a.io("list.ref_x0", ref_x0_); a.io("list.ref_y0", ref_y0_); a.io("list.ref_x1", ref_x1_); a.io("list.ref_y1", ref_y1_);
   a.io("list.base", base_); a.io("list.bx", bx_); a.io("list.by", by_); a.io("list.bux", bux_); a.io("list.buy", buy_);
   a.io("list.ba", ba_);
+  a.io("list.ref_drift", ref_drift_);
   a.io("list.built", built_);
   a.io("list.csr_start", csr_start_); a.io("list.csr_entry", csr_entry_);
   a.io("list.skin", skin_); a.io("list.diameter", diameter_);

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -99,8 +100,25 @@ class NeighbourList {
   // pairs added since the build, a cell longer than the build's bins allow, or no build yet.
   // On success `largest` is the largest drift bound left. `also`: mobile cells to re-reference
   // whatever their drift (the ones that ran past half the skin in an attempt thrown away).
+  //
+  // `reach_limit`: how far from its reference at the build a cell may come before the next
+  // build or refresh (um). Each re-reference moves a cell's reference by at most its drift
+  // then, so reference_drift(i) (the sum of those drifts since the build, a daughter's its
+  // mother's) bounds how far cell i's reference lies from its reference at the build, and
+  // reference_drift(i) + skin / 2 how far the cell can come. A refresh that would take that
+  // past reach_limit for any mobile cell is declined (Decline::Reach): the frozen archive
+  // keeps every archived cell beyond contact of any mobile cell only so far (its slack).
   bool refresh(const Cells& cells, double threshold, std::size_t max_cells, double& largest,
-               const std::vector<std::uint32_t>* also = nullptr);
+               const std::vector<std::uint32_t>* also = nullptr,
+               double reach_limit = std::numeric_limits<double>::infinity());
+  // Why the last refresh() that returned false declined: no build yet or a list of another
+  // colony, more cells past the threshold than max_cells, too many cells re-referenced or
+  // pairs appended since the build, a cell longer than the build's bins (or not finite), or
+  // a cell's reference that would pass reach_limit.
+  enum class Decline { None, NotBuilt, Batch, Moved, Pairs, Length, Reach };
+  Decline declined() const { return decline_; }
+  // How far cell i's reference may lie from its reference at the last build (um), see refresh.
+  double reference_drift(std::size_t i) const { return ref_drift_[i]; }
   std::int64_t refreshes() const { return refreshes_; }
   std::int64_t refreshed_cells() const { return refreshed_cells_; }
 
@@ -132,6 +150,8 @@ class NeighbourList {
   std::vector<double> ref_x0_, ref_y0_, ref_x1_, ref_y1_;
   void rebase(const Cells& c, std::size_t i, double base);
   std::vector<double> base_, bx_, by_, bux_, buy_, ba_;  // drift at a base pose, and that pose
+  std::vector<double> ref_drift_;  // bound of each reference's distance from the build's (refresh)
+  Decline decline_ = Decline::None;
   std::size_t built_ = 0;
   std::vector<std::uint32_t> csr_start_, csr_entry_;
   double skin_ = 0;

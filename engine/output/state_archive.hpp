@@ -31,7 +31,7 @@ std::uint32_t crc32_of(const char* data, std::size_t n, std::uint32_t crc = 0);
 
 class StateWriter {
  public:
-  static constexpr std::uint32_t kVersion = 2;  // 2: the frozen archive
+  static constexpr std::uint32_t kVersion = 3;  // 2: the frozen archive; 3: list.ref_drift
   // reserve: the size in bytes it will have (a counting writer's size()), so that a large
   // state is built in one allocation, not copied again and again (and held twice) as it grows.
   explicit StateWriter(std::size_t reserve = 0);

@@ -440,6 +440,95 @@ TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
   omp_set_num_threads(2);
 }
 
+// A pair that joins the near pairs after they were gathered is added to the passes as a patch
+// (its terms, and its cells' sums again in pair order) instead of gathering them all again:
+// the same forces, bit for bit, as the whole list, for a built and an appended pair joining in
+// two passes, on 1 and 2 threads. A pass with_overlaps gathers them (overlap_stats sums the
+// gathered ones).
+TEST(HertzContacts, JoinedPairsArePatchedInWithoutGatheringTheNearPairsAgain) {
+  DividedPacking d = divided_packing(29, 1.0);
+  ASSERT_FALSE(HasFailure());
+  Cells& c = d.cells;
+  const NeighbourList& nl = d.list;
+  const double period = d.period;
+  const Wall wall{};  // with a wall a join gathers again (the wall's terms follow the pairs')
+  const double skin = 0.2;
+  const Cells start = c;
+  auto far_pair = [&](std::size_t p0, std::size_t p1, std::uint32_t avoid) {
+    for (std::size_t p = p0; p < p1; ++p) {
+      const std::uint32_t i = nl.first()[p], j = nl.second()[p];
+      double nx, ny;
+      const double dist = exact_distance(c, i, j, period, nx, ny);
+      if (!c.frozen[i] && !c.frozen[j] && i != avoid && j != avoid && dist > kD + skin + 0.1 && dist < kD + 0.9) return p;
+    }
+    return nl.pairs();
+  };
+  const std::size_t built_far = far_pair(0, nl.built_pairs(), ~0u);
+  ASSERT_LT(built_far, nl.pairs());
+  const std::size_t appended_far = far_pair(nl.built_pairs(), nl.pairs(), nl.first()[built_far]);
+  ASSERT_LT(appended_far, nl.pairs());
+  auto touch = [&](std::size_t p) {  // moves the pair's first cell to overlap its second by 0.05 um
+    const std::uint32_t i = nl.first()[p], j = nl.second()[p];
+    double nx, ny;
+    const double step = exact_distance(c, i, j, period, nx, ny) - kD + 0.05;
+    c.x[i] -= step * nx;
+    c.y[i] -= step * ny;
+  };
+  std::vector<double> fx1;
+  for (const int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    std::mt19937_64 rng(3);
+    HertzContacts near, whole;
+    near.near_skin = skin;
+    c = start;
+    near.compute(c, nl, period, kE, kD, wall);
+    near.forces_only = true;
+    near.compute(c, nl, period, kE, kD, wall);  // gathers the near pairs
+    ASSERT_EQ(near.near_gathers, 1);
+    move_mobile_cells(c, start, 0.25 * skin, rng);
+    auto expect_whole = [&](const char* what, bool overlaps) {
+      near.with_overlaps = overlaps;
+      const std::int64_t passes = near.near_passes;
+      const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
+      const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);  // a full pass
+      EXPECT_EQ(near.near_passes - passes, 1) << what;
+      EXPECT_EQ(sn.max_overlap, sw.max_overlap) << what;
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.frozen[i]) continue;
+        ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " " << what << " threads " << threads;
+        ASSERT_EQ(near.fy[i], whole.fy[i]) << i << " " << what;
+        ASSERT_EQ(near.torque[i], whole.torque[i]) << i << " " << what;
+        if (overlaps) {
+          ASSERT_EQ(near.max_overlap[i], whole.max_overlap[i]) << i << " " << what;
+        }
+      }
+      if (overlaps) {
+        const ContactStats a = near.overlap_stats(), b = whole.overlap_stats();
+        EXPECT_EQ(a.sum_overlap, b.sum_overlap) << what;
+        EXPECT_EQ(a.contacts, b.contacts) << what;
+      }
+    };
+    // (The moved cell may reach more than the chosen pair.)
+    touch(built_far);
+    expect_whole("a built pair joins", false);
+    const std::int64_t joined = near.near_joined;
+    EXPECT_GE(joined, 1);
+    expect_whole("the same pose again", false);
+    EXPECT_EQ(near.near_joined, joined);
+    touch(appended_far);
+    expect_whole("an appended pair joins too", false);
+    EXPECT_GT(near.near_joined, joined);
+    EXPECT_EQ(near.near_gathers, 1);  // patched, not gathered
+    const std::int64_t all_joined = near.near_joined;
+    expect_whole("with overlaps", true);
+    EXPECT_EQ(near.near_gathers, 2);
+    EXPECT_EQ(near.near_joined, all_joined);
+    if (threads == 1) fx1 = near.fx;
+    else EXPECT_EQ(near.fx, fx1);
+  }
+  omp_set_num_threads(2);
+}
+
 TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
   // rkc2's last stage before growth: forces, the mobile cells' largest overlaps and the overlap
   // statistics must be those of a full pass, bit for bit, on the near pairs and on the whole

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -47,6 +48,30 @@ Cells packing(int n, double w, double h, std::uint64_t seed) {
   }
   return c;
 }
+
+// A cell's end points at a build (x0, y0, x1, y1 per cell).
+struct Ends {
+  std::vector<double> x0, y0, x1, y1;
+  void take(const Cells& c, double d) {
+    const std::size_t n = c.size();
+    x0.resize(n); y0.resize(n); x1.resize(n); y1.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      const double a = 0.5 * (c.length[k] - d);
+      x0[k] = c.x[k] - a * c.ux[k]; y0[k] = c.y[k] - a * c.uy[k];
+      x1[k] = c.x[k] + a * c.ux[k]; y1[k] = c.y[k] + a * c.uy[k];
+    }
+  }
+  // How far cell k's end points now lie from its segment then (um, no periodic image).
+  double from(const Cells& c, std::size_t k, double d) const {
+    const double a = 0.5 * (c.length[k] - d);
+    auto dist = [&](double px, double py) {
+      const double ex = x1[k] - x0[k], ey = y1[k] - y0[k], l2 = ex * ex + ey * ey;
+      const double t = l2 > 0 ? std::clamp(((px - x0[k]) * ex + (py - y0[k]) * ey) / l2, 0.0, 1.0) : 0.0;
+      return std::hypot(x0[k] + t * ex - px, y0[k] + t * ey - py);
+    };
+    return std::max(dist(c.x[k] - a * c.ux[k], c.y[k] - a * c.uy[k]), dist(c.x[k] + a * c.ux[k], c.y[k] + a * c.uy[k]));
+  }
+};
 
 void expect_complete(const Cells& c, const NeighbourList& nl, double period) {
   const PairSet all = touching_brute(c, period, 1.0), have = listed(nl);
@@ -175,6 +200,9 @@ TEST(NeighbourList, RefreshKeepsTheListCompleteWhileCellsMoveManySkins) {
     const double d = 1.0, skin = 0.4, half = 0.5 * skin;
     NeighbourList nl;
     nl.build(c, period, d, skin, 4.4 + skin);
+    Ends at_build;  // to check reference_drift, which the frozen archive's slack relies on
+    at_build.take(c, d);
+    double ref_drift_max = 0;
     std::mt19937_64 rng(5);
     std::uniform_real_distribution<double> ang(0, 2 * std::numbers::pi);
     std::normal_distribution<double> jitter(0, 0.002);
@@ -209,6 +237,11 @@ TEST(NeighbourList, RefreshKeepsTheListCompleteWhileCellsMoveManySkins) {
         const auto div = g.divide(c, p, 1, next_id);
         ASSERT_EQ(div.size(), bounds.size());
         nl.add_daughters(div, c, bounds, 0.5 * 4.4 * p.division_angle_noise);
+        for (auto* v : {&at_build.x0, &at_build.y0, &at_build.x1, &at_build.y1}) v->resize(c.size());
+        for (const auto& [m, dd] : div) {  // a daughter's segment at the build: its mother's
+          at_build.x0[dd] = at_build.x0[m]; at_build.y0[dd] = at_build.y0[m];
+          at_build.x1[dd] = at_build.x1[m]; at_build.y1[dd] = at_build.y1[m];
+        }
         velocities();
       }
       if (nl.tighten(c) > 0.5 * half) {
@@ -216,10 +249,18 @@ TEST(NeighbourList, RefreshKeepsTheListCompleteWhileCellsMoveManySkins) {
         // It declines once the appended pairs pass 4,096 (cells here pass through each other
         // and gain new neighbours all the time): then a build, as Simulation does.
         if (nl.refresh(c, 0.5 * half, c.size(), left)) EXPECT_LE(left, 0.5 * half);
-        else nl.build(c, period, d, skin, 4.4 + skin);
+        else { nl.build(c, period, d, skin, 4.4 + skin); at_build.take(c, d); }
       }
       const double drift = nl.max_drift(c);
       ASSERT_LT(drift, half);
+      // Every mobile cell lies within reference_drift + its drift of its segment at the build
+      // (periodic moves wrap nothing here: cells are not wrapped back into the period).
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.frozen[i]) continue;
+        ref_drift_max = std::max(ref_drift_max, nl.reference_drift(i));
+        ASSERT_LE(at_build.from(c, i, d), nl.reference_drift(i) + nl.drift_bound(c, i) + 1e-12)
+            << "cell " << i << " step " << it << " period " << period;
+      }
       if (it % 25 != 24) continue;
       const double reach = d + skin - 2 * drift - 1e-9;
       const PairSet have = listed(nl);
@@ -239,6 +280,7 @@ TEST(NeighbourList, RefreshKeepsTheListCompleteWhileCellsMoveManySkins) {
     }
     EXPECT_LE(nl.builds(), 3);
     EXPECT_GT(nl.refreshes(), 20 * nl.builds());
+    EXPECT_GT(ref_drift_max, 4 * half);  // cells were re-referenced many times
     EXPECT_GT(checked, 2000u);
   }
 }
@@ -252,10 +294,18 @@ TEST(NeighbourList, RefreshDeclinesWhenTooManyCellsMovedAndLeavesTheListAsItWas)
   const std::size_t pairs = nl.pairs();
   double left = -1;
   EXPECT_FALSE(nl.refresh(c, 0.1, 100, left));
+  EXPECT_EQ(nl.declined(), NeighbourList::Decline::Batch);
+  // Re-referenced, each cell's reference would lie 0.15 um from the one at the build: past a
+  // reach limit of 0.14 um (Simulation's: the frozen archive's slack less half the skin).
+  EXPECT_FALSE(nl.refresh(c, 0.1, 300, left, nullptr, 0.14));
+  EXPECT_EQ(nl.declined(), NeighbourList::Decline::Reach);
   EXPECT_EQ(nl.pairs(), pairs);
   EXPECT_EQ(nl.refreshes(), 0);
   EXPECT_NEAR(nl.max_drift(c), 0.15, 1e-12);  // the references did not move either
-  EXPECT_TRUE(nl.refresh(c, 0.1, 300, left));
+  EXPECT_EQ(nl.reference_drift(3), 0.0);
+  EXPECT_TRUE(nl.refresh(c, 0.1, 300, left, nullptr, 0.16));
+  EXPECT_EQ(nl.declined(), NeighbourList::Decline::None);
+  EXPECT_NEAR(nl.reference_drift(3), 0.15, 1e-12);
   EXPECT_EQ(left, 0.0);
   EXPECT_LT(nl.max_drift(c), 1e-12);
   expect_complete(c, nl, 0);
