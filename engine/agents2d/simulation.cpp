@@ -128,6 +128,7 @@ void Simulation::rebuild_neighbours(BuildCause cause) {
   }
   list_.build(cells_, period, p.diameter, config_.numerics.skin, bin, adhesion().range);
   forces_current_ = false;  // reordered
+  step_move_.clear();       // reordered too
   max_drift_ = 0;
   frozen_since_build_ = 0;
   ++profile_.list_builds;
@@ -143,20 +144,43 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   ++profile_.drift_checks;
   const bool forced = also && !also->empty();
   if (max_drift_ + ahead <= half_skin && !forced) return true;
-  // When a few cells moved most of that far, re-reference only them (their missing pairs are
-  // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
-  // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
-  refresh_failure_ = BuildCause::Ahead;
-  if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
+  // The look-ahead per cell, where the last step's moves are known: each cell needs room for
+  // its own next step (a cell born since, or a mother, for the fastest cell's), and a refresh
+  // re-references the cells without it, each under its own threshold.
+  const std::vector<double>* per_cell = nullptr;
+  if (ahead > 0 && !step_move_.empty() && step_move_dt_ > 0) {
+    const double next_dt = ahead / (1.2 * drift_rate_);  // ahead > 0: drift_rate_ > 0
+    const std::size_t n = cells_.size(), known = std::min(n, step_move_.size());
+    own_threshold_.resize(known);
+    double worst = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (cells_.frozen[i]) continue;
+      const double own = i < known && step_move_[i] >= 0 ? 2.0 * step_move_[i] / step_move_dt_ * next_dt : ahead;
+      if (i < known) own_threshold_[i] = std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - own));
+      worst = std::max(worst, list_.drift_bound(cells_, i) + own);
+    }
+    if (worst <= half_skin && !forced) { ahead_ok_ = true; return true; }
+    // A cell that would not hold its step even re-referenced is re-referenced all the same: a
+    // build would not hold it either (the step's stages check it, and a retry cuts the step).
+    per_cell = &own_threshold_;
+  } else {
+    // When a few cells moved most of that far, re-reference only them (their missing pairs are
+    // appended) and keep the list: on a W = 500 um strip the list was rebuilt when, of ~12,000
+    // mobile cells, ~0.2 had drifted past 0.4 of the skin and ~20 past a quarter of it.
+    refresh_failure_ = BuildCause::Ahead;
+    if (threshold + ahead > half_skin) return false;  // the cells left would not hold a step either
+  }
   double left = 0;
   const std::size_t pairs = list_.pairs();
   const double reach_limit = archive_.size() > 0 ? archive_slack_ - half_skin : std::numeric_limits<double>::infinity();
-  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also, reach_limit)) {
+  if (!list_.refresh(cells_, threshold, std::max<std::size_t>(64, mobile_.size() / 16), left, also, reach_limit,
+                     per_cell)) {
     refresh_decline_ = list_.declined();
     refresh_failure_ = refresh_decline_ == NeighbourList::Decline::Reach ? BuildCause::Archive : BuildCause::Declined;
     return false;
   }
   max_drift_ = left;
+  if (per_cell) ahead_ok_ = true;  // every cell kept has room for its own step, the others are fresh
   if (list_.pairs() != pairs) {
     forces_current_ = false;
     mobile_stale_ = true;  // a frozen cell with a new pair can now be pushed awake
@@ -278,6 +302,7 @@ bool Simulation::mechanics_step(double& dt) {
   const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Rkc1 ||
                      nu.integrator == IntegratorKind::Ros2;
   const double ahead = stiff ? 1.2 * drift_rate_ * std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max) : 0.0;
+  ahead_ok_ = false;
   // The cells past half their allowance, or past what leaves room for the next step if that is
   // less, are re-referenced; a build when even that would leave under a fifth.
   if (!force_rebuild_ && max_drift_ + ahead > half_skin &&
@@ -481,6 +506,8 @@ void Simulation::grow(double dt) {
     // A daughter's end points turn by at most its half-length times the angle noise.
     const double turn = 0.5 * p.l_max() * (1 + p.division_noise) * p.division_angle_noise;
     list_.add_daughters(divisions, cells_, mother_bound_, turn);
+    for (const auto& md : divisions)  // a mother springs off her daughter: its last step says nothing
+      if (md.first < step_move_.size()) step_move_[md.first] = -1;
     for (double b : mother_bound_) max_drift_ = std::max(max_drift_, b + turn);
     profile_.division += wall_seconds() - t_div;
   }
@@ -649,6 +676,8 @@ void Simulation::state(Archive& a) {
   a.io("watch", watch_);
   a.io("next_dt", next_dt_);
   a.io("drift_rate", drift_rate_);
+  a.io("step_move", step_move_);
+  a.io("step_move_dt", step_move_dt_);
   a.io("rho_ratio", rho_ratio_);
   a.io("rho_calibrated_at", rho_calibrated_at_);
   a.io("stats", stats_);

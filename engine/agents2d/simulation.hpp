@@ -208,6 +208,15 @@ class Simulation final : public Model {
   // step must start from a full pass even if growth turns out not to run.
   bool end_light_ = false;
   double drift_rate_ = 0;  // growth of the largest drift bound over the last step, um/h
+  // The stiff methods' look-ahead per cell: how far each cell's end points moved in the last
+  // accepted step (um; < 0: unknown, a mother since; empty after a build reorders), and that
+  // step's dt (h). A cell is expected to move 1.2 x as far per step again: the list must leave
+  // it that much room under skin / 2. One bound for all (the fastest cell's) made 2,533 of
+  // 3,004 builds on a W = 2000 um strip.
+  std::vector<double> step_move_;
+  double step_move_dt_ = 0;
+  bool ahead_ok_ = false;  // this step's per-cell look-ahead passed (stiff_step need not build)
+  std::vector<double> own_threshold_;  // scratch: per-cell refresh thresholds
   double rho_ = 0;  // spectral radius estimate at the step start, 1/h
   // rkc2 takes rho_ x rho_ratio_ x kPowerSafety (at most rho_ / stability_safety) for its stages:
   // the per-cell estimate overstates the true radius (by ~1.8x in a growing strip), so its

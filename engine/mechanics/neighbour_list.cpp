@@ -385,7 +385,8 @@ NeighbourList::Ref NeighbourList::ref(std::size_t k) const {
 }
 
 bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_cells, double& largest,
-                            const std::vector<std::uint32_t>* also, double reach_limit) {
+                            const std::vector<std::uint32_t>* also, double reach_limit,
+                            const std::vector<double>* per_cell) {
   const std::size_t n = c.size();
   decline_ = Decline::NotBuilt;
   if (!bins_ready_ || ref_x0_.size() != n || moved_flag_.size() != n || base_.size() != n || ref_drift_.size() != n)
@@ -404,7 +405,8 @@ bool NeighbourList::refresh(const Cells& c, double threshold, std::size_t max_ce
   for (std::size_t k = 0; k < n; ++k) {
     if (c.frozen[k]) continue;
     const double b = drift_bound(c, k);
-    if (!(b <= threshold) || also_flag_[k]) {
+    const double own = per_cell && k < per_cell->size() ? (*per_cell)[k] : threshold;
+    if (!(b <= own) || also_flag_[k]) {
       batch.push_back(static_cast<std::uint32_t>(k));
       farthest = std::max(farthest, ref_drift_[k] + b);
     } else {

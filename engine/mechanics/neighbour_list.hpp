@@ -108,9 +108,13 @@ class NeighbourList {
   // reference_drift(i) + skin / 2 how far the cell can come. A refresh that would take that
   // past reach_limit for any mobile cell is declined (Decline::Reach): the frozen archive
   // keeps every archived cell beyond contact of any mobile cell only so far (its slack).
+  //
+  // `per_cell` (may be null): cell i's own threshold in place of `threshold`, for i below its
+  // size (Simulation's look-ahead: room under skin / 2 for each cell's own next step).
   bool refresh(const Cells& cells, double threshold, std::size_t max_cells, double& largest,
                const std::vector<std::uint32_t>* also = nullptr,
-               double reach_limit = std::numeric_limits<double>::infinity());
+               double reach_limit = std::numeric_limits<double>::infinity(),
+               const std::vector<double>* per_cell = nullptr);
   // Why the last refresh() that returned false declined: no build yet or a list of another
   // colony, more cells past the threshold than max_cells, too many cells re-referenced or
   // pairs appended since the build, a cell longer than the build's bins (or not finite), or

@@ -455,7 +455,7 @@ bool Simulation::stiff_step(double& dt_out) {
   // Rebuild first when the drift of the last step says this one would pass skin / 2: cheaper
   // than an attempt thrown away.
   bool fresh = woke > 0;
-  if (!fresh && max_drift_ + 1.2 * drift_rate_ * dt > 0.5 * nu.skin) {
+  if (!fresh && !ahead_ok_ && max_drift_ + 1.2 * drift_rate_ * dt > 0.5 * nu.skin) {
     rebuild_neighbours(BuildCause::Ahead);
     start_forces();
     fresh = true;
@@ -487,6 +487,17 @@ bool Simulation::stiff_step(double& dt_out) {
       // the near marks of the last full pass (the start pose, or a rejected attempt's end).
       forces_current_ = ros || !end_light_;
       drift_rate_ = std::max(0.0, max_drift_ - drift_start) / dt;
+      // How far each integrated cell's end points moved (at its start half-length), for the next
+      // step's look-ahead (mechanics_step).
+      step_move_.assign(cells_.size(), 0.0);
+      for (std::size_t k = 0; k < integrated_.size(); ++k) {
+        const std::size_t i = integrated_[k];
+        if (fixed_[i]) continue;
+        const double dx = cells_.x[i] - x0_[k], dy = cells_.y[i] - y0_[k];
+        const double du = cells_.ux[i] - ux0_[k], dv = cells_.uy[i] - uy0_[k];
+        step_move_[i] = std::sqrt(dx * dx + dy * dy) + a0_[k] * std::sqrt(du * du + dv * dv);
+      }
+      step_move_dt_ = dt;
       profile_.cell_steps += static_cast<double>(mobile_count_);
       return true;
     }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -318,6 +319,24 @@ TEST(NeighbourList, RefreshDeclinesWhenTooManyCellsMovedAndLeavesTheListAsItWas)
   EXPECT_NEAR(left, 0.04, 1e-12);                    // cell 7 kept its reference
   EXPECT_NEAR(nl.max_drift(c), 0.04, 1e-12);
   EXPECT_LT(nl.drift_bound(c, 5), 1e-12);
+  // Per-cell thresholds (the look-ahead: a fast cell needs more room for its next step): cell 7
+  // (0.04 um) goes under its own 0.03, cell 9 (0.02 um) stays under its 0.05, and cells past
+  // the list's end take the common threshold.
+  c.x[9] += 0.02;
+  nl.tighten(c);
+  std::vector<double> own(10, 1.0);
+  own[7] = 0.03;
+  own[9] = 0.05;
+  EXPECT_TRUE(nl.refresh(c, 1.0, 300, left, nullptr, std::numeric_limits<double>::infinity(), &own));
+  EXPECT_LT(nl.drift_bound(c, 7), 1e-12);
+  EXPECT_NEAR(nl.drift_bound(c, 9), 0.02, 1e-12);
+  EXPECT_NEAR(left, 0.02, 1e-12);
+  c.x[20] += 0.5;  // past own's end: under the common 0.1
+  nl.tighten(c);
+  EXPECT_TRUE(nl.refresh(c, 0.1, 300, left, nullptr, std::numeric_limits<double>::infinity(), &own));
+  EXPECT_LT(nl.drift_bound(c, 20), 1e-12);
+  EXPECT_NEAR(nl.drift_bound(c, 9), 0.02, 1e-12);
+  expect_complete(c, nl, 0);
 }
 
 TEST(NeighbourList, TurnMoveBoundCoversTheDriftAfterAnRkc2Turn) {
