@@ -137,7 +137,8 @@ void Simulation::rebuild_neighbours(BuildCause cause) {
   mobile_stale_ = true;  // reordered
 }
 
-bool Simulation::refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also) {
+bool Simulation::refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also,
+                                    double next_dt) {
   StageTimer timer{profile_.neighbours};
   const double half_skin = 0.5 * config_.numerics.skin;
   max_drift_ = list_.tighten(cells_);
@@ -148,8 +149,7 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
   // its own next step (a cell born since, or a mother, for the fastest cell's), and a refresh
   // re-references the cells without it, each under its own threshold.
   const std::vector<double>* per_cell = nullptr;
-  if (ahead > 0 && !step_move_.empty() && step_move_dt_ > 0) {
-    const double next_dt = ahead / (1.2 * drift_rate_);  // ahead > 0: drift_rate_ > 0
+  if (next_dt > 0 && !step_move_.empty() && step_move_dt_ > 0) {
     const std::size_t n = cells_.size(), known = std::min(n, step_move_.size());
     own_threshold_.resize(known);
     double worst = 0;
@@ -301,12 +301,14 @@ bool Simulation::mechanics_step(double& dt) {
   const double half_skin = 0.5 * nu.skin;
   const bool stiff = nu.integrator == IntegratorKind::Rkc2 || nu.integrator == IntegratorKind::Rkc1 ||
                      nu.integrator == IntegratorKind::Ros2;
-  const double ahead = stiff ? 1.2 * drift_rate_ * std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max) : 0.0;
+  const double step_dt = std::min(next_dt_ > 0 ? next_dt_ : nu.dt, nu.dt_max);
+  const double ahead = stiff ? 1.2 * drift_rate_ * step_dt : 0.0;
   ahead_ok_ = false;
   // The cells past half their allowance, or past what leaves room for the next step if that is
   // less, are re-referenced; a build when even that would leave under a fifth.
   if (!force_rebuild_ && max_drift_ + ahead > half_skin &&
-      !refresh_neighbours(std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - ahead)), ahead)) {
+      !refresh_neighbours(std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - ahead)), ahead, nullptr,
+                          stiff ? step_dt : 0.0)) {
     force_rebuild_ = true;
     force_cause_ = refresh_failure_;
   }

@@ -129,7 +129,10 @@ class Simulation final : public Model {
   // Exact drifts, then, if the largest plus `ahead` passes half the skin, re-references the
   // cells past `threshold` (NeighbourList::refresh). False: the list needs a build.
   // `also`: cells to re-reference in any case (NeighbourList::refresh).
-  bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr);
+  // next_dt > 0 (the coming step's dt, h): look ahead per cell where the last step's moves are
+  // known (step_move_), `ahead` being the common bound for the cells whose moves are not.
+  bool refresh_neighbours(double threshold, double ahead, const std::vector<std::uint32_t>* also = nullptr,
+                          double next_dt = 0);
   // Why refresh_neighbours last returned false: Ahead (the cells left would not hold a step
   // either), Archive (its slack) or Declined (by the list, for refresh_decline_).
   BuildCause refresh_failure_ = BuildCause::Ahead;
