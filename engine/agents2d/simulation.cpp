@@ -156,12 +156,15 @@ bool Simulation::refresh_neighbours(double threshold, double ahead, const std::v
     for (std::size_t i = 0; i < n; ++i) {
       if (cells_.frozen[i]) continue;
       const double own = i < known && step_move_[i] >= 0 ? 2.0 * step_move_[i] / step_move_dt_ * next_dt : ahead;
-      if (i < known) own_threshold_[i] = std::max(0.2 * half_skin, std::min(0.5 * half_skin, half_skin - own));
+      // No floor (the common bound's is 0.2 of the half skin): a fast cell is re-referenced if
+      // that is what leaves it room for its step.
+      if (i < known) own_threshold_[i] = std::max(0.0, std::min(0.5 * half_skin, half_skin - own));
       worst = std::max(worst, list_.drift_bound(cells_, i) + own);
     }
     if (worst <= half_skin && !forced) { ahead_ok_ = true; return true; }
-    // A cell that would not hold its step even re-referenced is re-referenced all the same: a
-    // build would not hold it either (the step's stages check it, and a retry cuts the step).
+    // A cell that would not hold its step even re-referenced (its own move past the half skin)
+    // is re-referenced all the same: a build would not hold it either (the step's stages check
+    // it, and a retry cuts the step).
     per_cell = &own_threshold_;
   } else {
     // When a few cells moved most of that far, re-reference only them (their missing pairs are

@@ -213,8 +213,8 @@ class Simulation final : public Model {
   double drift_rate_ = 0;  // growth of the largest drift bound over the last step, um/h
   // The stiff methods' look-ahead per cell: how far each cell's end points moved in the last
   // accepted step (um; < 0: unknown, a mother since; empty after a build reorders), and that
-  // step's dt (h). A cell is expected to move 1.2 x as far per step again: the list must leave
-  // it that much room under skin / 2. One bound for all (the fastest cell's) made 2,533 of
+  // step's dt (h). A cell is expected to move up to 2 x as far per step again: the list must
+  // leave it that much room under skin / 2. One bound for all (the fastest cell's) made 2,533 of
   // 3,004 builds on a W = 2000 um strip.
   std::vector<double> step_move_;
   double step_move_dt_ = 0;

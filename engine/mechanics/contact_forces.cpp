@@ -496,7 +496,11 @@ double HertzContacts::apply_joined(const Cells& c, const PairView& all, double p
     if (joined_flag_[joined_i_[r]]) add(joined_i_[r], appended, 2 * slot[p], true, false, static_cast<std::uint32_t>(r));
     if (joined_flag_[joined_j_[r]]) add(joined_j_[r], appended, 2 * slot[p], true, true, static_cast<std::uint32_t>(r));
   }
-  std::sort(terms_.begin(), terms_.end(), [](const JoinTerm& x, const JoinTerm& y) { return x.order < y.order; });
+  // Two joined pairs with no near pair between them share a key: their index among the joined
+  // (ascending in pair index) breaks the tie, as std::sort need not keep them in order.
+  std::sort(terms_.begin(), terms_.end(), [](const JoinTerm& x, const JoinTerm& y) {
+    return x.order != y.order ? x.order < y.order : x.at < y.at;
+  });
   const double* nfx = pfx_.data();
   const double* nfy = pfy_.data();
   const double* nt = pt_.data();
