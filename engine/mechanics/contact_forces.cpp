@@ -63,7 +63,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       ContactStats st =
           light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near, &ref_cell_);
       if (!joined_p_.empty())
-        st.max_overlap = std::max(st.max_overlap, apply_joined<false>(c, all, period_x, E, diameter, adhesion));
+        st.max_overlap = std::max(st.max_overlap, apply_joined(c, all, period_x, E, diameter, adhesion));
       if (with_overlaps) stats_near_ = true;
       near_seconds += wall_seconds() - t0;
       return st;
@@ -242,7 +242,6 @@ void HertzContacts::gather_near(const PairView& v) {
   ++near_gathers;
   joined_p_.clear();  // gathered with the others (their marks are set)
 }
-
 
 namespace {
 // What the pair loop reads and writes, so that its body is one function over a range of pairs.
@@ -450,7 +449,6 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   return true;
 }
 
-template <bool kOverlap>
 double HertzContacts::apply_joined(const Cells& c, const PairView& all, double period_x, double E, double diameter,
                                    const Adhesion& adhesion) {
   const std::size_t nj = joined_p_.size();
@@ -506,7 +504,7 @@ double HertzContacts::apply_joined(const Cells& c, const PairView& all, double p
   const double* nt = pt_.data();
   for (std::size_t a = 0; a < terms_.size();) {
     const std::uint32_t k = static_cast<std::uint32_t>(terms_[a].order >> 33);
-    double sx = 0, sy = 0, st = 0, sh = 0;
+    double sx = 0, sy = 0, st = 0;
     for (; a < terms_.size() && (terms_[a].order >> 33) == k; ++a) {
       const JoinTerm& t = terms_[a];
       const double fxp = t.joined ? jfx_[t.at] : nfx[t.at], fyp = t.joined ? jfy_[t.at] : nfy[t.at];
@@ -519,10 +517,8 @@ double HertzContacts::apply_joined(const Cells& c, const PairView& all, double p
         sy += sign * fyp;
       }
       st += t.joined ? jt_[2 * t.at + t.second] : nt[2 * t.at + t.second];
-      if constexpr (kOverlap) sh = std::max(sh, t.joined ? jh_[t.at] : near_h_[t.at]);
     }
     fx[k] = sx; fy[k] = sy; torque[k] = st;
-    if constexpr (kOverlap) max_overlap[k] = sh;
   }
   for (const std::uint32_t k : joined_cells_) joined_flag_[k] = 0;
   return hmax;

@@ -137,11 +137,10 @@ class HertzContacts {
                           AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile);
   void mark_near(const Cells& cells);
   void gather_near(const PairView& all);
-  // After a forces-only pass on the near pairs: the joined pairs' terms, and the sums of their
-  // mobile cells again, near and joined terms together in pair order (built pairs, then those
-  // appended since the build), as a pass on the near pairs gathered with them gives; returns
-  // the joined pairs' largest overlap h/d.
-  template <bool kOverlap>
+  // After a forces-only pass on the near pairs (not with_overlaps: that one gathers them): the
+  // joined pairs' terms, and the forces and torques of their mobile cells again, near and
+  // joined terms together in pair order (built pairs, then those appended since the build), as
+  // a pass on the near pairs gathered with them gives; returns the joined pairs' largest h/d.
   double apply_joined(const Cells& cells, const PairView& all, double period_x, double E, double diameter,
                       const Adhesion& adhesion);
   // The largest drift bound of a mobile cell since the last full pass; flags in ref_fast_ the
@@ -191,7 +190,7 @@ class HertzContacts {
     std::uint8_t joined, second;
   };
   std::vector<JoinTerm> terms_;  // scratch for apply_joined
-  bool patch_ok_ = false;  // this pass may patch (no wall)
+  bool patch_ok_ = false;  // this pass may patch: no wall, not with_overlaps
 };
 
 }  // namespace colony

@@ -493,9 +493,8 @@ bool Simulation::stiff_step(double& dt_out) {
       for (std::size_t k = 0; k < integrated_.size(); ++k) {
         const std::size_t i = integrated_[k];
         if (fixed_[i]) continue;
-        const double dx = cells_.x[i] - x0_[k], dy = cells_.y[i] - y0_[k];
-        const double du = cells_.ux[i] - ux0_[k], dv = cells_.uy[i] - uy0_[k];
-        step_move_[i] = std::sqrt(dx * dx + dy * dy) + a0_[k] * std::sqrt(du * du + dv * dv);
+        step_move_[i] = NeighbourList::bound_from(0.0, cells_.x[i] - x0_[k], cells_.y[i] - y0_[k], cells_.ux[i] - ux0_[k],
+                                                  cells_.uy[i] - uy0_[k], a0_[k], a0_[k]);
       }
       step_move_dt_ = dt;
       profile_.cell_steps += static_cast<double>(mobile_count_);
