@@ -44,17 +44,32 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   // A forces-only pass keeps what the last full pass left, so that pass must have been on this
   // list (same build: the build may reorder cells) and these cells and pairs.
   const bool light = forces_only && !keep_jacobian && full_list_builds_ == list.builds() &&
-                     fx.size() == c.size() && pk_.size() == list.pairs();
+                     fx.size() == c.size() && full_pairs_ == list.pairs();
+  // With near_skin set (rkc1, rkc2), every pass evaluates the near pairs only: a full pass, or a
+  // forces-only one whose marks no longer hold, first marks them again at its own pose (the
+  // exact distance of every listed pair, no forces: remark). A listed pair left out is apart,
+  // so its terms are +-0 and every sum is the whole list's, bit for bit; the per-pair buffers
+  // then hold the near pairs only (a quarter of the list at the default skins).
+  const bool via_near = near_skin > 0 && !keep_jacobian;
   if (light) {
     // The marks hold for the reach they were made with, and for the cells that were mobile then
     // (a cell woken since was not in the pose copy, so its movement is unknown). The 1e-9 keeps
     // rounding in the distances from mattering.
     patch_ok_ = !wall.enabled && !with_overlaps;
-    if (near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
-        c.frozen == near_frozen_ && moved_cells_apart(c, all, period_x, E, diameter, adhesion)) {
+    bool near_ok = near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
+                   c.frozen == near_frozen_ && moved_cells_apart(c, all, period_x, E, diameter, adhesion);
+    if (!near_ok && via_near) {
+      ++far_passes;
+      near_reach_ = reach;
+      near_skin_ = near_skin;
+      remark(c, all, period_x, diameter);
+      near_ok = true;
+    }
+    if (near_ok) {
       if (near_stale_ || (!patch_ok_ && !joined_p_.empty())) {
+        const double g0 = wall_seconds();
         gather_near(all);
-        near_gather_seconds += wall_seconds() - t0;
+        near_gather_seconds += wall_seconds() - g0;
       }
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
@@ -85,11 +100,22 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   idle_built_ = list.built_pairs();
   idle_nb_ = nb;
   full_list_builds_ = list.builds();
+  full_pairs_ = list.pairs();
   near_reach_ = reach;  // the full pass marks the pairs within it
   near_skin_ = near_skin;
+  if (via_near) {
+    remark(c, all, period_x, diameter);
+    const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
+                        near_start_.data(), near_entry_.data(), near_start_.size() - 1};
+    const ContactStats st = evaluate<true, false>(c, near, period_x, E, diameter, wall, adhesion, &near_h_, split_full,
+                                                  nullptr, skip_idle, false, &all);
+    stats_near_ = true;
+    full_seconds += wall_seconds() - t0;
+    return st;
+  }
   stats_near_ = false;
-  const ContactStats st =
-      evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full, nullptr, skip_idle);
+  const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full,
+                                                nullptr, skip_idle, near_skin > 0, &all);
   mark_near(c);
   full_seconds += wall_seconds() - t0;
   return st;
@@ -349,6 +375,40 @@ struct PairKernel {
   }
 };
 
+// The near marks of pairs [p0, p1) at the cells' pose: exact axis distance below near_reach
+// (the same closest points as closest_points_on_segments' exact pair, so the same marks as a
+// full pass's kNear), into near[p]: no blend, no force, one byte out per pair.
+void mark_pairs(const PairKernel& K, std::size_t p0, std::size_t p1) {
+  const std::uint32_t* __restrict pi = K.pi;
+  const std::uint32_t* __restrict pj = K.pj;
+  const double* __restrict x = K.x;
+  const double* __restrict y = K.y;
+  const double* __restrict ux = K.ux;
+  const double* __restrict uy = K.uy;
+  const double* __restrict len = K.len;
+  std::uint8_t* __restrict near = K.near;
+  const double period_x = K.period_x, inv_period = K.inv_period, half_d = K.half_d;
+  const double r2 = K.near_reach * K.near_reach;
+#pragma omp simd
+  for (std::size_t p = p0; p < p1; ++p) {
+    const std::uint32_t i = pi[p], j = pj[p];
+    double dx = x[i] - x[j];
+    dx -= period_x * std::nearbyint(dx * inv_period);
+    const double dy = y[i] - y[j];
+    const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
+    const double b = ux[i] * ux[j] + uy[i] * uy[j];
+    const double e = ux[i] * dx + uy[i] * dy;
+    const double f = ux[j] * dx + uy[j] * dy;
+    const double denom = 1.0 - b * b;
+    const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
+    const double t1 = clamp_sym(f + b * s_gen, aj);
+    const double s1 = clamp_sym(b * t1 - e, ai);
+    const double ex = dx + s1 * ux[i] - t1 * ux[j];
+    const double ey = dy + s1 * uy[i] - t1 * uy[j];
+    near[p] = ex * ex + ey * ey < r2 ? 1 : 0;
+  }
+}
+
 // The kernel for pairs (pi[p], pj[p]) of cells c, outputs unset (null).
 PairKernel pair_kernel(const Cells& c, const std::uint32_t* pi, const std::uint32_t* pj, double period_x, double E,
                        double diameter, const Adhesion& adhesion, double blend_sin2) {
@@ -368,6 +428,22 @@ PairKernel pair_kernel(const Cells& c, const std::uint32_t* pi, const std::uint3
   return K;
 }
 }  // namespace
+
+void HertzContacts::remark(const Cells& c, const PairView& all, double period_x, double diameter) {
+  resize_snug(pnear_, all.np);
+  PairKernel K = pair_kernel(c, all.pi, all.pj, period_x, 0.0, diameter, Adhesion{}, parallel_blend_sin2);
+  K.near = pnear_.data();
+  K.near_reach = near_reach_;
+  const std::size_t np = all.np;
+  constexpr std::size_t kBlock = 4096;  // each thread marks whole blocks (no shared cache lines)
+  const std::size_t blocks = (np + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(static) if (np >= kParallelMinItems)
+  for (std::size_t b = 0; b < blocks; ++b) mark_pairs(K, b * kBlock, std::min(np, (b + 1) * kBlock));
+  mark_near(c);
+  const double g0 = wall_seconds();
+  gather_near(all);
+  near_gather_seconds += wall_seconds() - g0;
+}
 
 bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, double period_x, double E,
                                       double diameter, const Adhesion& adhesion) {
@@ -528,14 +604,18 @@ template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion,
                                      std::vector<double>* light_h, AdaptiveSplit& split,
-                                     const std::vector<std::uint32_t>* mobile, bool skip_idle) {
+                                     const std::vector<std::uint32_t>* mobile, bool skip_idle, bool mark,
+                                     const PairView* whole) {
   static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
   const std::size_t np = list.np;
   // Grown, never shrunk: the near-pair passes use a prefix, and resizing back up for every full
   // pass zero-filled the rest (1 ms per full pass on a W = 500 um strip, the other thread idle).
   if (pfx_.size() < np) { resize_snug(pfx_, np); resize_snug(pfy_, np); resize_snug(pt_, 2 * np); }
-  if constexpr (kFull) { resize_snug(pk_, np); resize_snug(pr_, np); resize_snug(ph_, np); }  // a forces-only pass keeps them
+  if constexpr (kFull) {  // a forces-only pass keeps them
+    resize_snug(pk_, np); resize_snug(pr_, np);
+    if (!light_h) resize_snug(ph_, np);
+  }
   fx.resize(n); fy.resize(n); torque.resize(n); stiffness.resize(n); max_overlap.resize(n);
   rotational_stiffness.resize(n);
   const bool keep = kFull && keep_jacobian;
@@ -543,12 +623,12 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np); pair_gap.resize(np);
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
   }
-  const bool mark = kFull && near_skin > 0;
+  mark = mark && kFull;
   if (mark) resize_snug(pnear_, np);
-  if constexpr (kOverlap) resize_snug(*light_h, np);
+  if (light_h) resize_snug(*light_h, np);
   PairKernel K = pair_kernel(c, list.pi, list.pj, period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = pfx_.data(); K.ofy = pfy_.data(); K.ot = pt_.data(); K.ok = pk_.data();
-  K.oh = kOverlap ? light_h->data() : ph_.data();
+  K.oh = light_h ? light_h->data() : ph_.data();
   K.orot = pr_.data();
   if (keep) {
     K.jnx = pair_nx.data(); K.jny = pair_ny.data(); K.jli = pair_lever_i.data(); K.jlj = pair_lever_j.data();
@@ -583,6 +663,10 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
   const double esd = K.esd, half_d = K.half_d, inv_d = K.inv_d;
   const double inv_wall_blend = K.inv_blend_sine;
   const bool pull_on = adhesion.range > 0;
+  // Idle cells (skip_idle): those without pairs in the whole list, of which `list` may be the
+  // near part.
+  const PairView& wl = whole ? *whole : list;
+  auto idle = [&](std::size_t k) { return k < wl.nb && wl.start[k] == wl.start[k + 1]; };
   const std::uint32_t* mob = mobile ? mobile->data() : nullptr;
   const std::size_t nmob = mobile ? mobile->size() : 0;
 
@@ -669,7 +753,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
       for (; q < m1 && cell_at(q) < cell_end; ++q) {
         const std::size_t k = cell_at(q);
         if (!kFull && frozen[k]) continue;
-        if (kFull && skip_idle && k < nb && start[k] == start[k + 1]) continue;
+        if (kFull && skip_idle && idle(k)) continue;
         if (pairs_within(k, p0, done)) gather(k);
         else later.push_back(static_cast<std::uint32_t>(k));
       }
@@ -697,10 +781,11 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
 #pragma omp master
     {
       // The skipped cells that daughters' pairs reach: their sums start from zero here.
+      // (All of the whole list's appended pairs: a skipped cell's may all be left out of `list`.)
       if (kFull && skip_idle) {
-        for (std::size_t p = built; p < np; ++p)
-          for (const std::uint32_t i : {pi[p], pj[p]})
-            if (i < nb && start[i] == start[i + 1]) { gfx[i] = gfy[i] = gt[i] = gk[i] = gr[i] = gh[i] = 0; }
+        for (std::size_t p = wl.built; p < wl.np; ++p)
+          for (const std::uint32_t i : {wl.pi[p], wl.pj[p]})
+            if (idle(i)) { gfx[i] = gfy[i] = gt[i] = gk[i] = gr[i] = gh[i] = 0; }
       }
       for (std::size_t p = built; p < np; ++p) {
         const std::uint32_t i = pi[p], j = pj[p];

@@ -59,16 +59,24 @@ class HertzContacts {
   // the freezing check and the metrics read them before the next full pass). The same values as
   // a full pass: a pair left out of the near pairs does not touch.
   bool with_overlaps = false;
-  // A forces-only pass evaluates only the pairs whose exact gap was below near_skin (um) at the
-  // last full pass, while no cell's axis has moved more than near_skin / 2 since. A pair left
+  // A forces-only pass evaluates only the pairs whose exact gap was below near_skin (um) when
+  // they were last marked (at the last full pass, or since), while no cell's axis has moved more
+  // than near_skin / 2 since. A pair left
   // out then has h = 0 (the exact segment distance falls by at most what the two axes moved, and
   // the blended one is never shorter), so the forces are the same as the whole list's. When a
   // few cells have moved more, their pairs outside the near ones are evaluated too; those that
   // touch (or pull) join the near pairs, which are gathered again. Only when such cells or their
-  // pairs are many (1 in 16 cells, 1 in 8 pairs) does the pass take the whole list. 0: off
-  // (the default; Simulation turns it on for rkc2, whose inner stages are forces-only passes).
+  // pairs are many (1 in 16 cells, 1 in 8 pairs) are the near pairs marked again, at the pass's
+  // own pose. Full passes take the near pairs too, marked at their pose first (unless
+  // keep_jacobian: ros2's operator reads every listed pair): the marks are the exact distances
+  // of every listed pair, without forces, and the force terms (and their per-pair buffers) are
+  // the near pairs' only, a quarter of the list in a radial colony at 1e6 cells (622,546 of
+  // 2,493,547 pairs, bench_snapshot). 0: off (the default; Simulation turns it on for rkc2 and
+  // rkc1, whose inner stages are forces-only passes).
   double near_skin = 0;
-  std::int64_t near_passes = 0, far_passes = 0;  // forces-only passes on the near pairs / on all
+  // Passes on the near pairs (full ones not counted); forces-only passes that marked them again
+  // (near_skin > 0) or took the whole list's forces (near_skin = 0).
+  std::int64_t near_passes = 0, far_passes = 0;
   // Of the near passes, those made although some cell had moved past near_skin / 2 (its pairs
   // outside the near ones were evaluated and found apart).
   std::int64_t moved_cell_checks = 0;
@@ -81,8 +89,9 @@ class HertzContacts {
   std::int64_t near_joined = 0;
   std::int64_t near_gathers = 0;  // times the near pairs were gathered (after a full pass or past a patch)
   // Wall time of compute() by kind of pass (s): full passes (with marking the near pairs),
-  // forces-only passes on the near pairs (with gathering them, also counted apart in
-  // near_gather_seconds), forces-only passes on the whole list.
+  // forces-only passes on the near pairs (with marking them again when they no longer hold),
+  // forces-only passes on the whole list; the gathers of the near pairs, in whichever pass, also
+  // in near_gather_seconds.
   double full_seconds = 0, near_seconds = 0, far_seconds = 0, near_gather_seconds = 0;
   std::size_t near_pairs() const { return near_ready_ && !near_stale_ ? near_i_.size() : 0; }
 
@@ -131,11 +140,15 @@ class HertzContacts {
   ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                         const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h,
                         AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile,
-                        bool skip_idle = false);
+                        bool skip_idle = false, bool mark = false, const PairView* whole = nullptr);
   ContactStats light_pass(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                           const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps,
                           AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile);
   void mark_near(const Cells& cells);
+  // The near marks of every pair of `all` at this pose (exact distances, no forces), the pose
+  // copy (mark_near) and the near pairs gathered: what a full pass on the near pairs, or a
+  // forces-only one whose marks no longer hold, starts from.
+  void remark(const Cells& cells, const PairView& all, double period_x, double diameter);
   void gather_near(const PairView& all);
   // After a forces-only pass on the near pairs (not with_overlaps: that one gathers them): the
   // joined pairs' terms, and the forces and torques of their mobile cells again, near and
@@ -166,6 +179,7 @@ class HertzContacts {
   std::vector<std::uint32_t> ref_cell_;  // mobile cells at the last full pass, and their pose
   std::vector<double> ref_x_, ref_y_, ref_ux_, ref_uy_, ref_len_;
   std::int64_t full_list_builds_ = -1;  // list.builds() at the last full pass
+  std::size_t full_pairs_ = 0;          // list.pairs() then
   // The list (and its build) on which the cells without pairs have zero sums.
   const NeighbourList* idle_list_ = nullptr;
   std::int64_t idle_builds_ = -1;

@@ -286,9 +286,11 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
       near_before = near.near_passes; far_before = near.far_passes;
       const ContactStats sn = near.compute(c, nl, period, kE, kD, wall);
       const ContactStats sw = whole.compute(c, nl, period, kE, kD, wall);
-      const bool used_near = reach <= 0.5 * skin;
-      EXPECT_EQ(near.near_passes - near_before, used_near ? 1 : 0) << reach;
-      EXPECT_EQ(near.far_passes - far_before, used_near ? 0 : 1) << reach;
+      // Past half the near skin the marks no longer hold: the pass marks the near pairs again at
+      // its own pose (counted with the passes on the whole list), then takes them.
+      const bool marks_held = reach <= 0.5 * skin;
+      EXPECT_EQ(near.near_passes - near_before, 1) << reach;
+      EXPECT_EQ(near.far_passes - far_before, marks_held ? 0 : 1) << reach;
       EXPECT_EQ(sn.max_overlap, sw.max_overlap) << reach;
       for (std::size_t i = 0; i < c.size(); ++i) {
         ASSERT_EQ(near.fx[i], whole.fx[i]) << i << " reach " << reach << " threads " << threads;
@@ -305,12 +307,17 @@ TEST(HertzContacts, NearPairPassMatchesTheWholeList) {
     }
   }
   EXPECT_EQ(whole.near_passes, 0);
-  // A pass with another skin than the marks were made with uses the whole list.
+  // A pass with another skin than the marks were made with marks them again.
   move(0.0);
   near_before = near.near_passes;
+  far_before = near.far_passes;
   near.near_skin = 2 * skin;
   near.compute(c, nl, period, kE, kD, wall);
-  EXPECT_EQ(near.near_passes, near_before);
+  EXPECT_EQ(near.near_passes, near_before + 1);
+  EXPECT_EQ(near.far_passes, far_before + 1);
+  whole.compute(c, nl, period, kE, kD, wall);
+  EXPECT_EQ(near.fx, whole.fx);
+  EXPECT_EQ(near.torque, whole.torque);
   near.near_skin = skin;
   omp_set_num_threads(2);
   ASSERT_GT(near.near_pairs(), 0u);
@@ -409,7 +416,9 @@ TEST(HertzContacts, NearPairPassFollowsCellsThatMovedPastHalfTheSkin) {
           const auto what = ::testing::Message() << "case " << static_cast<int>(k) << " overlaps " << overlaps
                                                  << " pass " << again << " threads " << threads;
           EXPECT_EQ(near.moved_cell_checks - checks, whole_list ? 0 : 1) << what;
-          EXPECT_EQ(near.far_passes - far, whole_list ? 1 : 0) << what;
+          // Every cell past the half skin: the pass marks the near pairs again at its own pose
+          // (counted with the passes on the whole list); the next one at that pose uses them.
+          EXPECT_EQ(near.far_passes - far, whole_list && again == 0 ? 1 : 0) << what;
           if (joins && again == 0) {
             EXPECT_GE(near.near_joined - joined, 1) << what;
           } else {
@@ -559,7 +568,7 @@ TEST(HertzContacts, ForcesOnlyPassWithOverlapsMatchesAFullPass) {
       light.forces_only = light.with_overlaps = true;
       const ContactStats got = light.compute(c, nl, period, kE, kD, wall);
       light.forces_only = light.with_overlaps = false;
-      EXPECT_EQ(light.near_passes - near_before, reach <= 0.5 * skin ? 1 : 0) << reach;
+      EXPECT_EQ(light.near_passes - near_before, 1) << reach;  // past half the skin after marking again
       EXPECT_EQ(got.max_overlap, full.compute(c, nl, period, kE, kD, wall).max_overlap) << reach;
       const ContactStats st = light.overlap_stats();
       EXPECT_EQ(st.sum_overlap, want.sum_overlap) << reach << " threads " << threads;
