@@ -33,9 +33,13 @@ struct StageTimer {
 // d: no better, and more fallbacks), with 48% of the listed pairs against 62%. rkc1's steps are
 // ~1.8x longer, so more cells pass near_skin / 2 within one: at 0.2 d a quarter of its passes fell
 // back to the whole list (strip2d W = 60 um, 3 h), at 0.3 d 4%, at 0.4 d 0.3% (docs/NUMERICS.md).
+// Since full passes take the near pairs too (0d7a383), a pass whose marks lapsed marks them again
+// and gathers them, and the wider skin's fewer lapses pay for its more pairs: radial2d to 2e5
+// cells 55.2-56.6 s at 0.4 d against 59.6-59.9 s at 0.3 d (56.9 s at 0.5 d, 57.5 s at 0.6 d,
+// 60.6 s at 0.25 d, 61.4 s at 0.2 d; the same trajectory each time).
 double near_skin(const Numerics& n, const PhysicsParams& p) {
   if (n.integrator == IntegratorKind::Rkc2) return 0.2 * p.diameter;
-  if (n.integrator == IntegratorKind::Rkc1) return 0.3 * p.diameter;
+  if (n.integrator == IntegratorKind::Rkc1) return 0.4 * p.diameter;
   return 0.0;
 }
 }  // namespace

@@ -262,6 +262,7 @@ class Simulation final : public Model {
   double max_drift_ = 0;  // largest drift bound of any cell since the last list build, um
   bool force_rebuild_ = true;
   BuildCause force_cause_ = BuildCause::Bookkeeping;  // why force_rebuild_ was set
+  std::vector<std::uint32_t> woken_;                   // scratch: the cells a step start woke
   BuildCauses build_causes_;
   TrailingSpeed speed_;
   // quasi-static nutrient: the front's speed over the last frame_window h sets its frame

@@ -434,16 +434,22 @@ bool Simulation::stiff_step(double& dt_out) {
   // other frozen cells are not listed, so the list is rebuilt before they move.
   int woke = 0;
   mobile();  // fresh, and with it the frozen cells that can wake
+  woken_.clear();
   for (const std::uint32_t i : watch_) {
     if (cells_.frozen[i] && contacts_.max_overlap[i] > cells_.frozen_overlap[i] + nu.wake_overlap) {
       cells_.frozen[i] = 0;
+      woken_.push_back(i);
       ++woke;
     }
   }
   if (woke > 0) {
     mobile_stale_ = true;
     profile_.wakes += woke;
-    rebuild_neighbours(BuildCause::Wake);
+    // The woken cells' pairs with frozen ones were not listed: a refresh that re-references
+    // them appends those (and re-references the cells past a quarter of the skin, as after a
+    // stage that ran too far), or else a build. At 1e6 cells 138 of 959 builds were for wakes,
+    // a few cells each.
+    if (!refresh_neighbours(0.25 * nu.skin, 0.0, &woken_)) rebuild_neighbours(BuildCause::Wake);
     start_forces();
     rho_calibrated_at_ = -1;  // new mobile cells: measure the radius again
   }

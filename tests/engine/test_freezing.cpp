@@ -82,14 +82,36 @@ std::uint8_t frozen_flag(const Simulation& sim, std::int64_t id) {
   return it == c.id.end() ? 2 : c.frozen[static_cast<std::size_t>(it - c.id.begin())];
 }
 
+// Whether cells with these ids are a listed pair.
+bool listed(const Simulation& sim, std::int64_t a, std::int64_t b) {
+  const Cells& c = sim.cells();
+  const NeighbourList& nl = sim.neighbour_list();
+  for (std::size_t p = 0; p < nl.pairs(); ++p) {
+    const std::int64_t i = c.id[nl.first()[p]], j = c.id[nl.second()[p]];
+    if ((i == a && j == b) || (i == b && j == a)) return true;
+  }
+  return false;
+}
+
 // Every list build is counted under one cause (/timing's list_builds_*), a wake's as "wake".
+// explicit_euler rebuilds the list for a wake; rkc2 and rkc1 re-reference the woken cells
+// instead (a refresh, which lists their pairs with frozen cells) and rebuild only when it declines.
 TEST(Waking, AWakeIsCountedAsTheCauseOfTheListBuildItForces) {
   for (const char* integrator : {"explicit_euler", "rkc2", "rkc1"}) {
+    const bool stiff = std::string(integrator) != "explicit_euler";
     for (const double gap : {0.8, 0.97}) {  // wakes, stays frozen
       Simulation sim = pushed_row(integrator, gap);
+      const std::int64_t refreshes = sim.neighbour_list().refreshes();
       for (int k = 0; k < 3; ++k) ASSERT_TRUE(sim.step()) << sim.message();
       const BuildCauses& b = sim.build_causes();
-      EXPECT_EQ(b.wake, gap < 0.9 ? 1 : 0) << integrator << " " << gap;
+      const bool woke = gap < 0.9;
+      EXPECT_EQ(b.wake, woke && !stiff ? 1 : 0) << integrator << " " << gap;
+      // Cell 4's frozen neighbours 3 and 5 (0.2 um apart end to end) were not listed with it
+      // while it was frozen; woken, it needs them.
+      EXPECT_EQ(listed(sim, 4, 3) && listed(sim, 4, 5), woke) << integrator << " " << gap;
+      if (woke) {
+        if (stiff) EXPECT_GT(sim.neighbour_list().refreshes(), refreshes) << integrator;
+      }
       EXPECT_GE(b.bookkeeping, 1) << integrator << " " << gap;  // the first build
       EXPECT_EQ(b.bookkeeping + b.wake + b.ahead + b.declined + b.archive + b.stage, sim.profile().list_builds)
           << integrator << " " << gap;
