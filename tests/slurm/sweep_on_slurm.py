@@ -162,7 +162,10 @@ with Cluster(slurm_dir, cpus=2) as c:
         _, runs = runs_of(d, sid)
         for r in runs:
             ref = job(d, r["jobID"]).get("executor", "")
-            if ref.split(":")[-1] in on_node:
+            # A run whose result was already in place when the node died had finished: Slurm
+            # can still list a job as running in the moment after its run wrote the file.
+            done = os.path.exists(os.path.join(data_s, "jobs", r["jobID"], "result.h5"))
+            if ref.split(":")[-1] in on_node and not done:
                 interrupted.add(r["jobID"])
         log(f"Slurm jobs on the node when it failed: {sorted(on_node)}")
         time.sleep(c.slurmd_timeout + 8)
