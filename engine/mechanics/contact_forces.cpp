@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 
 #include <omp.h>
 
@@ -53,8 +54,10 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   const bool via_near = near_skin > 0 && !keep_jacobian;
   if (light) {
     // The marks hold for the reach they were made with, and for the cells that were mobile then
-    // (a cell woken since was not in the pose copy, so its movement is unknown). The 1e-9 keeps
-    // rounding in the distances from mattering.
+    // (at the last marking: a full pass, or a pass whose marks had lapsed; a cell woken since
+    // was not in the pose copy, so its movement is unknown). The 1e-9 keeps rounding in the
+    // distances from mattering. A non-finite pose marks no pair near (set_pose rejects such
+    // poses before any pass).
     patch_ok_ = !wall.enabled && !with_overlaps;
     bool near_ok = near_ready_ && near_cells_ == c.size() && near_reach_ == reach && near_skin_ == near_skin &&
                    c.frozen == near_frozen_ && moved_cells_apart(c, all, period_x, E, diameter, adhesion);
@@ -74,12 +77,12 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
       ++near_passes;
       const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                           near_start_.data(), near_entry_.data(), near_start_.size() - 1};
-      // The cells mobile at the full pass are the mobile ones now (the flags are the same).
+      // The cells mobile at the last marking are the mobile ones now (the flags are the same).
       ContactStats st =
           light_pass(c, near, period_x, E, diameter, wall, adhesion, near_h_, split_near, &ref_cell_);
       if (!joined_p_.empty())
         st.max_overlap = std::max(st.max_overlap, apply_joined(c, all, period_x, E, diameter, adhesion));
-      if (with_overlaps) stats_near_ = true;
+      if (with_overlaps) { stats_near_ = true; stats_gather_ = near_gathers; }
       near_seconds += wall_seconds() - t0;
       return st;
     }
@@ -110,6 +113,7 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
     const ContactStats st = evaluate<true, false>(c, near, period_x, E, diameter, wall, adhesion, &near_h_, split_full,
                                                   nullptr, skip_idle, false, &all);
     stats_near_ = true;
+    stats_gather_ = near_gathers;
     full_seconds += wall_seconds() - t0;
     return st;
   }
@@ -164,9 +168,9 @@ double HertzContacts::moved_since_full(const Cells& c, double limit, std::size_t
 void HertzContacts::mark_near(const Cells& c) {
   near_ready_ = false;
   if (!(near_skin > 0)) return;
-  // The pose of every mobile cell at this pass (the pass marked the near pairs in pnear_; they
-  // are gathered into a list at the first forces-only pass that uses them: a full pass whose
-  // cells then grow never needs them). A forces-only pass requires frozen cells to stay put.
+  // The pose of every mobile cell at this marking (the near pairs are marked in pnear_, and
+  // gathered into a list: by remark(), or by the first forces-only pass after a full pass that
+  // marked them itself). A forces-only pass requires frozen cells to stay put.
   // Threaded, as gather_near is: run serially, the two cost a third of a full pass on a
   // W = 500 um strip.
   const std::size_t n = c.size();
@@ -456,7 +460,7 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   // Only a pair with such a cell can have come into contact from outside the near pairs: those
   // pairs are evaluated here, and if none of them touches (or pulls), the near pairs alone give
   // the whole list's forces, bit for bit (the others add +-0). Otherwise, or when the moved
-  // cells are many, the whole list is cheaper and exact.
+  // cells are many, the pass marks the near pairs again at its own pose (compute()).
   const std::size_t n = c.size();
   fast_.resize(n, 0);  // all 0 between calls
   // The flags are few (at most 1 in 16): skip them eight at a time where all are clear.
@@ -848,6 +852,11 @@ ContactStats HertzContacts::overlap_stats() const {
   // pairs, block b's near pairs are [slot_[b kStatBlock], slot_[(b + 1) kStatBlock]) in pair
   // order, and every other pair of the block has no overlap: the same sums as the whole list's.
   const bool near = stats_near_;
+  // The near pairs' overlaps are indexed by the gather they were written after; a pass without
+  // overlaps that gathered the near pairs again since left them behind (Simulation always
+  // measures after a pass that wrote them).
+  if (near && stats_gather_ != near_gathers)
+    throw std::logic_error("HertzContacts::overlap_stats: the near pairs were gathered again since the last pass with overlaps");
   const std::size_t np = near ? near_np_ : ph_.size();
   const double* __restrict h = near ? near_h_.data() : ph_.data();
   const std::size_t nblocks = (np + kStatBlock - 1) / kStatBlock;

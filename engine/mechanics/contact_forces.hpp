@@ -47,7 +47,9 @@ class HertzContacts {
   // largest overlap only; the full statistics of the same evaluation cost one more pass.
   ContactStats compute(const Cells& cells, const NeighbourList& list, double period_x,
                        double E, double diameter, const Wall& wall, const Adhesion& adhesion = {});
-  ContactStats overlap_stats() const;  // of the last full pass, or forces-only pass with_overlaps
+  // Of the last full pass, or forces-only pass with_overlaps; throws std::logic_error when a
+  // forces-only pass without overlaps has gathered the near pairs again since.
+  ContactStats overlap_stats() const;
   // With forces_only set (rkc2's inner stages), compute() fills fx, fy and torque of the
   // non-frozen cells only, and the returned largest overlap; everything else (stiffness,
   // rotational_stiffness, max_overlap, the frozen cells' forces, overlap_stats()) is left as
@@ -133,6 +135,9 @@ class HertzContacts {
     std::size_t nb;
   };
   // kOverlap (forces-only passes only): per-pair overlaps into *light_h, per-cell max_overlap.
+  // light_h (a full pass may give it too): where the per-pair overlaps go, else ph_. mark (full
+  // passes): the near marks into pnear_ as a by-product. whole: the list `list` is the near part
+  // of, for skip_idle's test and the idle cells' appended pairs (null: `list` itself).
   // mobile (forces-only passes; may be null): the non-frozen cells, ascending, so that the
   // per-cell loops need not visit the frozen ones. skip_idle (full passes): the cells without
   // built pairs already have zero sums (HertzContacts::compute says when).
@@ -172,6 +177,7 @@ class HertzContacts {
   std::size_t near_np_ = 0;                 // pairs in the list at gather_near
   std::vector<double> near_h_;              // per near pair: overlap h/d (a pass with_overlaps)
   bool stats_near_ = false;                 // overlap_stats() reads near_h_ (else ph_)
+  std::int64_t stats_gather_ = -1;          // near_gathers when near_h_ was written
   std::size_t near_built_ = 0, near_cells_ = 0;
   double near_reach_ = 0, near_skin_ = 0;  // what the marks were made with
   std::vector<std::uint8_t> near_frozen_;  // the frozen flags then

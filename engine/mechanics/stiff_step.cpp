@@ -431,8 +431,9 @@ bool Simulation::stiff_step(double& dt_out) {
   const Numerics& nu = config_.numerics;
   const bool ros = nu.integrator == IntegratorKind::Ros2;
   // Frozen cells pushed clearly harder than when they froze take part again; their pairs with
-  // other frozen cells are not listed, so the list is rebuilt before they move.
+  // other frozen cells are not listed, so those are added (below) before they move.
   int woke = 0;
+  bool rebuilt = false;  // the list was built for the wake: every cell is at its reference
   mobile();  // fresh, and with it the frozen cells that can wake
   woken_.clear();
   for (const std::uint32_t i : watch_) {
@@ -447,9 +448,11 @@ bool Simulation::stiff_step(double& dt_out) {
     profile_.wakes += woke;
     // The woken cells' pairs with frozen ones were not listed: a refresh that re-references
     // them appends those (and re-references the cells past a quarter of the skin, as after a
-    // stage that ran too far), or else a build. At 1e6 cells 138 of 959 builds were for wakes,
-    // a few cells each.
-    if (!refresh_neighbours(0.25 * nu.skin, 0.0, &woken_)) rebuild_neighbours(BuildCause::Wake);
+    // stage that ran too far), or else a build. Not while the frozen archive holds cells: it
+    // keeps archived cells away only from the cells mobile at its last update, and a woken
+    // cell may lie next to an archived tile, which only a build (restoring it) lists.
+    rebuilt = archive_.size() > 0 || !refresh_neighbours(0.25 * nu.skin, 0.0, &woken_);
+    if (rebuilt) rebuild_neighbours(BuildCause::Wake);
     start_forces();
     rho_calibrated_at_ = -1;  // new mobile cells: measure the radius again
   }
@@ -460,7 +463,7 @@ bool Simulation::stiff_step(double& dt_out) {
   double dt = std::min(next_dt_, nu.dt_max);
   // Rebuild first when the drift of the last step says this one would pass skin / 2: cheaper
   // than an attempt thrown away.
-  bool fresh = woke > 0;
+  bool fresh = rebuilt;
   if (!fresh && !ahead_ok_ && max_drift_ + 1.2 * drift_rate_ * dt > 0.5 * nu.skin) {
     rebuild_neighbours(BuildCause::Ahead);
     start_forces();

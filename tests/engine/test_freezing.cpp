@@ -109,8 +109,8 @@ TEST(Waking, AWakeIsCountedAsTheCauseOfTheListBuildItForces) {
       // Cell 4's frozen neighbours 3 and 5 (0.2 um apart end to end) were not listed with it
       // while it was frozen; woken, it needs them.
       EXPECT_EQ(listed(sim, 4, 3) && listed(sim, 4, 5), woke) << integrator << " " << gap;
-      if (woke) {
-        if (stiff) EXPECT_GT(sim.neighbour_list().refreshes(), refreshes) << integrator;
+      if (woke && stiff) {
+        EXPECT_GT(sim.neighbour_list().refreshes(), refreshes) << integrator;
       }
       EXPECT_GE(b.bookkeeping, 1) << integrator << " " << gap;  // the first build
       EXPECT_EQ(b.bookkeeping + b.wake + b.ahead + b.declined + b.archive + b.stage, sim.profile().list_builds)
