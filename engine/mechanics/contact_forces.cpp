@@ -274,6 +274,18 @@ void HertzContacts::gather_near(const PairView& v) {
 }
 
 namespace {
+// The offset r_i - r_j of a pair (nearest periodic image when inv_period > 0) and the two
+// axis half-lengths a = l / 2 - d / 2.
+struct PairOffset {
+  double dx, dy, ai, aj;
+};
+inline PairOffset pair_offset(std::uint32_t i, std::uint32_t j, const double* __restrict x, const double* __restrict y,
+                              const double* __restrict len, double period_x, double inv_period, double half_d) {
+  double dx = x[i] - x[j];
+  dx -= period_x * std::nearbyint(dx * inv_period);
+  return {dx, y[i] - y[j], 0.5 * len[i] - half_d, 0.5 * len[j] - half_d};
+}
+
 // What the pair loop reads and writes, so that its body is one function over a range of pairs.
 struct PairKernel {
   const std::uint32_t* __restrict pi;
@@ -331,10 +343,7 @@ struct PairKernel {
 #pragma omp simd reduction(max : hmax)
     for (std::size_t p = p0; p < p1; ++p) {
       const std::uint32_t i = pi[p], j = pj[p];
-      double dx = x[i] - x[j];
-      dx -= period_x * std::nearbyint(dx * inv_period);
-      const double dy = y[i] - y[j];
-      const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
+      const auto [dx, dy, ai, aj] = pair_offset(i, j, x, y, len, period_x, inv_period, half_d);
       const SegmentPair sp = closest_points_on_segments(dx, dy, ux[i], uy[i], ai, ux[j], uy[j], aj, blend);
       const double dist2 = sp.dx * sp.dx + sp.dy * sp.dy;
       const double dist = std::sqrt(dist2);
@@ -396,19 +405,11 @@ void mark_pairs(const PairKernel& K, std::size_t p0, std::size_t p1) {
 #pragma omp simd
   for (std::size_t p = p0; p < p1; ++p) {
     const std::uint32_t i = pi[p], j = pj[p];
-    double dx = x[i] - x[j];
-    dx -= period_x * std::nearbyint(dx * inv_period);
-    const double dy = y[i] - y[j];
-    const double ai = 0.5 * len[i] - half_d, aj = 0.5 * len[j] - half_d;
-    const double b = ux[i] * ux[j] + uy[i] * uy[j];
-    const double e = ux[i] * dx + uy[i] * dy;
-    const double f = ux[j] * dx + uy[j] * dy;
-    const double denom = 1.0 - b * b;
-    const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
-    const double t1 = clamp_sym(f + b * s_gen, aj);
-    const double s1 = clamp_sym(b * t1 - e, ai);
-    const double ex = dx + s1 * ux[i] - t1 * ux[j];
-    const double ey = dy + s1 * uy[i] - t1 * uy[j];
+    const auto [dx, dy, ai, aj] = pair_offset(i, j, x, y, len, period_x, inv_period, half_d);
+    const ExactParams st =
+        exact_closest_params(ux[i] * ux[j] + uy[i] * uy[j], ux[i] * dx + uy[i] * dy, ux[j] * dx + uy[j] * dy, ai, aj);
+    const double ex = dx + st.s * ux[i] - st.t * ux[j];
+    const double ey = dy + st.s * uy[i] - st.t * uy[j];
     near[p] = ex * ex + ey * ey < r2 ? 1 : 0;
   }
 }

@@ -36,6 +36,19 @@ inline constexpr double kExactDistance = 1e-300;
 
 inline double clamp_sym(double v, double a) { return std::min(std::max(v, -a), a); }
 
+// The exact closest pair's parameters (s on i, t on j; unique unless parallel) from b = u_i.u_j,
+// e = u_i.(r_i - r_j), f = u_j.(r_i - r_j): the stationary point along s, clamped, the closest
+// t to it, clamped, and the closest s to that.
+struct ExactParams {
+  double s, t;
+};
+inline ExactParams exact_closest_params(double b, double e, double f, double ai, double aj) {
+  const double denom = 1.0 - b * b;  // sin^2(angle) >= 0
+  const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
+  const double t1 = clamp_sym(f + b * s_gen, aj);
+  return {clamp_sym(b * t1 - e, ai), t1};
+}
+
 // Segment i: centre (0,0) + offset (dx, dy) = r_i - r_j; axis (uix, uiy), half-length ai.
 // Segment j: centre at the origin, axis (ujx, ujy), half-length aj. Axes are unit vectors.
 // Inline and branch-free so that the pair loop vectorises.
@@ -48,11 +61,8 @@ inline SegmentPair closest_points_on_segments(double dx, double dy, double uix, 
   const double e = uix * dx + uiy * dy;     // u_i . (r_i - r_j)
   const double f = ujx * dx + ujy * dy;     // u_j . (r_i - r_j)
   const double denom = 1.0 - b * b;         // sin^2(angle) >= 0
-  // Exact closest pair (unique unless parallel): the stationary point along s, clamped, the
-  // closest t to it, clamped, and the closest s to that.
-  const double s_gen = clamp_sym((b * f - e) / std::max(denom, 1e-300), ai);
-  const double t1 = clamp_sym(f + b * s_gen, aj);
-  const double s1 = clamp_sym(b * t1 - e, ai);
+  const ExactParams ex = exact_closest_params(b, e, f, ai, aj);
+  const double s1 = ex.s, t1 = ex.t;
   // Parallel limit: the midpoint of the overlap of the two axes, on each axis (the part of i's
   // axis that j's projects onto, and the reverse), clamped to the facing ends when the
   // projections do not overlap. For parallel axes the two points face each other.
