@@ -104,23 +104,25 @@ ContactStats HertzContacts::compute(const Cells& c, const NeighbourList& list, d
   idle_nb_ = nb;
   full_list_builds_ = list.builds();
   full_pairs_ = list.pairs();
-  near_reach_ = reach;  // the full pass marks the pairs within it
+  near_reach_ = reach;  // the pairs within it are marked near
   near_skin_ = near_skin;
   if (via_near) {
     remark(c, all, period_x, diameter);
     const PairView near{near_i_.data(), near_j_.data(), near_i_.size(), near_built_,
                         near_start_.data(), near_entry_.data(), near_start_.size() - 1};
     const ContactStats st = evaluate<true, false>(c, near, period_x, E, diameter, wall, adhesion, &near_h_, split_full,
-                                                  nullptr, skip_idle, false, &all);
+                                                  nullptr, skip_idle, &all);
     stats_near_ = true;
     stats_gather_ = near_gathers;
     full_seconds += wall_seconds() - t0;
     return st;
   }
+  // The whole list (keep_jacobian, or no near skin). No marks: a forces-only pass after it marks
+  // the near pairs itself.
   stats_near_ = false;
+  near_ready_ = false;
   const ContactStats st = evaluate<true, false>(c, all, period_x, E, diameter, wall, adhesion, nullptr, split_full,
-                                                nullptr, skip_idle, near_skin > 0, &all);
-  mark_near(c);
+                                                nullptr, skip_idle, &all);
   full_seconds += wall_seconds() - t0;
   return st;
 }
@@ -168,9 +170,8 @@ double HertzContacts::moved_since_full(const Cells& c, double limit, std::size_t
 void HertzContacts::mark_near(const Cells& c) {
   near_ready_ = false;
   if (!(near_skin > 0)) return;
-  // The pose of every mobile cell at this marking (the near pairs are marked in pnear_, and
-  // gathered into a list: by remark(), or by the first forces-only pass after a full pass that
-  // marked them itself). A forces-only pass requires frozen cells to stay put.
+  // The pose of every mobile cell at this marking (remark(): the near pairs are marked in
+  // pnear_, then gathered into a list). A forces-only pass requires frozen cells to stay put.
   // Threaded, as gather_near is: run serially, the two cost a third of a full pass on a
   // W = 500 um strip.
   const std::size_t n = c.size();
@@ -306,12 +307,12 @@ struct PairKernel {
   double* __restrict jli;
   double* __restrict jlj;
   double* __restrict jgap;
-  std::uint8_t* __restrict near;  // full pass with near_skin > 0: exact gap < near_reach
+  std::uint8_t* __restrict near;  // mark_pairs: exact gap < near_reach
   double near_reach;
   double period_x, inv_period, esd, diameter, half_d, inv_d, adh, adh_reach, blend, inv_blend_sine;
 
   // Pairs [p0, p1); returns the largest overlap h/d among them.
-  template <bool kFull, bool kNear, bool kOverlap = false>
+  template <bool kFull, bool kOverlap = false>
   double run(std::size_t p0, std::size_t p1, bool keep) const {
     // Local copies: a store through one of the output pointers could alias the members, and
     // reloading them every pair made the loop 1.8x slower.
@@ -333,8 +334,6 @@ struct PairKernel {
     double* __restrict jli = this->jli;
     double* __restrict jlj = this->jlj;
     double* __restrict jgap = this->jgap;
-    std::uint8_t* __restrict near = this->near;
-    const double near_reach = this->near_reach;
     const double period_x = this->period_x, inv_period = this->inv_period, esd = this->esd;
     const double diameter = this->diameter, half_d = this->half_d, inv_d = this->inv_d;
     const double adh = this->adh, adh_reach = this->adh_reach, blend = this->blend;
@@ -375,13 +374,6 @@ struct PairKernel {
           jgap[p] = dist - diameter;
         }
       }
-      if constexpr (kNear) {
-        // The exact distance: the blended one is never shorter, and the exact one moves by at
-        // most how far the two axes moved (moved_since_full).
-        const double ex = dx + sp.s_exact * ux[i] - sp.t_exact * ux[j];
-        const double ey = dy + sp.s_exact * uy[i] - sp.t_exact * uy[j];
-        near[p] = ex * ex + ey * ey < near_reach * near_reach ? 1 : 0;
-      }
       hmax = std::max(hmax, h * inv_d);
     }
     return hmax;
@@ -389,8 +381,9 @@ struct PairKernel {
 };
 
 // The near marks of pairs [p0, p1) at the cells' pose: exact axis distance below near_reach
-// (the same closest points as closest_points_on_segments' exact pair, so the same marks as a
-// full pass's kNear), into near[p]: no blend, no force, one byte out per pair.
+// (closest_points_on_segments' exact pair; the blended distance is never shorter, and the exact
+// one falls by at most how far the two axes move, moved_since_full), into near[p]: no blend, no
+// force, one byte out per pair.
 void mark_pairs(const PairKernel& K, std::size_t p0, std::size_t p1) {
   const std::uint32_t* __restrict pi = K.pi;
   const std::uint32_t* __restrict pj = K.pj;
@@ -503,7 +496,7 @@ bool HertzContacts::moved_cells_apart(const Cells& c, const PairView& all, doubl
   efx_.resize(ne); efy_.resize(ne); et_.resize(2 * ne); eh_.resize(ne);
   PairKernel K = pair_kernel(c, extra_i_.data(), extra_j_.data(), period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = efx_.data(); K.ofy = efy_.data(); K.ot = et_.data(); K.oh = eh_.data();
-  K.run<false, false, true>(0, ne, false);
+  K.run<false, true>(0, ne, false);
   // A pair that touches (or pulls) joins the near pairs: they are gathered again, still in pair
   // order, so each cell's sum runs over its nonzero terms in the whole list's order and the
   // forces stay the whole list's, bit for bit. Late in a step of a 1e6-cell colony some
@@ -538,7 +531,7 @@ double HertzContacts::apply_joined(const Cells& c, const PairView& all, double p
   jfx_.resize(nj); jfy_.resize(nj); jt_.resize(2 * nj); jh_.resize(nj);
   PairKernel K = pair_kernel(c, joined_i_.data(), joined_j_.data(), period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = jfx_.data(); K.ofy = jfy_.data(); K.ot = jt_.data(); K.oh = jh_.data();
-  const double hmax = K.run<false, false, true>(0, nj, false);
+  const double hmax = K.run<false, true>(0, nj, false);
   // The mobile cells of the joined pairs (a frozen cell's sums are not a forces-only pass's).
   const std::size_t n = c.size();
   joined_flag_.resize(n, 0);
@@ -609,7 +602,7 @@ template <bool kFull, bool kOverlap>
 ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, double period_x, double E,
                                      double diameter, const Wall& wall, const Adhesion& adhesion,
                                      std::vector<double>* light_h, AdaptiveSplit& split,
-                                     const std::vector<std::uint32_t>* mobile, bool skip_idle, bool mark,
+                                     const std::vector<std::uint32_t>* mobile, bool skip_idle,
                                      const PairView* whole) {
   static_assert(!(kFull && kOverlap), "a full pass fills the overlaps anyway");
   const std::size_t n = c.size();
@@ -628,8 +621,6 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     pair_nx.resize(np); pair_ny.resize(np); pair_lever_i.resize(np); pair_lever_j.resize(np); pair_gap.resize(np);
     wall_k.assign(wall.enabled ? n : 0, 0.0); wall_lever.assign(wall.enabled ? n : 0, 0.0);
   }
-  mark = mark && kFull;
-  if (mark) resize_snug(pnear_, np);
   if (light_h) resize_snug(*light_h, np);
   PairKernel K = pair_kernel(c, list.pi, list.pj, period_x, E, diameter, adhesion, parallel_blend_sin2);
   K.ofx = pfx_.data(); K.ofy = pfy_.data(); K.ot = pt_.data(); K.ok = pk_.data();
@@ -639,7 +630,6 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     K.jnx = pair_nx.data(); K.jny = pair_ny.data(); K.jli = pair_lever_i.data(); K.jlj = pair_lever_j.data();
     K.jgap = pair_gap.data();
   }
-  if (mark) K.near = pnear_.data();
   K.near_reach = near_reach_;
 
   const std::uint32_t* __restrict pi = list.pi;
@@ -709,8 +699,7 @@ ContactStats HertzContacts::evaluate(const Cells& c, const PairView& list, doubl
     double h_own = 0;
     auto run_pairs = [&](std::size_t q0, std::size_t q1) {
       if (q0 >= q1) return;
-      if (mark) h_own = std::max(h_own, K.run<kFull, true>(q0, q1, keep));
-      else h_own = std::max(h_own, K.run<kFull, false, kOverlap>(q0, q1, keep));
+      h_own = std::max(h_own, K.run<kFull, kOverlap>(q0, q1, keep));
     };
     // A forces-only pass given the mobile cells (ascending) visits only those of its range: in a
     // large colony most cells are frozen.

@@ -135,9 +135,9 @@ class HertzContacts {
     std::size_t nb;
   };
   // kOverlap (forces-only passes only): per-pair overlaps into *light_h, per-cell max_overlap.
-  // light_h (a full pass may give it too): where the per-pair overlaps go, else ph_. mark (full
-  // passes): the near marks into pnear_ as a by-product. whole: the list `list` is the near part
-  // of, for skip_idle's test and the idle cells' appended pairs (null: `list` itself).
+  // light_h (a full pass may give it too): where the per-pair overlaps go, else ph_. whole: the
+  // list `list` is the near part of, for skip_idle's test and the idle cells' appended pairs
+  // (null: `list` itself).
   // mobile (forces-only passes; may be null): the non-frozen cells, ascending, so that the
   // per-cell loops need not visit the frozen ones. skip_idle (full passes): the cells without
   // built pairs already have zero sums (HertzContacts::compute says when).
@@ -145,7 +145,7 @@ class HertzContacts {
   ContactStats evaluate(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                         const Wall& wall, const Adhesion& adhesion, std::vector<double>* light_h,
                         AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile,
-                        bool skip_idle = false, bool mark = false, const PairView* whole = nullptr);
+                        bool skip_idle = false, const PairView* whole = nullptr);
   ContactStats light_pass(const Cells& cells, const PairView& list, double period_x, double E, double diameter,
                           const Wall& wall, const Adhesion& adhesion, std::vector<double>& overlaps,
                           AdaptiveSplit& split, const std::vector<std::uint32_t>* mobile);
